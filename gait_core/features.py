@@ -1,0 +1,247 @@
+"""The measured gait personality, :class:`GaitFeatures`, and its JSON file (``"gait-features/1"``).
+
+Every quantity carries its unit in its name.  A feature that could not be measured is
+``None`` in Python and ``null`` in JSON, never NaN; the reason is in ``warnings``.
+
+Arm swing is the area (in GSV pixels, 88×128 frames, as in the method) that the arm sweeps
+beyond the body's front or back line between an SSP and the next DSP, averaged over the
+half cycles in which that arm swings (Eq. 13–15).  ``leg_phase_asymmetry_frames`` is the
+left leg's DSP-to-DSP swing duration minus the right leg's (Eq. 9–12), in side-video frames.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from .errors import FeaturesFileError, OutputFileError
+
+__all__ = ["GaitFeatures", "FEATURES_SCHEMA", "write_json_atomic"]
+
+FEATURES_SCHEMA = "gait-features/1"
+
+_OPTIONAL_FLOATS = (
+    "height_m", "width_m", "thickness_m",
+    "gait_period_s", "gait_period_frames", "cadence_steps_per_min",
+    "speed_m_per_s", "step_length_m", "stride_length_m",
+    "arm_swing_front_left", "arm_swing_front_right", "arm_swing_back_left", "arm_swing_back_right",
+    "leg_phase_asymmetry_frames", "stoop_back_slope_deg", "stoop_back_curvature",
+    "fps_side", "fps_front",
+)
+
+
+@dataclass
+class GaitFeatures:
+    """A person's gait personality as measured from the side and front views.
+
+    Attributes
+    ----------
+    height_m, width_m, thickness_m : float or None
+        Static features: body height, body width (front view, abdomen band) and body
+        thickness (side view, abdomen band), in metres.
+    gait_period_s, gait_period_frames : float or None
+        One gait cycle (two steps), in seconds and in side-video frames.
+    cadence_steps_per_min : float or None
+        ``120 / gait_period_s``.
+    speed_m_per_s, step_length_m, stride_length_m : float or None
+        Walking speed, ``speed * period / 2`` and ``speed * period``.
+    arm_swing_front_left, arm_swing_front_right, arm_swing_back_left, arm_swing_back_right : float or None
+        Swept arm area beyond the front / back body line, GSV pixels.
+    leg_phase_asymmetry_frames : float or None
+        Left minus right leg swing duration, frames.
+    stoop_back_slope_deg : float or None
+        Forward lean of the line fitted to the back line, degrees from vertical
+        (positive = leaning forward, in the direction of travel).
+    stoop_back_curvature : float or None
+        Mean k-curvature (k = 8) of the back line, radians (positive = convex, hunched back).
+    walking_direction_side : {"left", "right"} or None
+        Direction of travel in the side image.
+    walking_direction_front : {"toward", "away"} or None
+        Whether the walker approaches or leaves the front camera.
+    key_frames : dict
+        ``{"ssp": [...], "dsp": [...]}``: side-video frame indices of the key phase frames.
+    fps_side, fps_front : float or None
+    frames_used_side, frames_used_front : int
+        Number of full-body frames that the measurement used.
+    camera : dict
+        The camera set-up used (``CameraSetup.to_dict()``).
+    warnings : list of str
+        Why a feature is missing or less trustworthy.
+    details : dict
+        Diagnostics in pixels (height in pixels, period autocorrelation peak, ...), for the
+        measurement sheet and for debugging; not part of the stable schema.
+    """
+
+    height_m: float | None = None
+    width_m: float | None = None
+    thickness_m: float | None = None
+    gait_period_s: float | None = None
+    gait_period_frames: float | None = None
+    cadence_steps_per_min: float | None = None
+    speed_m_per_s: float | None = None
+    step_length_m: float | None = None
+    stride_length_m: float | None = None
+    arm_swing_front_left: float | None = None
+    arm_swing_front_right: float | None = None
+    arm_swing_back_left: float | None = None
+    arm_swing_back_right: float | None = None
+    leg_phase_asymmetry_frames: float | None = None
+    stoop_back_slope_deg: float | None = None
+    stoop_back_curvature: float | None = None
+    walking_direction_side: str | None = None
+    walking_direction_front: str | None = None
+    key_frames: dict = field(default_factory=lambda: {"ssp": [], "dsp": []})
+    fps_side: float | None = None
+    fps_front: float | None = None
+    frames_used_side: int = 0
+    frames_used_front: int = 0
+    camera: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+    details: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        # NaN / inf never leave gait_core: they become None with a warning.
+        for name in _OPTIONAL_FLOATS:
+            value = getattr(self, name)
+            if value is None:
+                continue
+            value = float(value)
+            if not math.isfinite(value):
+                self.warnings.append(f"{name} could not be measured (non-finite result).")
+                value = None
+            setattr(self, name, value)
+
+    # ------------------------------------------------------------------ JSON
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON dictionary, schema first."""
+        data = {"schema": FEATURES_SCHEMA}
+        data.update(_jsonable(asdict(self)))
+        return data
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n"
+
+    def save(self, path: str | os.PathLike, *, force: bool = False) -> Path:
+        """Write the JSON file atomically (temporary file, then rename)."""
+        return write_json_atomic(path, self.to_json(), force=force)
+
+    @classmethod
+    def from_dict(cls, data: Any, *, source: str = "features") -> "GaitFeatures":
+        """Validate a features dictionary, naming the offending key on error."""
+        if not isinstance(data, dict):
+            raise FeaturesFileError(f"expected a JSON object, got {type(data).__name__}.", source=source)
+        schema = data.get("schema")
+        if schema != FEATURES_SCHEMA:
+            raise FeaturesFileError(
+                f"schema is {schema!r}, expected {FEATURES_SCHEMA!r}.", source=source,
+                hint="Measure again with this version of gait_core (python -m gait_core measure ...).")
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known - {"schema"})
+        if unknown:
+            raise FeaturesFileError(f"unknown key {unknown[0]!r}.", source=source,
+                                    hint="Remove it, or check its spelling against the schema.")
+        kwargs = {}
+        for name in known & set(data):
+            value = data[name]
+            if name in _OPTIONAL_FLOATS:
+                if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
+                                          or not math.isfinite(value)):
+                    raise FeaturesFileError(f"key {name!r} must be a number or null, got {value!r}.",
+                                            source=source)
+                if value is not None and name.endswith(("_m", "_s", "_frames", "_per_min", "_m_per_s")) \
+                        and name != "leg_phase_asymmetry_frames" and value <= 0:
+                    raise FeaturesFileError(f"key {name!r} must be positive, got {value!r}.", source=source)
+            elif name in ("frames_used_side", "frames_used_front"):
+                if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                    raise FeaturesFileError(f"key {name!r} must be a non-negative integer, got {value!r}.",
+                                            source=source)
+            elif name == "walking_direction_side" and value not in (None, "left", "right"):
+                raise FeaturesFileError(f"key {name!r} must be 'left', 'right' or null, got {value!r}.",
+                                        source=source)
+            elif name == "walking_direction_front" and value not in (None, "toward", "away"):
+                raise FeaturesFileError(f"key {name!r} must be 'toward', 'away' or null, got {value!r}.",
+                                        source=source)
+            elif name == "key_frames":
+                if not (isinstance(value, dict) and set(value) == {"ssp", "dsp"}
+                        and all(isinstance(v, list) and all(isinstance(i, int) and not isinstance(i, bool)
+                                                            for i in v) for v in value.values())):
+                    raise FeaturesFileError("key 'key_frames' must be {'ssp': [int, ...], 'dsp': [int, ...]}.",
+                                            source=source)
+            elif name == "warnings" and not (isinstance(value, list) and all(isinstance(w, str) for w in value)):
+                raise FeaturesFileError("key 'warnings' must be a list of strings.", source=source)
+            elif name in ("camera", "details") and not isinstance(value, dict):
+                raise FeaturesFileError(f"key {name!r} must be an object.", source=source)
+            kwargs[name] = value
+        return cls(**kwargs)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "GaitFeatures":
+        path = Path(path)
+        if not path.is_file():
+            raise FeaturesFileError("features file not found." if not path.exists() else "is not a file.",
+                                    source=str(path), hint="Write one with: python -m gait_core measure ... --out features.json")
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except UnicodeDecodeError:
+            raise FeaturesFileError("is not UTF-8 text.", source=str(path)) from None
+        except json.JSONDecodeError as error:
+            raise FeaturesFileError(f"is not valid JSON (line {error.lineno}, column {error.colno}: {error.msg}).",
+                                    source=str(path)) from None
+        return cls.from_dict(data, source=str(path))
+
+
+def _jsonable(value):
+    """Recursively convert numpy scalars/arrays and non-finite floats for strict JSON."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if hasattr(value, "tolist"):  # numpy arrays and scalars
+        return _jsonable(value.tolist())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def write_json_atomic(path: str | os.PathLike, text: str, *, force: bool = False) -> Path:
+    """Write ``text`` to ``path`` via a temporary file in the same folder and a rename.
+
+    Nothing half-written is ever left at ``path``: either the old file (or nothing) or the
+    complete new one.  Refuses to replace an existing file unless ``force``.
+    """
+    return write_bytes_atomic(path, text.encode("utf-8"), force=force)
+
+
+def write_bytes_atomic(path: str | os.PathLike, payload: bytes, *, force: bool = False) -> Path:
+    """Binary twin of :func:`write_json_atomic` (used for PNG sheets and other outputs)."""
+    path = Path(path)
+    if path.is_dir():
+        raise OutputFileError("is a directory.", source=str(path), hint="Give a file name.")
+    if path.exists() and not force:
+        raise OutputFileError("exists already; not overwritten.", source=str(path),
+                              hint="Choose another name, or pass --force to replace it.")
+    folder = path.parent if str(path.parent) else Path(".")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    except OSError as error:
+        raise OutputFileError(f"cannot write here ({error.strerror}).", source=str(path),
+                              hint="Choose a folder you can write to.") from None
+    try:
+        with os.fdopen(descriptor, "wb") as handle:
+            handle.write(payload)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(temporary, path)
+    except OSError as error:
+        try:
+            os.unlink(temporary)
+        except OSError:
+            pass
+        raise OutputFileError(f"writing failed ({error.strerror}); nothing was left behind.",
+                              source=str(path), hint="Free some disk space or choose another folder.") from None
+    return path
