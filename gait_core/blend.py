@@ -1,0 +1,832 @@
+"""Blend rates of the standard models (section 3.1.1 of the method, Eq. 16–18).
+
+The character is a blend of standard models: 4 body shapes (shape keys) matched on the
+static features and 7 walk motions (actions) matched on the dynamic features, solved
+separately.  With ``V = [v_1, ..., v_n]`` the models' feature vectors (one column per model)
+and ``v`` the measured one, the blended model has the features ``V α`` (Eq. 16), and
+
+1. the rates minimise the squared error (Eq. 17, a convex QP)::
+
+       α_QP = argmin (Vα − v)ᵀ(Vα − v)   subject to  Σα = 1,  0 ≤ α ≤ 1
+
+   solved with cvxpy (Clarabel, OSQP as fallback).  The problem is written with
+   ``cp.Parameter`` s, so cvxpy compiles it once per (model count, feature count) and the
+   compiled problem is cached and reused for every person;
+2. when there are more models than features the QP optimum is a whole face of rate
+   vectors that all reach the same blended features ``v* = V α_QP`` (``V α`` is unique, ``α``
+   is not).  Among them the method takes the one that uses models close to the measurement
+   (Eq. 18, an LP)::
+
+       α* = argmin wᵀα   subject to  Vα = v*,  Σα = 1,  0 ≤ α ≤ 1,   w_i = ‖v_i − v‖
+
+   solved with ``scipy.optimize.linprog(method="highs")``.  ``v*`` is only numerically exact,
+   so ``Vα = v*`` is relaxed to a band of ±``LP_BAND`` (in standardized units, i.e. a
+   millionth of the models' spread) per feature; ``v*`` is recomputed from the cleaned-up
+   QP rates, so the QP rates always satisfy the LP and it is always feasible.  The LP vertex
+   is then polished: on its support the system ``V_S α_S = v*, Σα_S = 1`` is solved
+   exactly, which removes the band's slack (it would otherwise leave errors ~1e-6 in the
+   rates).  If the LP fails, or its rates fit worse than the QP's by more than
+   ``LP_RESIDUAL_SLACK``, the QP rates are used (with a warning).
+
+Standardization.  The features have different units (metres, degrees, GSV pixels), and a
+plain Euclidean error would be dominated by whichever has the largest numbers.  Each feature
+``j`` is therefore standardized as ``z_j = (x_j − mean_j) / s_j`` where ``mean_j`` is the
+models' mean and ``s_j = max_i V_ji − min_i V_ji`` is the standard models' spread in that
+feature.  Multiplying a feature by any factor (metres → centimetres) multiplies ``s_j`` by the
+same factor, so the rates do not depend on units.  If the models (nearly) agree on a feature
+(spread ≤ 1e-9 · the largest magnitude among the models and the measurement), the feature
+cannot change the rates of Eq. 17 anyway (every blend reproduces it) but still enters the
+distances ``w``; then ``s_j`` is the fixed typical scale ``TYPICAL_SCALES[j]`` (in the unit
+its name states), else ``max(|mean_j|, |v_j|)`` (which scales with the unit too), else 1.  ``scales=`` overrides all of this per feature.  Centring does not change the
+rates (they sum to 1) and keeps the numbers small.  The reported ``residual`` is the
+Euclidean norm of the standardized error (so 0.1 = a tenth of the models' spread).
+
+Missing features (``None`` or NaN in the measurement) drop out of ``V``, ``v`` and ``w``.
+Features whose measurement lies outside the models' ``[min, max]`` are listed in
+``outside_range``: the constraints ``α ≥ 0, Σα = 1`` keep the blend inside the models'
+convex hull, so such a feature is clipped to the nearest reachable value (a warning says so).
+
+Standard-models table (``blend_assets/standard_models.json``; extra top-level keys such
+as ``"schema"`` are ignored)::
+
+    {"body":   {"tall_large": {"height_m": 1.85, "width_m": 0.42, "thickness_m": 0.30},
+                "tall_small": {...}, "short_large": {...}, "short_small": {...}},
+     "motion": {"average": {<motion features>}, "arm_swing_large": {...}, ...}}
+
+A motion entry holds either the blended features of ``MOTION_FEATURES`` directly, or raw
+measured keys as in :class:`~gait_core.features.GaitFeatures` (``step_length_m``,
+``height_m``, ``arm_swing_front_left`` ...), from which they are derived exactly as for the
+person (:func:`motion_feature_values`).
+
+Motion features.  The step length is blended relative to body height
+(``step_length_per_height = step_length_m / height_m``): all motion models are measured on
+one body (rest height 1.70 m) and the blended action is played on the person's body, whose
+legs scale with its height, so a height-relative step length transfers across bodies while a
+step length in metres would not.  Arm swing is already height-normalized (GSV pixels of a
+128 px tall silhouette) and the stoop features are angles, so they are used as measured; the
+arm swing of the left and right arm is averaged because the models are symmetric (the
+person's asymmetry is applied on top, see :func:`asymmetry_controls`).  Cadence is not
+blended: every standard motion has the same cycle (32 frames at 30 fps), so it carries no
+information for the rates; it is applied by time-scaling the blended action.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .errors import FeaturesFileError
+
+__all__ = [
+    "BlendResult", "AsymmetryControls",
+    "solve_blend_rates", "body_blend_rates", "motion_blend_rates",
+    "motion_feature_values", "body_feature_values", "asymmetry_controls",
+    "BODY_MODELS", "MOTION_MODELS", "BODY_FEATURES", "MOTION_FEATURES", "TYPICAL_SCALES",
+    "QP_SOLVERS", "LP_BAND", "LP_RESIDUAL_SLACK",
+]
+
+BODY_MODELS = ("tall_large", "tall_small", "short_large", "short_small")
+MOTION_MODELS = ("average", "arm_swing_large", "arm_swing_small", "stoop_large", "stoop_small",
+                 "stride_large", "stride_small")
+BODY_FEATURES = ("height_m", "width_m", "thickness_m")
+MOTION_FEATURES = ("step_length_per_height", "arm_swing_front", "arm_swing_back",
+                   "stoop_back_slope_deg", "stoop_back_curvature")
+
+# Used only when the standard models do not vary in a feature (see module docstring).
+# Rough person-to-person spreads, in each feature's own unit.
+TYPICAL_SCALES = {
+    "height_m": 0.10, "width_m": 0.05, "thickness_m": 0.05,
+    "step_length_m": 0.10, "step_length_per_height": 0.05,
+    "arm_swing_front": 50.0, "arm_swing_back": 50.0,          # GSV pixels (area)
+    "stoop_back_slope_deg": 5.0, "stoop_back_curvature": 0.05,  # degrees, radians
+    "cadence_steps_per_min": 10.0,
+}
+
+# Rest height of the character, on which the motion models are measured (team conventions).
+MODEL_REST_HEIGHT_M = 1.70
+
+# Solvers tried in order for Eq. 17.
+QP_SOLVERS = ("CLARABEL", "OSQP")
+# Gap tolerance tight because the measurement is often reachable (optimum ‖r‖ = 0, see
+# _CompiledQP); tol_feas 1e-10 is beyond what Clarabel's regularized 64-bit steps reach on the
+# degenerate motion table (status AlmostSolved), and Σα = 1 is re-imposed in clean-up anyway.
+_SOLVER_OPTIONS = {
+    "CLARABEL": {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-8, "max_iter": 200},
+    "OSQP": {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 200000, "polishing": True},
+}
+LP_BAND = 1e-6              # tolerance of V α = v* in Eq. 18, standardized units
+LP_RESIDUAL_SLACK = 1e-6    # the LP rates may fit worse than the QP's by this (relative beyond 1)
+_RATE_ZERO = 1e-10          # rates below this are solver noise and become exactly 0
+_SPREAD_ZERO = 1e-9         # relative spread below which the models "agree" on a feature
+_SCALE_FLOOR = 1e-100       # no feature is measured in units this small; avoids overflow
+_LARGE_RESIDUAL = 0.05      # standardized residual worth a warning even inside the ranges
+
+ARM_SCALE_RANGE = (0.5, 2.0)
+LEG_PHASE_OFFSET_RANGE_CYCLES = (-0.1, 0.1)
+
+
+# --------------------------------------------------------------------------- results
+@dataclass
+class BlendResult:
+    """Blend rates of a set of standard models for one person.
+
+    Attributes
+    ----------
+    rates : dict of str to float
+        Blend rate per model name (model order kept); each in [0, 1], summing to 1.
+    residual : float
+        Euclidean norm of the standardized error ``(Vα − v) / s`` over ``features_used``
+        (1.0 = the models' full spread in one feature).
+    residual_per_feature : dict of str to float
+        ``reconstructed − measured`` per used feature, in the feature's own unit.
+    reconstructed : dict of str to float
+        The blended model's features ``Vα`` (Eq. 16), in the features' own units.
+    measured : dict of str to float
+        The measured values that entered the solve.
+    scales : dict of str to float
+        The standardization scale ``s_j`` used per feature, in its own unit.
+    features_used, features_dropped : list of str
+        Features that entered the solve, and those that were missing in the measurement.
+    outside_range : list of str
+        Used features whose measurement lies outside the models' [min, max].
+    warnings : list of str
+        Plain-language notes for the user.
+    solver : dict
+        ``{"qp": solver name, "qp_status", "lp": "highs" or None, "lp_status", "rates_from":
+        "lp" or "qp", "solve_time_s"}``.
+    """
+
+    rates: dict[str, float]
+    residual: float
+    residual_per_feature: dict[str, float]
+    reconstructed: dict[str, float]
+    measured: dict[str, float]
+    scales: dict[str, float]
+    features_used: list[str]
+    features_dropped: list[str]
+    outside_range: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    solver: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON dictionary (all numbers finite)."""
+        return {
+            "rates": dict(self.rates),
+            "residual": self.residual,
+            "residual_per_feature": dict(self.residual_per_feature),
+            "reconstructed": dict(self.reconstructed),
+            "measured": dict(self.measured),
+            "scales": dict(self.scales),
+            "features_used": list(self.features_used),
+            "features_dropped": list(self.features_dropped),
+            "outside_range": list(self.outside_range),
+            "warnings": list(self.warnings),
+            "solver": dict(self.solver),
+        }
+
+
+@dataclass(frozen=True)
+class AsymmetryControls:
+    """Left/right asymmetry to apply on top of the (symmetric) blended motion.
+
+    Attributes
+    ----------
+    arm_swing_scale_left, arm_swing_scale_right : float
+        Factor on each arm's swing angle about the shoulder (relative to its mean over the
+        cycle).  The swept area beyond the body line grows roughly in proportion to the
+        swing angle, so the factor is the person's swept area of that arm (front + back)
+        divided by the reference (the blended model's, or the person's two-arm mean).
+    leg_phase_offset_cycles : float
+        How much later than the symmetric half cycle the left heel strikes, as a fraction of
+        the gait cycle (right heel strike at 0, left at ``0.5 + offset``).  Positive when the
+        left leg takes longer to swing forward.
+    enabled : bool
+        False for the identity controls (1, 1, 0).
+    notes : tuple of str
+        Why a control was left at its identity value or clamped.
+    """
+
+    arm_swing_scale_left: float = 1.0
+    arm_swing_scale_right: float = 1.0
+    leg_phase_offset_cycles: float = 0.0
+    enabled: bool = True
+    notes: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"arm_swing_scale_left": self.arm_swing_scale_left,
+                "arm_swing_scale_right": self.arm_swing_scale_right,
+                "leg_phase_offset_cycles": self.leg_phase_offset_cycles,
+                "enabled": self.enabled, "notes": list(self.notes)}
+
+
+# --------------------------------------------------------------------------- validation
+def _finite_number(value: Any, *, what: str, source: str, allow_missing: bool) -> float | None:
+    """``value`` as a float; None for None/NaN when ``allow_missing``; raise otherwise."""
+    if value is None:
+        if allow_missing:
+            return None
+        raise FeaturesFileError(f"{what} is missing (null).", source=source,
+                                hint="Every standard model needs every feature; rebuild the table.")
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise FeaturesFileError(f"{what} must be a number, got {value!r}.", source=source)
+    value = float(value)
+    if math.isnan(value) and allow_missing:
+        return None
+    if not math.isfinite(value):
+        raise FeaturesFileError(f"{what} must be finite, got {value!r}.", source=source,
+                                hint="Measure again; a missing value is null, not infinite.")
+    return value
+
+
+def _model_matrix(model_features, feature_names, *, source: str):
+    """``(names, V, feature_names)`` with ``V`` of shape ``(n_features, n_models)``, validated."""
+    if isinstance(model_features, Mapping):
+        names = [str(name) for name in model_features]
+        if not names:
+            raise FeaturesFileError("the standard-model table holds no models.", source=source)
+        entries = list(model_features.values())
+        for name, entry in zip(names, entries):
+            if not isinstance(entry, Mapping):
+                raise FeaturesFileError(f"model {name!r} must map feature names to numbers, "
+                                        f"got {type(entry).__name__}.", source=source)
+        if feature_names is None:
+            feature_names = list(entries[0])
+        feature_names = [str(f) for f in feature_names]
+        matrix = np.empty((len(feature_names), len(names)))
+        for i, (name, entry) in enumerate(zip(names, entries)):
+            for j, feature in enumerate(feature_names):
+                if feature not in entry:
+                    raise FeaturesFileError(f"model {name!r} has no value for {feature!r}.", source=source,
+                                            hint="Every standard model needs every feature; rebuild the table.")
+                matrix[j, i] = _finite_number(entry[feature], what=f"model {name!r} feature {feature!r}",
+                                              source=source, allow_missing=False)
+        return names, matrix, feature_names
+    try:
+        names, matrix = model_features
+    except (TypeError, ValueError):
+        raise FeaturesFileError("expected a {model: {feature: value}} mapping or a (model_names, V) pair.",
+                                source=source) from None
+    names = [str(name) for name in names]
+    if feature_names is None:
+        raise FeaturesFileError("feature_names is required with a (model_names, V) pair.", source=source)
+    feature_names = [str(f) for f in feature_names]
+    try:
+        matrix = np.array(matrix, dtype=float)
+    except (TypeError, ValueError):
+        raise FeaturesFileError("V must be a numeric array.", source=source) from None
+    if len(set(names)) != len(names):
+        duplicate = next(name for name in names if names.count(name) > 1)
+        raise FeaturesFileError(f"model name {duplicate!r} appears twice.", source=source)
+    if not names or matrix.shape != (len(feature_names), len(names)):
+        raise FeaturesFileError(
+            f"V has shape {matrix.shape}, expected (n_features, n_models) = "
+            f"({len(feature_names)}, {len(names)}).", source=source,
+            hint="V holds one column per model, as V = [v_1, ..., v_n] in Eq. 16.")
+    if not np.all(np.isfinite(matrix)):
+        raise FeaturesFileError("V holds non-finite values.", source=source)
+    return names, matrix, feature_names
+
+
+def _measured_values(measured, feature_names, *, source: str) -> dict[str, float | None]:
+    out = {}
+    for feature in feature_names:
+        if isinstance(measured, Mapping):
+            value = measured.get(feature)
+        else:  # a GaitFeatures or any object with attributes
+            value = getattr(measured, feature, None)
+        out[feature] = _finite_number(value, what=f"measured feature {feature!r}", source=source,
+                                      allow_missing=True)
+    return out
+
+
+def _feature_scales(matrix: np.ndarray, values: np.ndarray, features: Sequence[str],
+                    overrides: Mapping[str, float] | None) -> np.ndarray:
+    """Standardization scale per feature, ``(m,)``, in the features' own units."""
+    scales = np.empty(len(features))
+    for j, feature in enumerate(features):
+        if overrides is not None and feature in overrides:
+            scale = _finite_number(overrides[feature], what=f"scale of {feature!r}", source="scales",
+                                   allow_missing=False)
+            if scale <= 0:
+                raise FeaturesFileError(f"scale of {feature!r} must be positive, got {scale!r}.",
+                                        source="scales")
+            scales[j] = scale
+            continue
+        row = matrix[j]
+        spread = float(row.max() - row.min())
+        magnitude = max(float(np.abs(row).max()), abs(float(values[j])))
+        fallback = max(abs(float(row.mean())), abs(float(values[j])))
+        if spread > _SPREAD_ZERO * magnitude and spread > _SCALE_FLOOR:
+            scales[j] = spread
+        elif feature in TYPICAL_SCALES:
+            scales[j] = TYPICAL_SCALES[feature]
+        elif fallback > _SCALE_FLOOR:
+            scales[j] = fallback
+        else:
+            scales[j] = 1.0
+    return scales
+
+
+# --------------------------------------------------------------------------- QP (Eq. 17)
+class _CompiledQP:
+    """Eq. 17 for ``n`` models and ``m`` features, parametrized so cvxpy compiles it once.
+
+    For the conic solver (Clarabel) the objective is the norm ``‖Vα − v‖`` instead of its
+    square: same minimiser, but an interior-point solver stops at a tolerance on the
+    objective, and a tolerance of 1e-10 on ``‖r‖²`` leaves ``‖r‖ ~ 1e-5`` when the
+    measurement is reachable, too coarse for ``v*`` in Eq. 18.  OSQP (a QP solver) gets the
+    squared form of the paper.  Each form is its own ``cp.Problem``, so each keeps its own
+    compiled canonical form (cvxpy caches one per problem).
+    """
+
+    def __init__(self, n_models: int, n_features: int):
+        import cvxpy as cp  # imported lazily: importing cvxpy costs ~1 s
+
+        self.alpha = cp.Variable(n_models)
+        self.V = cp.Parameter((n_features, n_models))
+        self.v = cp.Parameter(n_features)
+        self.constraints = [cp.sum(self.alpha) == 1, self.alpha >= 0, self.alpha <= 1]
+        self.problems: dict[str, Any] = {}
+        self.lock = threading.Lock()  # a cvxpy problem holds parameter values: one solve at a time
+
+    def _problem(self, solver: str):
+        import cvxpy as cp
+
+        form = "squares" if solver == "OSQP" else "norm"
+        if form not in self.problems:
+            error = self.V @ self.alpha - self.v
+            objective = cp.sum_squares(error) if form == "squares" else cp.norm(error, 2)
+            self.problems[form] = cp.Problem(cp.Minimize(objective), self.constraints)
+        return self.problems[form]
+
+    def solve(self, matrix: np.ndarray, values: np.ndarray) -> tuple[np.ndarray | None, str, str]:
+        """``(alpha or None, solver name, status)``, trying ``QP_SOLVERS`` in order."""
+        import cvxpy as cp
+
+        statuses = []
+        with self.lock:
+            self.V.value = matrix
+            self.v.value = values
+            for solver in QP_SOLVERS:
+                problem = self._problem(solver)
+                try:
+                    problem.solve(solver=solver, **_SOLVER_OPTIONS.get(solver, {}))
+                except (cp.SolverError, ArithmeticError, ValueError) as error:
+                    statuses.append(f"{solver}: {type(error).__name__}")
+                    continue
+                status = problem.status
+                alpha = self.alpha.value
+                if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and alpha is not None \
+                        and np.all(np.isfinite(alpha)):
+                    return np.array(alpha, dtype=float), solver, status
+                statuses.append(f"{solver}: {status}")
+        return None, "none", "; ".join(statuses)
+
+
+_QP_CACHE: dict[tuple[int, int], _CompiledQP] = {}
+_QP_CACHE_LOCK = threading.Lock()
+
+
+def _compiled_qp(n_models: int, n_features: int) -> _CompiledQP:
+    key = (n_models, n_features)
+    with _QP_CACHE_LOCK:
+        if key not in _QP_CACHE:
+            _QP_CACHE[key] = _CompiledQP(n_models, n_features)
+        return _QP_CACHE[key]
+
+
+# --------------------------------------------------------------------------- helpers
+def _clean_rates(alpha: np.ndarray) -> np.ndarray:
+    """Clip solver noise: rates in [0, 1], tiny ones exactly 0, summing to 1."""
+    alpha = np.clip(np.nan_to_num(np.asarray(alpha, dtype=float), nan=0.0), 0.0, 1.0)
+    alpha[alpha < _RATE_ZERO] = 0.0
+    total = alpha.sum()
+    if not total > 0:
+        alpha = np.full(alpha.shape, 1.0 / alpha.size)
+        total = 1.0
+    alpha = alpha / total
+    # Put the rounding remainder on the largest rate so that sum() is 1 in floating point.
+    largest = int(np.argmax(alpha))
+    for _ in range(4):
+        remainder = 1.0 - sum(float(a) for a in alpha)
+        if remainder == 0.0:
+            break
+        alpha[largest] = min(1.0, max(0.0, alpha[largest] + remainder))
+    return alpha
+
+
+def _residual(z_matrix: np.ndarray, z_values: np.ndarray, alpha: np.ndarray) -> float:
+    return float(np.linalg.norm(z_matrix @ alpha - z_values))
+
+
+def _lp_tie_break(z_matrix: np.ndarray, z_values: np.ndarray, alpha_qp: np.ndarray):
+    """Eq. 18: ``(alpha or None, status)``."""
+    from scipy.optimize import linprog
+
+    weights = np.linalg.norm(z_matrix - z_values[:, None], axis=0)  # w_i = ‖v_i − v‖, (n,)
+    target = z_matrix @ alpha_qp                                     # v*, reached by alpha_qp
+    n_models = z_matrix.shape[1]
+    try:
+        result = linprog(
+            weights,
+            A_ub=np.vstack([z_matrix, -z_matrix]),
+            b_ub=np.concatenate([target + LP_BAND, -(target - LP_BAND)]),
+            A_eq=np.ones((1, n_models)), b_eq=[1.0],
+            bounds=[(0.0, 1.0)] * n_models, method="highs")
+    except (ValueError, ArithmeticError) as error:
+        return None, f"error: {error}"
+    if result.status != 0 or result.x is None or not np.all(np.isfinite(result.x)):
+        return None, f"status {result.status}: {result.message}"
+    return _polish(z_matrix, target, np.array(result.x, dtype=float)), "optimal"
+
+
+def _polish(z_matrix: np.ndarray, target: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """Remove the ``LP_BAND`` slack: solve ``V_S α_S = v*, Σα_S = 1`` exactly on the LP's support S.
+
+    HiGHS returns a vertex of the banded polytope, which may sit up to ``LP_BAND`` away from
+    ``v*``.  On the support of that vertex the equality system usually has a unique solution;
+    it is used when it exists and stays within the bounds, otherwise the LP rates are kept.
+    """
+    support = np.flatnonzero(alpha > _RATE_ZERO)
+    if support.size == 0:
+        return alpha
+    system = np.vstack([z_matrix[:, support], np.ones((1, support.size))])
+    rhs = np.concatenate([target, [1.0]])
+    solution, _, rank, _ = np.linalg.lstsq(system, rhs, rcond=None)
+    if rank < support.size or not np.all(np.isfinite(solution)):
+        return alpha
+    if np.any(solution < -1e-9) or np.any(solution > 1 + 1e-9):
+        return alpha
+    if np.max(np.abs(system @ solution - rhs)) > LP_BAND:
+        return alpha
+    polished = np.zeros_like(alpha)
+    polished[support] = np.clip(solution, 0.0, 1.0)
+    return polished
+
+
+def _fmt(value: float) -> str:
+    return f"{value:.4g}"
+
+
+# --------------------------------------------------------------------------- main solver
+def solve_blend_rates(model_features, measured, *, feature_names: Sequence[str] | None = None,
+                      scales: Mapping[str, float] | None = None, tie_break: bool = True,
+                      source: str = "standard models") -> BlendResult:
+    """Blend rates of standard models that best reproduce a measurement (Eq. 16–18).
+
+    Parameters
+    ----------
+    model_features : mapping of str to mapping of str to float, or (names, V)
+        Standard models: ``{model: {feature: value}}``, or a pair of ``n`` model names and
+        ``V`` of shape ``(n_features, n_models)`` (one column per model, as in Eq. 16;
+        needs ``feature_names``).  All values finite.
+    measured : mapping of str to float or None, or an object with those attributes
+        The person's features; ``None`` or NaN = not measured (dropped from the solve).
+        Keys that are not in ``feature_names`` are ignored.
+    feature_names : sequence of str, optional
+        Features to match, in this order.  Default: the keys of the first model.
+    scales : mapping of str to float, optional
+        Standardization scale per feature, in its own unit, replacing the models' spread.
+    tie_break : bool, optional
+        Apply the LP of Eq. 18 (default).  False returns the QP rates of Eq. 17.
+    source : str, optional
+        Name of the model table in error messages.
+
+    Returns
+    -------
+    BlendResult
+
+    Raises
+    ------
+    FeaturesFileError
+        A model table with missing or non-finite entries, a measurement that is infinite or
+        not a number, or no feature measured at all.
+
+    Examples
+    --------
+    >>> models = {"a": {"x": 0.0}, "b": {"x": 1.0}, "c": {"x": 2.0}, "d": {"x": 3.0}}
+    >>> result = solve_blend_rates(models, {"x": 1.5})
+    >>> {k: round(v, 6) for k, v in result.rates.items()}
+    {'a': 0.0, 'b': 0.5, 'c': 0.5, 'd': 0.0}
+    """
+    started = time.perf_counter()
+    names, matrix, feature_names = _model_matrix(model_features, feature_names, source=source)
+    if not feature_names:
+        raise FeaturesFileError("no features to match.", source=source)
+    values = _measured_values(measured, feature_names, source="measured features")
+    used = [f for f in feature_names if values[f] is not None]
+    dropped = [f for f in feature_names if values[f] is None]
+    if not used:
+        raise FeaturesFileError(
+            f"none of the features {', '.join(feature_names)} was measured.", source="measured features",
+            hint="Check the features file's warnings; the walk may be too short or partly out of view.")
+    rows = [feature_names.index(f) for f in used]
+    matrix = matrix[rows]                                  # (m, n), original units
+    v = np.array([values[f] for f in used])                # (m,)
+    s = _feature_scales(matrix, v, used, scales)
+    centre = matrix.mean(axis=1)
+    z_matrix = (matrix - centre[:, None]) / s[:, None]
+    z_values = (v - centre) / s
+
+    warnings = [f"{f} was not measured; the blend ignores it." for f in dropped]
+    n_models, n_features = len(names), len(used)
+
+    alpha_qp, qp_solver, qp_status = _compiled_qp(n_models, n_features).solve(z_matrix, z_values)
+    if alpha_qp is None:
+        # Every QP solver failed (should not happen for this convex problem): use the
+        # nearest single model rather than fail the person.
+        nearest = int(np.argmin(np.linalg.norm(z_matrix - z_values[:, None], axis=0)))
+        alpha_qp = np.zeros(n_models)
+        alpha_qp[nearest] = 1.0
+        warnings.append(f"the blend-rate solver failed ({qp_status}); using the single nearest "
+                        f"model {names[nearest]!r}.")
+    alpha_qp = _clean_rates(alpha_qp)
+    residual_qp = _residual(z_matrix, z_values, alpha_qp)
+
+    alpha, rates_from, lp_status = alpha_qp, "qp", None
+    if tie_break and n_models > 1 and qp_solver != "none":
+        alpha_lp, lp_status = _lp_tie_break(z_matrix, z_values, alpha_qp)
+        if alpha_lp is not None:
+            alpha_lp = _clean_rates(alpha_lp)
+            if _residual(z_matrix, z_values, alpha_lp) <= residual_qp + LP_RESIDUAL_SLACK * max(1.0, residual_qp):
+                alpha, rates_from = alpha_lp, "lp"
+            else:
+                lp_status = "rejected: fits worse than the least-squares rates"
+        if rates_from == "qp":
+            warnings.append(f"the nearest-models tie-break (Eq. 18) failed ({lp_status}); "
+                            "using the least-squares rates (Eq. 17).")
+
+    reconstructed = matrix @ alpha
+    residual = _residual(z_matrix, z_values, alpha)
+    lows, highs = matrix.min(axis=1), matrix.max(axis=1)
+    outside = []
+    for j, feature in enumerate(used):
+        tolerance = 1e-9 * s[j]
+        if v[j] < lows[j] - tolerance or v[j] > highs[j] + tolerance:
+            outside.append(feature)
+            side, bound = ("below", lows[j]) if v[j] < lows[j] else ("above", highs[j])
+            warnings.append(
+                f"{feature}: the measured {_fmt(v[j])} lies {side} the standard models' range "
+                f"{_fmt(lows[j])} to {_fmt(highs[j])}; blending cannot go beyond the models, so the "
+                f"character gets {_fmt(reconstructed[j])} (about {_fmt(bound)}).")
+    if not outside and residual > _LARGE_RESIDUAL:
+        warnings.append(
+            f"this combination of {', '.join(used)} lies outside what the standard models can blend "
+            f"to (residual {residual:.3g} of the models' spread); the nearest blend is used.")
+
+    return BlendResult(
+        rates={name: float(a) for name, a in zip(names, alpha)},
+        residual=residual,
+        residual_per_feature={f: float(reconstructed[j] - v[j]) for j, f in enumerate(used)},
+        reconstructed={f: float(reconstructed[j]) for j, f in enumerate(used)},
+        measured={f: float(v[j]) for j, f in enumerate(used)},
+        scales={f: float(s[j]) for j, f in enumerate(used)},
+        features_used=used, features_dropped=dropped, outside_range=outside, warnings=warnings,
+        solver={"qp": qp_solver, "qp_status": qp_status, "lp": "highs" if lp_status is not None else None,
+                "lp_status": lp_status, "rates_from": rates_from,
+                "solve_time_s": time.perf_counter() - started})
+
+
+# --------------------------------------------------------------------------- standard tables
+def _get(source_obj, key):
+    if isinstance(source_obj, Mapping):
+        return source_obj.get(key)
+    return getattr(source_obj, key, None)
+
+
+def _number_or_none(value, *, what: str, source: str):
+    return _finite_number(value, what=what, source=source, allow_missing=True)
+
+
+def _side_mean(left, right):
+    present = [x for x in (left, right) if x is not None]
+    return sum(present) / len(present) if present else None
+
+
+def body_feature_values(source_obj, *, source: str = "features") -> dict[str, float | None]:
+    """The static features of ``BODY_FEATURES`` from a GaitFeatures or a mapping (None = missing)."""
+    return {f: _number_or_none(_get(source_obj, f), what=f"feature {f!r}", source=source)
+            for f in BODY_FEATURES}
+
+
+def motion_feature_values(source_obj, *, default_height_m: float | None = None,
+                          source: str = "features") -> dict[str, float | None]:
+    """The blended motion features of ``MOTION_FEATURES`` from measured keys.
+
+    Parameters
+    ----------
+    source_obj : GaitFeatures or mapping
+        Keys of :class:`~gait_core.features.GaitFeatures`; a key of ``MOTION_FEATURES`` that is
+        present (as in a standard-models table) is taken as is.
+    default_height_m : float, optional
+        Body height when ``height_m`` is absent (the motion models' rest height, 1.70 m).
+    source : str, optional
+        Name in error messages.
+
+    Returns
+    -------
+    dict of str to float or None
+        ``step_length_per_height`` (``step_length_m / height_m``, dimensionless),
+        ``arm_swing_front`` and ``arm_swing_back`` (mean of the left and right arm, or the one
+        arm measured; GSV pixels), ``stoop_back_slope_deg``, ``stoop_back_curvature`` (rad).
+    """
+    def num(key):
+        return _number_or_none(_get(source_obj, key), what=f"feature {key!r}", source=source)
+
+    out: dict[str, float | None] = {}
+    direct = num("step_length_per_height")
+    if direct is None:
+        step, height = num("step_length_m"), num("height_m")
+        if height is None:
+            height = default_height_m
+        direct = step / height if step is not None and height is not None and height > 0 else None
+    out["step_length_per_height"] = direct
+    for part in ("front", "back"):
+        value = num(f"arm_swing_{part}")
+        if value is None:
+            value = _side_mean(num(f"arm_swing_{part}_left"), num(f"arm_swing_{part}_right"))
+        out[f"arm_swing_{part}"] = value
+    out["stoop_back_slope_deg"] = num("stoop_back_slope_deg")
+    out["stoop_back_curvature"] = num("stoop_back_curvature")
+    return out
+
+
+def _standard_table(models_json, kind: str, expected: Sequence[str], source: str) -> Mapping:
+    if not isinstance(models_json, Mapping):
+        raise FeaturesFileError(f"expected a JSON object, got {type(models_json).__name__}.", source=source)
+    table = models_json.get(kind)
+    if not isinstance(table, Mapping):
+        raise FeaturesFileError(f"has no {kind!r} object of standard models.", source=source,
+                                hint="Rebuild it with: python3 build.py assets")
+    missing = [name for name in expected if name not in table]
+    unknown = [name for name in table if name not in expected]
+    if missing:
+        raise FeaturesFileError(f"{kind} model {missing[0]!r} is missing.", source=source,
+                                hint=f"The {kind} models are {', '.join(expected)}; rebuild with: python3 build.py assets")
+    if unknown:
+        raise FeaturesFileError(f"unknown {kind} model {unknown[0]!r}.", source=source,
+                                hint=f"The {kind} models are {', '.join(expected)}.")
+    for name in expected:
+        if not isinstance(table[name], Mapping):
+            raise FeaturesFileError(f"{kind} model {name!r} must be an object of features.", source=source)
+    return table
+
+
+def _complete(values: dict, *, kind: str, name: str, source: str) -> dict[str, float]:
+    for feature, value in values.items():
+        if value is None:
+            raise FeaturesFileError(f"{kind} model {name!r} has no value for {feature!r}.", source=source,
+                                    hint="Every standard model needs every feature; rebuild with: python3 build.py assets")
+    return values
+
+
+def body_blend_rates(models_json: Mapping, features, *, scales: Mapping[str, float] | None = None,
+                     source: str = "standard_models.json") -> BlendResult:
+    """Shape-key values of the 4 body models matching a person's static features.
+
+    Parameters
+    ----------
+    models_json : dict
+        The standard-models table (module docstring); its ``"body"`` object is used.
+    features : GaitFeatures or mapping
+        The person's measurement; ``height_m``, ``width_m``, ``thickness_m`` are matched.
+    scales : mapping of str to float, optional
+        See :func:`solve_blend_rates`.
+    source : str, optional
+        Name of the table in error messages.
+
+    Returns
+    -------
+    BlendResult
+        Rates keyed by ``BODY_MODELS``.
+    """
+    table = _standard_table(models_json, "body", BODY_MODELS, source)
+    models = {name: _complete(body_feature_values(table[name], source=source), kind="body", name=name,
+                              source=source) for name in BODY_MODELS}
+    measured = body_feature_values(features, source="measured features")
+    return solve_blend_rates(models, measured, feature_names=BODY_FEATURES, scales=scales, source=source)
+
+
+def motion_blend_rates(models_json: Mapping, features, *, scales: Mapping[str, float] | None = None,
+                       source: str = "standard_models.json") -> BlendResult:
+    """Action weights of the 7 motion models matching a person's dynamic features.
+
+    Parameters
+    ----------
+    models_json : dict
+        The standard-models table (module docstring); its ``"motion"`` object is used.  A
+        motion entry without ``height_m`` is taken as measured at the rest height (1.70 m).
+    features : GaitFeatures or mapping
+        The person's measurement; see :func:`motion_feature_values` for what is matched.
+    scales : mapping of str to float, optional
+        See :func:`solve_blend_rates`.
+    source : str, optional
+        Name of the table in error messages.
+
+    Returns
+    -------
+    BlendResult
+        Rates keyed by ``MOTION_MODELS``, features ``MOTION_FEATURES``.
+    """
+    table = _standard_table(models_json, "motion", MOTION_MODELS, source)
+    models = {name: _complete(motion_feature_values(table[name], default_height_m=MODEL_REST_HEIGHT_M,
+                                                    source=source), kind="motion", name=name, source=source)
+              for name in MOTION_MODELS}
+    measured = motion_feature_values(features, source="measured features")
+    return solve_blend_rates(models, measured, feature_names=MOTION_FEATURES, scales=scales, source=source)
+
+
+# --------------------------------------------------------------------------- asymmetry
+def asymmetry_controls(features, *, reference_arm_swing: float | None = None, enabled: bool = True,
+                       arm_scale_range: tuple[float, float] = ARM_SCALE_RANGE,
+                       leg_phase_offset_range_cycles: tuple[float, float] = LEG_PHASE_OFFSET_RANGE_CYCLES,
+                       ) -> AsymmetryControls:
+    """Per-side arm-swing scales and left-leg phase offset that restore the person's asymmetry.
+
+    The standard motions are symmetric, so the blend only matches the mean of the two arms;
+    these controls are applied on top of the blended action.
+
+    Parameters
+    ----------
+    features : GaitFeatures or mapping
+        Uses ``arm_swing_{front,back}_{left,right}`` (GSV pixels), ``leg_phase_asymmetry_frames``
+        and ``gait_period_frames`` (side-video frames).
+    reference_arm_swing : float, optional
+        Swept area of one arm (front + back, GSV pixels) in the blended model, e.g.
+        ``result.reconstructed["arm_swing_front"] + result.reconstructed["arm_swing_back"]``
+        of :func:`motion_blend_rates`.  Then the scales also make up for arm swing the blend
+        could not reach.  Default: the person's own two-arm mean (pure asymmetry, scales
+        averaging 1).
+    enabled : bool, optional
+        False returns the identity controls (1, 1, 0).
+    arm_scale_range : (float, float), optional
+        Clamp of the arm scales.
+    leg_phase_offset_range_cycles : (float, float), optional
+        Clamp of the leg phase offset, in cycles.
+
+    Returns
+    -------
+    AsymmetryControls
+
+    Notes
+    -----
+    ``leg_phase_asymmetry_frames`` Δ is the left leg's DSP-to-DSP swing time minus the right
+    leg's.  The two half cycles add up to the period T, so they are ``T/2 + Δ/2`` and
+    ``T/2 − Δ/2``: the left heel strike comes ``Δ/2`` frames after the symmetric half cycle,
+    i.e. ``offset = Δ / (2 T)`` cycles.
+    """
+    if not enabled:
+        return AsymmetryControls(enabled=False, notes=("asymmetry transfer is switched off.",))
+    low, high = arm_scale_range
+    if not (0 < low <= 1 <= high):
+        raise FeaturesFileError(f"arm_scale_range must satisfy 0 < low <= 1 <= high, got {arm_scale_range!r}.",
+                                source="arm_scale_range")
+    phase_low, phase_high = leg_phase_offset_range_cycles
+    if not (-0.5 < phase_low <= 0 <= phase_high < 0.5):
+        raise FeaturesFileError("leg_phase_offset_range_cycles must lie in (-0.5, 0.5) and contain 0, "
+                                f"got {leg_phase_offset_range_cycles!r}.", source="leg_phase_offset_range_cycles")
+    notes = []
+
+    def num(key):
+        return _number_or_none(_get(features, key), what=f"feature {key!r}", source="measured features")
+
+    sides = {}
+    for side in ("left", "right"):
+        front, back = num(f"arm_swing_front_{side}"), num(f"arm_swing_back_{side}")
+        sides[side] = None if front is None or back is None else front + back
+    scale_left = scale_right = 1.0
+    if sides["left"] is None or sides["right"] is None:
+        notes.append("arm swing of one arm was not measured; both arms keep the blended swing.")
+    else:
+        reference = reference_arm_swing
+        if reference is not None:
+            reference = _finite_number(reference, what="reference_arm_swing", source="reference_arm_swing",
+                                       allow_missing=False)
+        if reference is None:
+            reference = 0.5 * (sides["left"] + sides["right"])
+        if not reference > 0:
+            notes.append("the reference arm swing is zero; both arms keep the blended swing.")
+        else:
+            raw = {side: sides[side] / reference for side in sides}
+            clamped = {side: min(high, max(low, value)) for side, value in raw.items()}
+            for side in sides:
+                if clamped[side] != raw[side]:
+                    notes.append(f"{side} arm swing scale {raw[side]:.3g} clamped to {clamped[side]:.3g}.")
+            scale_left, scale_right = clamped["left"], clamped["right"]
+
+    offset = 0.0
+    delta, period = num("leg_phase_asymmetry_frames"), num("gait_period_frames")
+    if delta is None or period is None or not period > 0:
+        notes.append("leg phase asymmetry or gait period was not measured; the legs stay symmetric.")
+    else:
+        raw_offset = delta / (2.0 * period)
+        offset = min(phase_high, max(phase_low, raw_offset))
+        if offset != raw_offset:
+            notes.append(f"leg phase offset {raw_offset:.3g} cycles clamped to {offset:.3g}.")
+    return AsymmetryControls(arm_swing_scale_left=float(scale_left), arm_swing_scale_right=float(scale_right),
+                             leg_phase_offset_cycles=float(offset), enabled=True, notes=tuple(notes))

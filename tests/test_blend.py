@@ -1,0 +1,434 @@
+"""Blend rates of the standard models (Eq. 16–18): cases checkable by hand, real cvxpy + HiGHS."""
+from __future__ import annotations
+
+import itertools
+import json
+import math
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import gait_core.blend as blend
+from gait_core.blend import (BODY_FEATURES, BODY_MODELS, MOTION_FEATURES, MOTION_MODELS, asymmetry_controls,
+                             body_blend_rates, motion_blend_rates, motion_feature_values, solve_blend_rates)
+from gait_core.errors import FeaturesFileError, GaitInputError
+from gait_core.features import GaitFeatures
+
+# Plausible standard bodies (metres): affinely independent, so every point of their
+# tetrahedron has exactly one blend.
+BODY = {
+    "tall_large": {"height_m": 1.85, "width_m": 0.44, "thickness_m": 0.30},
+    "tall_small": {"height_m": 1.83, "width_m": 0.34, "thickness_m": 0.22},
+    "short_large": {"height_m": 1.57, "width_m": 0.40, "thickness_m": 0.28},
+    "short_small": {"height_m": 1.55, "width_m": 0.31, "thickness_m": 0.20},
+}
+
+
+def _motion(step_m=0.68, front=(120.0, 120.0), back=(80.0, 80.0), slope_deg=5.0, curvature=0.05):
+    """A motion model entry as the asset builder measures it: raw GaitFeatures keys, 1.70 m body."""
+    return {"height_m": 1.70, "step_length_m": step_m,
+            "arm_swing_front_left": front[0], "arm_swing_front_right": front[1],
+            "arm_swing_back_left": back[0], "arm_swing_back_right": back[1],
+            "stoop_back_slope_deg": slope_deg, "stoop_back_curvature": curvature}
+
+
+MOTION = {
+    "average": _motion(),
+    "arm_swing_large": _motion(front=(200.0, 200.0), back=(140.0, 140.0)),
+    "arm_swing_small": _motion(front=(50.0, 50.0), back=(30.0, 30.0)),
+    "stoop_large": _motion(slope_deg=15.0, curvature=0.15),
+    "stoop_small": _motion(slope_deg=-1.0, curvature=0.0),
+    "stride_large": _motion(step_m=0.85),
+    "stride_small": _motion(step_m=0.52),
+}
+TABLE = {"schema": "gait-standard-models/1", "body": BODY, "motion": MOTION}
+
+
+def assert_valid(result, names):
+    """What every user of the rates relies on."""
+    assert list(result.rates) == list(names)
+    rates = np.array(list(result.rates.values()))
+    assert np.all(np.isfinite(rates))
+    assert np.all(rates >= 0.0) and np.all(rates <= 1.0)
+    assert math.fsum(rates) == pytest.approx(1.0, abs=1e-12)
+    assert math.isfinite(result.residual) and result.residual >= 0.0
+    text = json.dumps(result.to_dict(), allow_nan=False)  # strict JSON: no NaN / inf anywhere
+    assert json.loads(text)["rates"] == result.rates
+
+
+def person(**values) -> GaitFeatures:
+    return GaitFeatures(**values)
+
+
+# --------------------------------------------------------------------------- hand-checkable cases
+@pytest.mark.parametrize("name", BODY_MODELS)
+def test_body_equal_to_a_model_gives_that_model(name):
+    result = body_blend_rates(TABLE, person(**BODY[name]))
+    assert_valid(result, BODY_MODELS)
+    for other, rate in result.rates.items():
+        assert rate == pytest.approx(1.0 if other == name else 0.0, abs=1e-6)
+    assert result.residual < 1e-6 and result.outside_range == [] and result.warnings == []
+
+
+@pytest.mark.parametrize("name", MOTION_MODELS)
+def test_motion_equal_to_a_model_gives_that_model(name):
+    # 7 models, 5 features: the QP optimum is not unique; the LP (w_i = 0 for this model) picks it.
+    result = motion_blend_rates(TABLE, person(**MOTION[name]))
+    assert_valid(result, MOTION_MODELS)
+    for other, rate in result.rates.items():
+        assert rate == pytest.approx(1.0 if other == name else 0.0, abs=1e-6)
+    assert result.solver["rates_from"] == "lp"
+
+
+def test_midpoint_of_two_bodies_gives_half_and_half():
+    middle = {f: 0.5 * (BODY["tall_large"][f] + BODY["short_small"][f]) for f in BODY_FEATURES}
+    result = body_blend_rates(TABLE, person(**middle))
+    assert_valid(result, BODY_MODELS)
+    assert result.rates == pytest.approx({"tall_large": 0.5, "tall_small": 0.0, "short_large": 0.0,
+                                          "short_small": 0.5}, abs=1e-6)
+    assert result.reconstructed == pytest.approx(middle, abs=1e-9)
+
+
+def test_one_dimensional_midpoint():
+    result = solve_blend_rates({"a": {"x": 0.0}, "b": {"x": 1.0}, "c": {"x": 3.0}}, {"x": 0.5})
+    assert result.rates == pytest.approx({"a": 0.5, "b": 0.5, "c": 0.0}, abs=1e-6)
+
+
+def test_lp_prefers_nearby_models_among_equal_residual_solutions():
+    models = {"m0": {"x": 0.0}, "m1": {"x": 1.0}, "m2": {"x": 2.0}, "m3": {"x": 3.0}}
+    qp_only = solve_blend_rates(models, {"x": 1.5}, tie_break=False)
+    result = solve_blend_rates(models, {"x": 1.5})
+    # Both reach 1.5 exactly; the QP's (interior-point) answer also uses the far models,
+    # which is what makes the tie-break of Eq. 18 necessary.
+    assert qp_only.residual < 1e-6 and qp_only.rates["m0"] + qp_only.rates["m3"] > 0.1
+    assert result.residual < 1e-6
+    assert result.rates == pytest.approx({"m0": 0.0, "m1": 0.5, "m2": 0.5, "m3": 0.0}, abs=1e-6)
+
+
+def test_motion_between_average_and_long_stride_uses_only_those_two():
+    step = 0.5 * (MOTION["average"]["step_length_m"] + MOTION["stride_large"]["step_length_m"])
+    result = motion_blend_rates(TABLE, person(**{**MOTION["average"], "step_length_m": step}))
+    assert_valid(result, MOTION_MODELS)
+    expected = {name: 0.0 for name in MOTION_MODELS} | {"average": 0.5, "stride_large": 0.5}
+    assert result.rates == pytest.approx(expected, abs=1e-6)
+
+
+def test_point_outside_the_models_is_projected_and_reported():
+    result = body_blend_rates(TABLE, person(height_m=2.05, width_m=0.44, thickness_m=0.30))
+    assert_valid(result, BODY_MODELS)
+    assert result.outside_range == ["height_m"]
+    assert result.residual > 0.1
+    assert result.reconstructed["height_m"] == pytest.approx(1.85, abs=1e-6)  # clipped to the tallest
+    assert result.rates["tall_large"] == pytest.approx(1.0, abs=1e-6)
+    assert result.residual_per_feature["height_m"] == pytest.approx(1.85 - 2.05, abs=1e-6)
+    assert any("height_m" in w and "above" in w and "cannot" in w for w in result.warnings)
+
+
+def test_combination_outside_the_hull_but_inside_each_range_is_warned():
+    # Tall, narrow but thick: each value is within the models' range, the combination is not.
+    result = body_blend_rates(TABLE, person(height_m=1.85, width_m=0.31, thickness_m=0.30))
+    assert_valid(result, BODY_MODELS)
+    assert result.outside_range == []
+    assert result.residual > blend._LARGE_RESIDUAL
+    assert any("outside what the standard models can blend" in w for w in result.warnings)
+    # The projection is the best blend: no single model fits better.
+    for name in BODY_MODELS:
+        single = np.linalg.norm([(BODY[name][f] - result.measured[f]) / result.scales[f] for f in BODY_FEATURES])
+        assert result.residual <= single + 1e-9
+
+
+def test_rates_do_not_depend_on_units():
+    measured = {"height_m": 1.70, "width_m": 0.36, "thickness_m": 0.24}
+    metres = body_blend_rates(TABLE, person(**measured))
+    in_cm = {name: {**entry, "height_m": entry["height_m"] * 100} for name, entry in BODY.items()}
+    centimetres = solve_blend_rates(in_cm, {**measured, "height_m": 170.0}, feature_names=BODY_FEATURES)
+    assert centimetres.rates == pytest.approx(metres.rates, abs=1e-6)
+    assert centimetres.residual == pytest.approx(metres.residual, abs=1e-9)
+    assert centimetres.reconstructed["height_m"] == pytest.approx(100 * metres.reconstructed["height_m"])
+
+
+def test_rates_do_not_depend_on_units_when_models_agree_on_a_feature():
+    # The models share a value of "y", so the scale comes from its magnitude, which scales too.
+    models = {"a": {"x": 0.0, "y": 2.0}, "b": {"x": 1.0, "y": 2.0}, "c": {"x": 3.0, "y": 2.0}}
+    base = solve_blend_rates(models, {"x": 1.4, "y": 2.5})
+    scaled = solve_blend_rates({k: {"x": e["x"], "y": 100 * e["y"]} for k, e in models.items()},
+                               {"x": 1.4, "y": 250.0})
+    assert scaled.rates == pytest.approx(base.rates, abs=1e-6)
+    assert base.rates == pytest.approx({"a": 0.0, "b": 0.8, "c": 0.2}, abs=1e-6)
+
+
+@pytest.mark.parametrize("missing", [None, float("nan")])
+def test_missing_feature_drops_out(missing):
+    measured = {"height_m": 1.62, "width_m": missing, "thickness_m": 0.25}
+    result = solve_blend_rates(BODY, measured)
+    assert_valid(result, BODY_MODELS)
+    assert result.features_used == ["height_m", "thickness_m"]
+    assert result.features_dropped == ["width_m"]
+    assert "width_m" not in result.reconstructed
+    assert any("width_m was not measured" in w for w in result.warnings)
+    without = solve_blend_rates(BODY, measured, feature_names=["height_m", "thickness_m"])
+    assert result.rates == pytest.approx(without.rates, abs=1e-9)
+
+
+def test_person_with_missing_stoop_still_gets_a_motion_blend():
+    # Arm swing 20 % of the way from the average (120, 80) to the small swing (50, 30) model.
+    result = motion_blend_rates(TABLE, person(height_m=1.70, step_length_m=0.60, arm_swing_front_left=100.0,
+                                              arm_swing_front_right=112.0, arm_swing_back_left=68.0,
+                                              arm_swing_back_right=72.0))
+    assert_valid(result, MOTION_MODELS)
+    assert result.features_dropped == ["stoop_back_slope_deg", "stoop_back_curvature"]
+    assert result.residual < 1e-6
+    assert result.reconstructed["arm_swing_front"] == pytest.approx(106.0, abs=1e-6)
+    assert result.reconstructed["arm_swing_back"] == pytest.approx(70.0, abs=1e-6)
+    assert result.reconstructed["step_length_per_height"] == pytest.approx(0.60 / 1.70, abs=1e-6)
+
+
+def test_step_length_transfers_across_body_heights():
+    # A 10 % shorter person taking 10 % shorter steps walks like the average model.
+    short = {**MOTION["average"], "height_m": 1.53, "step_length_m": 0.9 * 0.68}
+    result = motion_blend_rates(TABLE, person(**short))
+    assert result.rates["average"] == pytest.approx(1.0, abs=1e-6)
+    # ... and a person without a height measurement has no usable step length.
+    no_height = motion_feature_values({**short, "height_m": None})
+    assert no_height["step_length_per_height"] is None
+
+
+def test_motion_table_may_hold_the_blended_features_directly():
+    direct = {name: motion_feature_values(entry) for name, entry in MOTION.items()}
+    walker = person(height_m=1.80, step_length_m=0.75, arm_swing_front_left=150.0, arm_swing_front_right=130.0,
+                    arm_swing_back_left=90.0, arm_swing_back_right=100.0, stoop_back_slope_deg=8.0,
+                    stoop_back_curvature=0.07)
+    raw = motion_blend_rates(TABLE, walker)
+    derived = motion_blend_rates({"motion": direct}, walker)
+    assert derived.rates == pytest.approx(raw.rates, abs=1e-9)
+    assert direct["average"]["step_length_per_height"] == pytest.approx(0.68 / 1.70)
+
+
+def test_pair_form_with_columns_as_models():
+    V = np.array([[0.0, 1.0, 2.0, 3.0]])  # (n_features, n_models) as in Eq. 16
+    result = solve_blend_rates((["m0", "m1", "m2", "m3"], V), {"x": 2.25}, feature_names=["x"])
+    assert result.rates == pytest.approx({"m0": 0.0, "m1": 0.0, "m2": 0.75, "m3": 0.25}, abs=1e-6)
+
+
+def test_single_model_gets_everything():
+    result = solve_blend_rates({"only": {"x": 1.0, "y": 2.0}}, {"x": 5.0, "y": 2.0})
+    assert result.rates == {"only": 1.0}
+    assert result.outside_range == ["x"]
+
+
+# --------------------------------------------------------------------------- solver plumbing
+def test_compiled_problem_is_reused_and_solves_are_fast():
+    measured = [{"height_m": h, "width_m": w, "thickness_m": t}
+                for h, w, t in zip(np.linspace(1.55, 1.85, 20), np.linspace(0.31, 0.44, 20),
+                                   np.linspace(0.20, 0.30, 20))]
+    solve_blend_rates(BODY, measured[0])  # warm-up: compiles the (4 models, 3 features) problem
+    compiled = blend._compiled_qp(4, 3)
+    times = [solve_blend_rates(BODY, m).solver["solve_time_s"] for m in measured]
+    assert blend._compiled_qp(4, 3) is compiled
+    # ~3 ms here; a generous bound so a busy machine does not fail it, far below a recompile per person.
+    assert float(np.median(times)) < 0.1
+
+
+def test_osqp_fallback_gives_the_same_rates(monkeypatch):
+    measured = {"height_m": 1.70, "width_m": 0.36, "thickness_m": 0.24}
+    reference = solve_blend_rates(BODY, measured)
+    monkeypatch.setattr(blend, "QP_SOLVERS", ("OSQP",))
+    result = solve_blend_rates(BODY, measured)
+    assert result.solver["qp"] == "OSQP"
+    assert result.rates == pytest.approx(reference.rates, abs=1e-5)
+
+
+def test_all_qp_solvers_failing_falls_back_to_nearest_model(monkeypatch):
+    monkeypatch.setattr(blend, "QP_SOLVERS", ("NOT_INSTALLED",))
+    result = solve_blend_rates(BODY, {"height_m": 1.84, "width_m": 0.43, "thickness_m": 0.29})
+    assert_valid(result, BODY_MODELS)
+    assert result.rates["tall_large"] == 1.0
+    assert any("solver failed" in w for w in result.warnings)
+
+
+def test_failed_lp_falls_back_to_qp_rates(monkeypatch):
+    # A negative band makes Eq. 18 infeasible: the QP rates must come back, with a warning.
+    monkeypatch.setattr(blend, "LP_BAND", -1.0)
+    models = {"m0": {"x": 0.0}, "m1": {"x": 1.0}, "m2": {"x": 2.0}, "m3": {"x": 3.0}}
+    result = solve_blend_rates(models, {"x": 1.5})
+    assert_valid(result, list(models))
+    assert result.solver["rates_from"] == "qp" and result.residual < 1e-6
+    assert any("tie-break" in w for w in result.warnings)
+
+
+def test_parallel_solves_match_serial_ones():
+    measured = [{"height_m": 1.55 + 0.015 * k, "width_m": 0.44 - 0.006 * k, "thickness_m": 0.25}
+                for k in range(16)]
+    serial = [solve_blend_rates(BODY, m).rates for m in measured]
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        parallel = [r.rates for r in pool.map(lambda m: solve_blend_rates(BODY, m), measured)]
+    for a, b in zip(serial, parallel):
+        assert a == pytest.approx(b, abs=1e-7)
+
+
+# --------------------------------------------------------------------------- bad input
+def test_nothing_measured_is_an_error():
+    with pytest.raises(FeaturesFileError, match="none of the features"):
+        body_blend_rates(TABLE, person())
+
+
+@pytest.mark.parametrize("table, match", [
+    ({"body": {k: v for k, v in BODY.items() if k != "short_small"}}, "'short_small' is missing"),
+    ({"body": {**BODY, "giant": BODY["tall_large"]}}, "unknown body model 'giant'"),
+    ({"body": {**BODY, "tall_small": {"height_m": 1.83, "width_m": 0.34}}}, "no value for 'thickness_m'"),
+    ({"body": {**BODY, "tall_small": {**BODY["tall_small"], "width_m": float("inf")}}}, "must be finite"),
+    ({"body": {**BODY, "tall_small": {**BODY["tall_small"], "width_m": float("nan")}}}, "no value for 'width_m'"),
+    ({"body": {**BODY, "tall_small": {**BODY["tall_small"], "width_m": "wide"}}}, "must be a number"),
+    ({"motion": MOTION}, "has no 'body' object"),
+    ([], "expected a JSON object"),
+])
+def test_bad_model_table_is_an_error(table, match):
+    with pytest.raises(FeaturesFileError, match=match) as info:
+        body_blend_rates(table, person(height_m=1.7, width_m=0.35, thickness_m=0.25))
+    assert str(info.value).startswith("standard_models.json: ")
+
+
+def test_motion_table_with_a_missing_feature_is_an_error():
+    broken = {**MOTION, "stoop_small": {k: v for k, v in MOTION["stoop_small"].items()
+                                        if k != "stoop_back_curvature"}}
+    with pytest.raises(FeaturesFileError, match="'stoop_small' has no value for 'stoop_back_curvature'"):
+        motion_blend_rates({"motion": broken}, person(**MOTION["average"]))
+
+
+@pytest.mark.parametrize("value, match", [(float("inf"), "must be finite"), ("tall", "must be a number"),
+                                          (True, "must be a number")])
+def test_bad_measurement_is_an_error(value, match):
+    with pytest.raises(GaitInputError, match=match):
+        solve_blend_rates(BODY, {"height_m": value, "width_m": 0.35, "thickness_m": 0.25})
+
+
+def test_pair_form_with_wrong_shape_is_an_error():
+    with pytest.raises(FeaturesFileError, match=r"expected \(n_features, n_models\) = \(1, 3\)"):
+        solve_blend_rates((["a", "b", "c"], np.zeros((3, 1))), {"x": 1.0}, feature_names=["x"])
+
+
+def test_bad_scale_is_an_error():
+    with pytest.raises(FeaturesFileError, match="must be positive"):
+        solve_blend_rates(BODY, {"height_m": 1.7}, scales={"height_m": 0.0})
+
+
+# --------------------------------------------------------------------------- asymmetry
+def test_symmetric_walker_gets_identity_controls():
+    controls = asymmetry_controls(person(arm_swing_front_left=120.0, arm_swing_front_right=120.0,
+                                         arm_swing_back_left=80.0, arm_swing_back_right=80.0,
+                                         leg_phase_asymmetry_frames=0.0, gait_period_frames=32.0))
+    assert (controls.arm_swing_scale_left, controls.arm_swing_scale_right,
+            controls.leg_phase_offset_cycles) == (1.0, 1.0, 0.0)
+    assert controls.notes == ()
+
+
+def test_asymmetric_walker_gets_per_side_scales_and_phase_offset():
+    walker = person(arm_swing_front_left=150.0, arm_swing_back_left=90.0,    # left arm sweeps 240 px
+                    arm_swing_front_right=90.0, arm_swing_back_right=50.0,   # right arm sweeps 140 px
+                    leg_phase_asymmetry_frames=2.0, gait_period_frames=32.0)
+    controls = asymmetry_controls(walker)
+    assert controls.arm_swing_scale_left == pytest.approx(240 / 190)
+    assert controls.arm_swing_scale_right == pytest.approx(140 / 190)
+    # Half cycles of 17 and 15 frames: the left heel strikes 1 frame (1/32 cycle) late.
+    assert controls.leg_phase_offset_cycles == pytest.approx(1 / 32)
+    relative = asymmetry_controls(walker, reference_arm_swing=200.0)
+    assert relative.arm_swing_scale_left == pytest.approx(1.2)
+    assert relative.arm_swing_scale_right == pytest.approx(0.7)
+    json.dumps(controls.to_dict(), allow_nan=False)
+
+
+def test_asymmetry_is_clamped_and_can_be_switched_off():
+    limp = person(arm_swing_front_left=200.0, arm_swing_back_left=100.0, arm_swing_front_right=5.0,
+                  arm_swing_back_right=0.0, leg_phase_asymmetry_frames=20.0, gait_period_frames=32.0)
+    controls = asymmetry_controls(limp)
+    assert controls.arm_swing_scale_right == 0.5 and controls.leg_phase_offset_cycles == 0.1
+    assert len(controls.notes) == 2
+    off = asymmetry_controls(limp, enabled=False)
+    assert (off.arm_swing_scale_left, off.arm_swing_scale_right, off.leg_phase_offset_cycles,
+            off.enabled) == (1.0, 1.0, 0.0, False)
+
+
+def test_unmeasured_asymmetry_gives_identity_with_notes():
+    controls = asymmetry_controls(person(arm_swing_front_left=120.0, gait_period_frames=32.0))
+    assert (controls.arm_swing_scale_left, controls.arm_swing_scale_right,
+            controls.leg_phase_offset_cycles) == (1.0, 1.0, 0.0)
+    assert len(controls.notes) == 2
+
+
+# --------------------------------------------------------------------------- property
+@st.composite
+def tables(draw):
+    n_models = draw(st.integers(1, 7))
+    n_features = draw(st.integers(1, 4))
+    value = st.floats(-5.0, 5.0, allow_nan=False, allow_infinity=False)
+    matrix = np.array(draw(st.lists(st.lists(value, min_size=n_models, max_size=n_models),
+                                    min_size=n_features, max_size=n_features)))
+    if n_models > 1 and draw(st.booleans()):
+        matrix[:, -1] = matrix[:, 0]  # duplicate models happen (e.g. a copy-pasted table row)
+    measured = draw(st.lists(st.one_of(st.none(), st.floats(-10.0, 10.0, allow_nan=False)),
+                             min_size=n_features, max_size=n_features).filter(
+                                 lambda v: any(x is not None for x in v)))
+    return matrix, measured
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(tables())
+def test_random_tables_give_valid_best_rates(case):
+    matrix, measured_list = case
+    names = [f"model{i}" for i in range(matrix.shape[1])]
+    features = [f"f{j}" for j in range(matrix.shape[0])]
+    result = solve_blend_rates((names, matrix), dict(zip(features, measured_list)), feature_names=features)
+    assert_valid(result, names)
+    rows = [features.index(f) for f in result.features_used]
+    scales = np.array([result.scales[f] for f in result.features_used])
+    centre = matrix[rows].mean(axis=1)
+    z_matrix = (matrix[rows] - centre[:, None]) / scales[:, None]
+    z_values = (np.array([result.measured[f] for f in result.features_used]) - centre) / scales
+    alpha = np.array(list(result.rates.values()))
+    assert result.residual == pytest.approx(np.linalg.norm(z_matrix @ alpha - z_values), abs=1e-9)
+    for i in range(len(names)):  # no single model fits better than the blend
+        single = np.linalg.norm(z_matrix[:, i] - z_values)
+        # relative slack: a measurement 1e6 model spreads away is solved to ~1e-12 relative
+        assert result.residual <= single + 1e-6 * max(1.0, single)
+
+
+def _cheapest_exact_blend(z_matrix, z_values, weights):
+    """Brute force of Eq. 18 for a reachable measurement: the LP optimum is a basic solution,
+    i.e. an exact blend of at most m + 1 affinely independent models; try every such subset."""
+    n_features, n_models = z_matrix.shape
+    best = math.inf
+    for size in range(1, min(n_models, n_features + 1) + 1):
+        for subset in itertools.combinations(range(n_models), size):
+            system = np.vstack([z_matrix[:, subset], np.ones((1, size))])
+            rhs = np.concatenate([z_values, [1.0]])
+            alpha, *_ = np.linalg.lstsq(system, rhs, rcond=None)
+            if np.max(np.abs(system @ alpha - rhs)) < 1e-9 and np.all(alpha >= -1e-12):
+                best = min(best, float(weights[list(subset)] @ alpha))
+    return best
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_motion_rates_are_the_cheapest_exact_blend(seed):
+    direct = {name: motion_feature_values(entry) for name, entry in MOTION.items()}
+    matrix = np.array([[direct[name][f] for name in MOTION_MODELS] for f in MOTION_FEATURES])  # (5, 7)
+    mix = np.random.default_rng(seed).dirichlet(np.ones(len(MOTION_MODELS)))  # uses all 7 models
+    measured = dict(zip(MOTION_FEATURES, matrix @ mix))
+    result = solve_blend_rates(direct, measured, feature_names=MOTION_FEATURES)
+    assert_valid(result, MOTION_MODELS)
+    assert result.residual < 1e-6
+    scales = np.array([result.scales[f] for f in MOTION_FEATURES])
+    centre = matrix.mean(axis=1)
+    z_matrix = (matrix - centre[:, None]) / scales[:, None]
+    z_values = (matrix @ mix - centre) / scales
+    weights = np.linalg.norm(z_matrix - z_values[:, None], axis=0)
+    cost = weights @ np.array(list(result.rates.values()))
+    assert cost == pytest.approx(_cheapest_exact_blend(z_matrix, z_values, weights), abs=1e-6)
+    assert cost < weights @ mix - 1e-3  # and cheaper than the 7-model mix that produced it
+
+
+def test_duplicate_model_names_are_an_error():
+    with pytest.raises(FeaturesFileError, match="'a' appears twice"):
+        solve_blend_rates((["a", "a"], np.zeros((1, 2))), {"x": 1.0}, feature_names=["x"])
