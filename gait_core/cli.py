@@ -111,7 +111,7 @@ def _probe_width(path):
 
 
 def run_measure(args) -> int:
-    from .measure import measure_walk
+    from .pipeline import measure_walk
     from .sheet import save_sheet
 
     if args.side is None and args.front is None:

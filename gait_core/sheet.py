@@ -312,7 +312,7 @@ def render_sheet(measurement) -> np.ndarray:
 
     Parameters
     ----------
-    measurement : gait_core.measure.Measurement
+    measurement : gait_core.pipeline.Measurement
 
     Returns
     -------

@@ -24,7 +24,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     sys.path.insert(0, str(ROOT))
     from gait_core import CameraSetup, GaitInputError
-    from gait_core.measure import measure_walk
+    from gait_core.pipeline import measure_walk
     from gait_core.sheet import save_sheet
 
     args.out.mkdir(parents=True, exist_ok=True)

@@ -6,9 +6,13 @@ measurement sheet and the benchmarks use.
 """
 from __future__ import annotations
 
+import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Callable
+
+import numpy as np
 
 from .analysis import FrontAnalysis, SideAnalysis, analyse_front, analyse_side
 from .camera import CameraSetup, ViewCamera
@@ -65,6 +69,10 @@ class Measurement:
         ]
         lines += [f"warning: {w}" for w in f.warnings]
         return "\n".join(lines)
+
+
+def _has_no_own_fps(source) -> bool:
+    return isinstance(source, np.ndarray) or (isinstance(source, (str, os.PathLike)) and Path(source).is_dir())
 
 
 def _segmentation_options(key, key_tolerance, background):
@@ -143,7 +151,11 @@ def measure_walk(side=None, front=None, *, camera: CameraSetup | None = None, si
 
     def volume_for(view: str, source, background, view_camera: ViewCamera | None) -> SilhouetteVolume:
         started = time.perf_counter()
-        view_fps = fps if fps is not None else (view_camera.fps if view_camera else None)
+        view_fps = fps
+        if view_fps is None and view_camera is not None and _has_no_own_fps(source):
+            # Frame folders and arrays carry no frame rate: take the camera's.  A video's own
+            # rate is never overridden by camera.json (only by an explicit fps).
+            view_fps = view_camera.fps
         volume = build_silhouette_volume(
             source, fps=view_fps, progress=stage_progress(view, f"{view} silhouettes"), cancel=cancel,
             **_segmentation_options(key, key_tolerance, background))
@@ -167,7 +179,9 @@ def measure_walk(side=None, front=None, *, camera: CameraSetup | None = None, si
 
     if side_volume is not None:
         started = time.perf_counter()
-        side_camera = camera.side.with_image_size(side_volume.image_width_px, side_volume.image_height_px)
+        # The volume's frame rate is the truth (the video's own, or the caller's explicit fps).
+        side_camera = replace(camera.side.with_image_size(side_volume.image_width_px, side_volume.image_height_px),
+                              fps=side_volume.fps)
         side_result = analyse_side(side_volume, side_camera)
         timings["side_analysis"] = time.perf_counter() - started
         warnings += list(side_result.warnings)
@@ -175,8 +189,7 @@ def measure_walk(side=None, front=None, *, camera: CameraSetup | None = None, si
         started = time.perf_counter()
         height_m = side_result.height_m if side_result else None
         period = side_result.gait_period_frames if side_result else None
-        front_result = analyse_front(front_volume, height_m=height_m, period_frames=period,
-                                     fps=fps if fps is not None else (camera.front.fps if camera.front else None))
+        front_result = analyse_front(front_volume, height_m=height_m, period_frames=period, fps=fps)
         timings["front_analysis"] = time.perf_counter() - started
         warnings += list(front_result.warnings)
 
