@@ -1,0 +1,56 @@
+"""Gait Character: measure a walk from side and front videos and build a character that walks like it.
+
+Blender extension (``blender_manifest.toml``); from the repository it is the package ``addon``
+(``import addon; addon.register()`` with the repository root on ``sys.path``).
+
+Registering defines the ``scene.gait_character`` settings, the ``gait_character.*`` operators
+and the sidebar panels (3D View > N > Gait).  It imports no numerical package: OpenCV, SciPy
+and cvxpy (and the gait_core stages using them) load on first use; the time ``register()``
+took is kept in :data:`LAST_REGISTER_SECONDS`.
+"""
+import time
+
+from . import _registry, operators, panels, properties
+
+__all__ = ["register", "unregister", "CLASSES", "LAST_REGISTER_SECONDS"]
+
+CLASSES = (*properties.CLASSES, *operators.CLASSES, *panels.CLASSES)
+
+_classes = _registry.ClassRegistry(CLASSES)
+
+LAST_REGISTER_SECONDS: float | None = None
+
+
+def _cancel_jobs_on_load(*_args) -> None:
+    # A measurement of a scene that is about to disappear (File > Open / New) is pointless.
+    from .services import jobs
+
+    jobs.cancel_all(timeout_s=2.0)
+
+
+def _handler_list():
+    import bpy
+
+    return bpy.app.handlers.load_pre
+
+
+def register() -> None:
+    global LAST_REGISTER_SECONDS
+    start = time.perf_counter()
+    _classes.register()
+    properties.register()
+    handlers = _handler_list()
+    if _cancel_jobs_on_load not in handlers:
+        handlers.append(_cancel_jobs_on_load)
+    LAST_REGISTER_SECONDS = time.perf_counter() - start
+
+
+def unregister() -> None:
+    from .services import jobs
+
+    jobs.cancel_all(timeout_s=5.0)
+    handlers = _handler_list()
+    while _cancel_jobs_on_load in handlers:
+        handlers.remove(_cancel_jobs_on_load)
+    properties.unregister()
+    _classes.unregister()

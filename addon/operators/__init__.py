@@ -1,0 +1,6 @@
+"""Operators (``gait_character.*``), one per user action; the logic is in ``..services``."""
+from . import character, measure, output, results
+
+__all__ = ["CLASSES"]
+
+CLASSES = (*measure.CLASSES, *results.CLASSES, *character.CLASSES, *output.CLASSES)

@@ -1,0 +1,60 @@
+"""``gait_character.preview_render`` and ``gait_character.export``."""
+from bpy.props import EnumProperty
+from bpy.types import Operator
+
+from ._common import call_service
+
+__all__ = ["GAIT_CHARACTER_OT_preview_render", "GAIT_CHARACTER_OT_export", "CLASSES", "EXPORT_FORMATS"]
+
+EXPORT_FORMATS = [
+    ('GLB', "glTF Binary (.glb)", "One .glb file with mesh, armature and walk animation"),
+    ('GLTF', "glTF Separate (.gltf)", "A .gltf file with its .bin next to it"),
+    ('FBX', "FBX (.fbx)", "Autodesk FBX with the armature and the baked walk"),
+]
+
+
+class GAIT_CHARACTER_OT_preview_render(Operator):
+    """Render the current frame with Workbench into the output folder (never overwrites unless asked)"""
+
+    bl_idname = "gait_character.preview_render"
+    bl_label = "Preview Render"
+    bl_options = {'REGISTER'}
+
+    def execute(self, context):
+        from ..services import render
+
+        settings = context.scene.gait_character
+        ok, path = call_service(self, render.preview_render, context.scene, width_px=settings.preview_width_px,
+                                height_px=settings.preview_height_px, overwrite=settings.overwrite)
+        if not ok:
+            return {'CANCELLED'}
+        self.report({'INFO'}, f"Wrote {path}")
+        return {'FINISHED'}
+
+
+class GAIT_CHARACTER_OT_export(Operator):
+    """Export the character (or the selected objects) as glTF or FBX into the output folder"""
+
+    bl_idname = "gait_character.export"
+    bl_label = "Export Character"
+    bl_options = {'REGISTER'}
+
+    format: EnumProperty(name="Format", items=EXPORT_FORMATS, default='GLB')
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None and context.mode == 'OBJECT'
+
+    def execute(self, context):
+        from ..services import export
+
+        settings = context.scene.gait_character
+        ok, path = call_service(self, export.export_character, context, fmt=self.format,
+                                overwrite=settings.overwrite)
+        if not ok:
+            return {'CANCELLED'}
+        self.report({'INFO'}, f"Wrote {path}")
+        return {'FINISHED'}
+
+
+CLASSES = (GAIT_CHARACTER_OT_preview_render, GAIT_CHARACTER_OT_export)

@@ -1,0 +1,134 @@
+"""``scene.gait_character``: the add-on's inputs, results and blend rates, saved with the .blend.
+
+Defaults are the virtual studio's (team conventions): side camera 3.5 m from the walking line,
+focal length 560 px, front camera 3–7 m from the walker (5 m mid-section), fps 0 = take the
+frame rate from the video.
+"""
+# No ``from __future__ import annotations`` here: Blender reads the property annotations
+# as objects, not strings.
+import bpy
+from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty,
+                       PointerProperty, StringProperty)
+from bpy.types import PropertyGroup
+
+__all__ = ["BODY_MODELS", "MOTION_MODELS", "GaitCharacterSettings", "CLASSES", "register", "unregister",
+           "body_rate_property", "motion_rate_property"]
+
+# Team conventions: shape keys of the 4 body models, actions ``gait.<model>`` of the 7 motions.
+BODY_MODELS = ("tall_large", "tall_small", "short_large", "short_small")
+MOTION_MODELS = ("average", "arm_swing_large", "arm_swing_small", "stoop_large", "stoop_small",
+                 "stride_large", "stride_small")
+
+
+def body_rate_property(model: str) -> str:
+    return f"body_{model}"
+
+
+def motion_rate_property(model: str) -> str:
+    return f"motion_{model}"
+
+
+def _label(model: str) -> str:
+    first, _, second = model.rpartition("_")
+    return f"{first.replace('_', ' ').capitalize()}, {second}" if first else model.capitalize()
+
+
+def _rates_changed(self, context):
+    # Runs on every slider drag: cheap, and it never raises into Blender's UI code.
+    from .services import character
+
+    character.on_rates_changed(self.id_data)
+
+
+def _rate(model: str, *, kind: str, default: float):
+    return FloatProperty(
+        name=_label(model),
+        description=f"Blend rate of the {model!r} {kind} standard model (rates of one kind sum to 1)",
+        default=default, min=0.0, max=1.0, soft_min=0.0, soft_max=1.0, subtype='FACTOR',
+        update=_rates_changed)
+
+
+_KEY_MODES = [
+    ('AUTO', "Auto", "Chroma key when the frames are dominated by green, else background subtraction"),
+    ('GREEN', "Green screen", "Key out a green backdrop"),
+    ('BLUE', "Blue screen", "Key out a blue backdrop"),
+    ('NONE', "Background clip", "Subtract the empty-scene background clip (no chroma key)"),
+    ('CUSTOM', "Custom colour", "Key out the colour below"),
+]
+
+class GaitCharacterSettings(PropertyGroup):
+    """Per-scene settings and results of Gait Character."""
+
+    # ------------------------------------------------------------- inputs
+    side_video: StringProperty(name="Side video", subtype='FILE_PATH',
+                               description="Side-view walk video (mp4/avi/mov) or a folder of frames")
+    front_video: StringProperty(name="Front video", subtype='FILE_PATH',
+                                description="Front-view walk video (walker approaching the camera); optional")
+    side_background: StringProperty(name="Side background", subtype='FILE_PATH',
+                                     description="Empty-scene clip or image of the side camera (optional)")
+    front_background: StringProperty(name="Front background", subtype='FILE_PATH',
+                                      description="Empty-scene clip or image of the front camera (optional)")
+    key_mode: EnumProperty(name="Segmentation", items=_KEY_MODES, default='AUTO',
+                           description="How the walker is separated from the background")
+    key_colour: FloatVectorProperty(name="Key colour", subtype='COLOR_GAMMA', size=3, min=0.0, max=1.0,
+                                    default=(0.0, 0.7, 0.25), description="Backdrop colour to key out")
+    key_tolerance: FloatProperty(name="Key tolerance", default=0.0, min=0.0, soft_max=100.0,
+                                 description="Chroma-key tolerance; 0 = gait_core's default")
+    camera_file: StringProperty(name="Camera file", subtype='FILE_PATH',
+                                description="camera.json written by the virtual studio; overrides the numbers below")
+    side_distance_m: FloatProperty(name="Side distance", default=3.5, min=0.3, max=100.0, subtype='DISTANCE',
+                                   unit='LENGTH', description="Side camera to the walking line, metres")
+    front_distance_m: FloatProperty(name="Front distance", default=5.0, min=0.3, max=100.0, subtype='DISTANCE',
+                                    unit='LENGTH',
+                                    description="Front camera to the middle of the capture section, metres "
+                                                "(informational)")
+    focal_px: FloatProperty(name="Focal length (px)", default=560.0, min=20.0, max=50000.0,
+                            description="Focal length in pixels (both cameras)")
+    fps: FloatProperty(name="FPS", default=0.0, min=0.0, max=1000.0,
+                       description="Frame rate; 0 = use the video's own (needed for folders of frames)")
+
+    # ------------------------------------------------------------- measure / results
+    progress: FloatProperty(name="Progress", default=0.0, min=0.0, max=1.0, subtype='FACTOR',
+                            description="Progress of the running measurement")
+    status: StringProperty(name="Status", default="", description="What the last measurement did")
+    features_json: StringProperty(name="Features JSON", default="", options={'HIDDEN'},
+                                  description="The measured features (gait-features/1)")
+    features_path: StringProperty(name="Features file", subtype='FILE_PATH', default="")
+    sheet_path: StringProperty(name="Measurement sheet", subtype='FILE_PATH', default="")
+    sheet_image: PointerProperty(name="Sheet image", type=bpy.types.Image)
+    blend_json: StringProperty(name="Blend result JSON", default="", options={'HIDDEN'})
+
+    # ------------------------------------------------------------- blend rates
+    __annotations__.update({body_rate_property(m): _rate(m, kind="body", default=1.0 / len(BODY_MODELS))
+                            for m in BODY_MODELS})
+    __annotations__.update({motion_rate_property(m): _rate(m, kind="motion", default=1.0 if m == "average" else 0.0)
+                            for m in MOTION_MODELS})
+
+    # ------------------------------------------------------------- character
+    cycles: IntProperty(name="Gait cycles", default=4, min=1, max=200,
+                        description="Number of gait cycles (two steps each) in the walk animation")
+    asymmetry: BoolProperty(name="Asymmetry", default=True,
+                            description="Apply the measured left/right arm-swing and leg-phase asymmetry")
+
+    # ------------------------------------------------------------- output
+    output_dir: StringProperty(name="Output folder", subtype='DIR_PATH', default="",
+                               description="Where features, sheets, renders and exports go; empty = "
+                                           "'gait_output' next to the .blend (or the add-on's user folder)")
+    output_name: StringProperty(name="Name", default="",
+                                description="File-name stem of the outputs; empty = the video's name")
+    overwrite: BoolProperty(name="Overwrite", default=False,
+                            description="Replace existing output files (otherwise they are never overwritten)")
+    preview_width_px: IntProperty(name="Width", default=640, min=16, max=8192, subtype='PIXEL')
+    preview_height_px: IntProperty(name="Height", default=480, min=16, max=8192, subtype='PIXEL')
+
+
+CLASSES = (GaitCharacterSettings,)
+
+
+def register() -> None:
+    bpy.types.Scene.gait_character = PointerProperty(type=GaitCharacterSettings)
+
+
+def unregister() -> None:
+    if hasattr(bpy.types.Scene, "gait_character"):
+        del bpy.types.Scene.gait_character

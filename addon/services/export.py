@@ -1,0 +1,101 @@
+"""Exporting the character (mesh, armature, walk) to glTF or FBX with Blender's exporters.
+
+Exports the character's objects (see :func:`character.find_character`), or the selected
+objects when there is no character.  Single-file formats are written to a temporary name in
+the output folder and renamed, so an interrupted export never leaves a half file under the
+final name; nothing existing is replaced unless *Overwrite* is ticked.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+from pathlib import Path
+
+from . import character, core, paths
+
+__all__ = ["FORMATS", "export_path", "export_character"]
+
+# format: (extension, exporter, keyword arguments)
+FORMATS = {
+    'GLB': (".glb", "gltf", {"export_format": 'GLB', "export_animations": True, "export_yup": True}),
+    'GLTF': (".gltf", "gltf", {"export_format": 'GLTF_SEPARATE', "export_animations": True, "export_yup": True}),
+    'FBX': (".fbx", "fbx", {"bake_anim": True, "add_leaf_bones": False, "axis_forward": '-Z', "axis_up": 'Y'}),
+}
+
+
+def export_path(scene, fmt: str) -> Path:
+    from .render import bpy_path_stem
+
+    settings = scene.gait_character
+    stem = paths.safe_stem(settings.output_name or bpy_path_stem(scene))
+    return paths.output_dir(settings) / f"{stem}{FORMATS[fmt][0]}"
+
+
+@contextlib.contextmanager
+def _selected_only(context, objects):
+    view_layer = context.view_layer
+    previous = [obj for obj in view_layer.objects if obj.select_get(view_layer=view_layer)]
+    previous_active = view_layer.objects.active
+    for obj in previous:
+        obj.select_set(False, view_layer=view_layer)
+    for obj in objects:
+        obj.select_set(True, view_layer=view_layer)
+    view_layer.objects.active = objects[0]
+    try:
+        yield
+    finally:
+        for obj in objects:
+            with contextlib.suppress(ReferenceError, RuntimeError):
+                obj.select_set(False, view_layer=view_layer)
+        for obj in previous:
+            with contextlib.suppress(ReferenceError, RuntimeError):
+                obj.select_set(True, view_layer=view_layer)
+        view_layer.objects.active = previous_active
+
+
+def export_character(context, *, fmt: str, path: Path | None = None, overwrite: bool = False) -> Path:
+    """Export the character (or the selection) to ``path``; returns the written file.
+
+    Parameters
+    ----------
+    context : bpy.types.Context
+    fmt : {'GLB', 'GLTF', 'FBX'}
+    path : Path, optional
+        Default ``<output>/<name>.<ext>``.
+    overwrite : bool, optional
+    """
+    import bpy
+
+    errors = core.gait_core().errors
+    if fmt not in FORMATS:
+        raise errors.GaitInputError(f"unknown export format {fmt!r}.", source="Output",
+                                    hint=f"Use one of {', '.join(FORMATS)}.")
+    extension, exporter, options = FORMATS[fmt]
+    target = paths.check_writable(Path(path) if path else export_path(context.scene, fmt), overwrite=overwrite)
+    if fmt == 'GLTF':
+        paths.check_writable(target.with_suffix(".bin"), overwrite=overwrite)
+    objects = character.find_character(context.scene) or list(context.selected_objects)
+    if not objects:
+        raise errors.GaitInputError("nothing to export.", source="Output",
+                                    hint="Build the character first, or select the objects to export.")
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise errors.OutputFileError(f"cannot create the folder ({error.strerror}).", source=str(target.parent),
+                                     hint="Choose an output folder you can write to.") from None
+    # .gltf references its .bin by name, so it is written under its final name.
+    written = target if fmt == 'GLTF' else target.with_name(f".{target.stem}.partial{extension}")
+    operator = getattr(bpy.ops.export_scene, exporter)
+    try:
+        with _selected_only(context, objects):
+            result = operator(filepath=str(written), use_selection=True, check_existing=False, **options)
+        if 'FINISHED' not in result or not written.is_file():
+            raise errors.OutputFileError(f"the {exporter} exporter wrote no file.", source=str(target),
+                                         hint="See Blender's console for the exporter's message.")
+        if written != target:
+            os.replace(written, target)
+    finally:
+        if written != target:
+            with contextlib.suppress(OSError):
+                written.unlink()
+    return target
