@@ -1,0 +1,353 @@
+"""Stages 4–8 of the measurement for one view: period, key frames, static and dynamic features.
+
+:func:`analyse_side` and :func:`analyse_front` take a :class:`~gait_core.volume.SilhouetteVolume`
+and return dataclasses holding every feature (units in the names; None where it could not be
+measured, with the reason in ``warnings``) and the diagnostics a measurement sheet shows.
+Both use the longest run of consecutive usable (full-body) frames of the volume; frame
+numbers in the results index that run unless their name says ``source`` (then they are frame
+numbers of the video, via ``volume.frame_index``).  No NaN or inf ever appears in a feature.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .camera import ViewCamera
+from .dynamic_features import (ArmSwing, NearLeg, Stoop, arm_swing, canonical_frames, foot_moments,
+                               front_direction, leg_phase_asymmetry, near_leg, stoop, walking_velocity)
+from .errors import NoPersonError
+from .keyframes import (ARM_BAND, LEG_BAND, KeyPhaseFrames, head_bob, key_phase_frames,
+                        second_moment_about_vertical)
+from .period import GaitPeriod, estimate_gait_period
+from .static_features import estimate_height, estimate_thickness, estimate_width
+from .volume import SilhouetteVolume
+
+__all__ = ["SideAnalysis", "FrontAnalysis", "analyse_side", "analyse_front"]
+
+
+@dataclass
+class SideAnalysis:
+    """Everything measured in the side view.
+
+    Features (None when not measurable):
+    ``height_m``, ``thickness_m``, ``gait_period_frames``, ``gait_period_s``,
+    ``cadence_steps_per_min``, ``speed_m_per_s``, ``step_length_m``, ``stride_length_m``,
+    ``walking_direction_side`` ("left"/"right"), ``leg_phase_asymmetry_frames`` (left minus
+    right swing), ``arm_swing_front_left`` / ``_front_right`` / ``_back_left`` / ``_back_right``
+    (GSV pixels), ``stoop_back_slope_deg``, ``stoop_back_curvature`` (radians).
+
+    Diagnostics: ``period`` (autocorrelation curve), ``leg_moment`` / ``arm_moment`` (T,),
+    ``leg_keys`` / ``arm_keys`` (indices into the run), ``*_source`` frame numbers,
+    ``near_leg`` (per-interval front leg), ``foot_moment_front`` / ``_back``, ``arm_swing``
+    (per half cycle, with the swept masks), ``stoop`` (back and front lines of the SSP frame),
+    ``canonical_frames`` (the run's GSV mirrored so the walker walks left), ``height_px``,
+    ``thickness_px``, ``speed_px_per_frame``.
+    """
+
+    source_name: str
+    fps: float
+    frames_used: int
+    run_start: int
+    frame_index: np.ndarray
+    # features
+    height_m: float | None = None
+    thickness_m: float | None = None
+    gait_period_frames: float | None = None
+    gait_period_s: float | None = None
+    cadence_steps_per_min: float | None = None
+    speed_m_per_s: float | None = None
+    step_length_m: float | None = None
+    stride_length_m: float | None = None
+    walking_direction_side: str | None = None
+    leg_phase_asymmetry_frames: float | None = None
+    arm_swing_front_left: float | None = None
+    arm_swing_front_right: float | None = None
+    arm_swing_back_left: float | None = None
+    arm_swing_back_right: float | None = None
+    stoop_back_slope_deg: float | None = None
+    stoop_back_curvature: float | None = None
+    # diagnostics
+    height_px: float | None = None
+    thickness_px: float | None = None
+    speed_px_per_frame: float | None = None
+    period: GaitPeriod | None = None
+    leg_moment: np.ndarray | None = None
+    arm_moment: np.ndarray | None = None
+    leg_keys: KeyPhaseFrames | None = None
+    arm_keys: KeyPhaseFrames | None = None
+    near_leg: NearLeg | None = None
+    foot_moment_front: np.ndarray | None = None
+    foot_moment_back: np.ndarray | None = None
+    arm_swing: ArmSwing | None = None
+    stoop: Stoop | None = None
+    canonical_frames: np.ndarray | None = None
+    warnings: list = field(default_factory=list)
+
+    # Source (video) frame numbers of the key frames.
+    @property
+    def leg_ssp_source(self) -> list[int]:
+        return _source(self.frame_index, self.leg_keys.ssp if self.leg_keys else [])
+
+    @property
+    def leg_dsp_source(self) -> list[int]:
+        return _source(self.frame_index, self.leg_keys.dsp if self.leg_keys else [])
+
+    @property
+    def arm_ssp_source(self) -> list[int]:
+        return _source(self.frame_index, self.arm_keys.ssp if self.arm_keys else [])
+
+    @property
+    def arm_dsp_source(self) -> list[int]:
+        return _source(self.frame_index, self.arm_keys.dsp if self.arm_keys else [])
+
+    def feature_values(self) -> dict:
+        """The side view's entries of :class:`~gait_core.features.GaitFeatures` (plain types)."""
+        names = ("height_m", "thickness_m", "gait_period_s", "gait_period_frames", "cadence_steps_per_min",
+                 "speed_m_per_s", "step_length_m", "stride_length_m", "arm_swing_front_left",
+                 "arm_swing_front_right", "arm_swing_back_left", "arm_swing_back_right",
+                 "leg_phase_asymmetry_frames", "stoop_back_slope_deg", "stoop_back_curvature",
+                 "walking_direction_side")
+        values = {name: getattr(self, name) for name in names}
+        values.update(key_frames={"ssp": self.leg_ssp_source, "dsp": self.leg_dsp_source},
+                      fps_side=self.fps, frames_used_side=self.frames_used)
+        return values
+
+
+@dataclass
+class FrontAnalysis:
+    """Everything measured in the front view.
+
+    Features: ``width_m`` (arms included; ``width_to_height`` ratio times the side height),
+    ``walking_direction_front`` ("toward"/"away").  Diagnostics: ``period`` (None when the
+    caller gave ``period_frames``), ``period_frames`` used, ``head_bob`` (rise of the head
+    above its approach trend, body heights; maxima are the SSPs), ``keys`` (indices into the run),
+    ``ssp_source``, ``width_per_frame_m``.
+    """
+
+    source_name: str
+    fps: float
+    frames_used: int
+    run_start: int
+    frame_index: np.ndarray
+    width_m: float | None = None
+    width_to_height: float | None = None
+    walking_direction_front: str | None = None
+    period_frames: float | None = None
+    period: GaitPeriod | None = None
+    head_bob: np.ndarray | None = None
+    keys: KeyPhaseFrames | None = None
+    width_per_frame_m: np.ndarray | None = None
+    warnings: list = field(default_factory=list)
+
+    @property
+    def ssp_source(self) -> list[int]:
+        return _source(self.frame_index, self.keys.ssp if self.keys else [])
+
+    def feature_values(self) -> dict:
+        """The front view's entries of :class:`~gait_core.features.GaitFeatures`."""
+        return {"width_m": self.width_m, "walking_direction_front": self.walking_direction_front,
+                "fps_front": self.fps, "frames_used_front": self.frames_used}
+
+
+def _source(frame_index: np.ndarray, indices) -> list[int]:
+    return [int(frame_index[int(i)]) for i in indices]
+
+
+def _finite(value, name: str, warnings: list, *, positive: bool = False):
+    """``float(value)`` if finite (and positive if asked), else None with a warning."""
+    if value is None:
+        return None
+    value = float(value)
+    if not math.isfinite(value) or (positive and value <= 0):
+        warnings.append(f"{name} could not be measured (result {value!r}).")
+        return None
+    return value
+
+
+def _usable_run(volume: SilhouetteVolume, view: str) -> tuple[slice, SilhouetteVolume]:
+    run = volume.longest_usable_run()
+    if run.stop - run.start == 0:
+        if not volume.has_person.any():
+            raise NoPersonError(f"no walker found in the {view} view.", source=volume.source_name,
+                                hint="Check the background (chroma key) and that the person is in the picture.")
+        raise NoPersonError(f"the walker is never fully inside the {view} picture (always cut by the border).",
+                            source=volume.source_name,
+                            hint="Move the camera back or use a wider lens so the whole body fits.")
+    return run, volume.subset(run)
+
+
+def analyse_side(volume: SilhouetteVolume, camera: ViewCamera) -> SideAnalysis:
+    """Measure the side view: period, key frames, height, thickness, speed, asymmetry, arms, stoop.
+
+    Parameters
+    ----------
+    volume : SilhouetteVolume
+        Side view GSV.
+    camera : ViewCamera
+        Side camera (``distance_m`` to the walking line, ``focal_px``; ``fps`` overrides the
+        volume's frame rate when given).
+
+    Returns
+    -------
+    SideAnalysis
+
+    Raises
+    ------
+    NoPersonError
+        No usable full-body frame.
+    WalkTooShortError
+        Fewer usable consecutive frames than 1.5 gait cycles.
+    """
+    run, sub = _usable_run(volume, "side")
+    fps = float(camera.fps or volume.fps)
+    result = SideAnalysis(source_name=volume.source_name, fps=fps, frames_used=len(sub),
+                          run_start=run.start, frame_index=sub.frame_index.copy())
+    warnings = result.warnings
+    dropped = int(volume.usable.sum()) - len(sub)
+    if dropped >= max(5, 0.25 * len(sub)):  # a few flickering frames at the picture's edge are normal
+        warnings.append(f"side view: used the longest run of {len(sub)} consecutive full-body frames "
+                        f"(of {int(volume.usable.sum())} usable in all).")
+
+    period = estimate_gait_period(sub.frames, fps=fps, source=volume.source_name)
+    result.period = period
+    result.gait_period_frames = _finite(period.frames, "gait_period_frames", warnings, positive=True)
+    result.gait_period_s = _finite(period.seconds, "gait_period_s", warnings, positive=True)
+    if result.gait_period_s:
+        result.cadence_steps_per_min = 120.0 / result.gait_period_s
+    if period.peak_value < 0.3:
+        warnings.append(f"side view: weak periodicity (autocorrelation peak {period.peak_value:.2f}); "
+                        "the period and key frames may be unreliable.")
+
+    # Speed and direction first: the direction decides the mirroring for front/back quantities.
+    velocity = walking_velocity(sub, camera=camera, fps=fps)
+    result.speed_px_per_frame = _finite(velocity.px_per_frame, "speed_px_per_frame", warnings)
+    result.speed_m_per_s = _finite(velocity.speed_m_per_s, "speed_m_per_s", warnings, positive=True)
+    result.walking_direction_side = velocity.direction
+    if velocity.direction is None:
+        warnings.append("side view: the walker hardly moves across the picture; speed, step length, "
+                        "walking direction, leg asymmetry, arm swing sides and stoop are not measured.")
+    elif result.gait_period_s is not None and result.speed_m_per_s is not None:
+        result.step_length_m = result.speed_m_per_s * result.gait_period_s / 2
+        result.stride_length_m = result.speed_m_per_s * result.gait_period_s
+
+    direction = velocity.direction or "left"
+    frames = canonical_frames(sub.frames, direction=direction)
+    result.canonical_frames = frames
+    result.leg_moment = second_moment_about_vertical(frames, band_top=LEG_BAND[0], band_bottom=LEG_BAND[1])
+    result.arm_moment = second_moment_about_vertical(frames, band_top=ARM_BAND[0], band_bottom=ARM_BAND[1])
+    result.leg_keys = key_phase_frames(result.leg_moment, period_frames=period.frames)
+    result.arm_keys = key_phase_frames(result.arm_moment, period_frames=period.frames)
+    if len(result.leg_keys.ssp) == 0:
+        warnings.append("side view: no single-support frame found; height and leg asymmetry not measured.")
+
+    height = estimate_height(sub, ssp_frames=result.leg_keys.ssp, camera=camera)
+    result.height_m = _finite(height.value, "height_m", warnings, positive=True)
+    result.height_px = _finite(height.pixels, "height_px", warnings, positive=True)
+    thickness = estimate_thickness(sub, ssp_frames=result.arm_keys.ssp, camera=camera)
+    result.thickness_m = _finite(thickness.value, "thickness_m", warnings, positive=True)
+    result.thickness_px = _finite(thickness.pixels, "thickness_px", warnings, positive=True)
+    if thickness.value is None:
+        warnings.append("side view: no arm single-support frame found; thickness not measured.")
+
+    result.foot_moment_front, result.foot_moment_back = foot_moments(frames)
+    legs = near_leg(frames, leg_ssp=result.leg_keys.ssp, direction=direction)
+    result.near_leg = legs
+    known_direction = velocity.direction is not None
+    if legs.even_leg_is_near is None or not known_direction or len(result.leg_keys.ssp) < 2:
+        if known_direction:
+            warnings.append("side view: the near leg could not be told apart; leg asymmetry and arm sides "
+                            "are not measured.")
+        legs_for_sides = None
+    else:
+        legs_for_sides = legs
+        if legs.confidence < 0.02:
+            warnings.append(f"side view: the near leg is barely distinguishable (confidence "
+                            f"{legs.confidence:.3f}); left/right assignment may be wrong.")
+        asym = leg_phase_asymmetry(result.leg_keys, legs)
+        result.leg_phase_asymmetry_frames = _finite(asym.frames, "leg_phase_asymmetry_frames", warnings)
+        if asym.frames is None:
+            warnings.append("side view: fewer than one swing of each leg between double-support frames; "
+                            "leg asymmetry not measured.")
+
+    swing = arm_swing(frames, arm_keys=result.arm_keys, legs=legs_for_sides, period_frames=period.frames)
+    result.arm_swing = swing
+    for name in ("front_left", "front_right", "back_left", "back_right"):
+        setattr(result, f"arm_swing_{name}", _finite(getattr(swing, name), f"arm_swing_{name}", warnings))
+    if legs_for_sides is not None and not swing.half_cycles:
+        warnings.append("side view: no arm half cycle (SSP to DSP) inside the walk; arm swing not measured.")
+
+    back = stoop(frames, ssp_frames=result.arm_keys.ssp)
+    result.stoop = back
+    if known_direction:
+        result.stoop_back_slope_deg = _finite(back.slope_deg, "stoop_back_slope_deg", warnings)
+        result.stoop_back_curvature = _finite(back.curvature_rad, "stoop_back_curvature", warnings)
+    return result
+
+
+def analyse_front(volume: SilhouetteVolume, *, height_m: float | None, period_frames: float | None = None,
+                  fps: float | None = None) -> FrontAnalysis:
+    """Measure the front view: walking direction (toward/away) and body width.
+
+    The front camera's distance changes as the walker approaches, so no metric scale is
+    used: in each front SSP frame the width of the abdomen band relative to the silhouette
+    height is measured, and the (trimmed mean) ratio is multiplied by the side view's metric height.
+
+    Front SSPs are the frames where the head is highest relative to the approach trend
+    (:func:`~gait_core.keyframes.head_bob`: legs straight under the body, arms hanging),
+    not minima of the second moment about the vertical axis as in the side view: seen from
+    the front the limbs swing toward the camera, and that moment is dominated by the height
+    normalization (a shorter silhouette at double support is scaled up) and by the arms'
+    foreshortening, which put its minimum near double support instead.
+
+    Bias to know: the feet point toward (or away from) the front camera, and the toes
+    nearer the camera reach lower in the image, so the front silhouette reads about 2–4 %
+    taller than the body at 3–7 m; the width comes out low by as much.
+
+    Parameters
+    ----------
+    volume : SilhouetteVolume
+        Front view GSV.
+    height_m : float or None
+        Body height from the side view, metres; None: the width is not measured.
+    period_frames : float, optional
+        Gait period in front-view frames (e.g. from the side view when both run at the same
+        frame rate); estimated from the front view itself when not given.
+    fps : float, optional
+        Frame rate override (e.g. ``camera.fps``).
+
+    Returns
+    -------
+    FrontAnalysis
+
+    Raises
+    ------
+    NoPersonError, WalkTooShortError
+    """
+    run, sub = _usable_run(volume, "front")
+    fps = float(fps or volume.fps)
+    result = FrontAnalysis(source_name=volume.source_name, fps=fps, frames_used=len(sub),
+                           run_start=run.start, frame_index=sub.frame_index.copy())
+    warnings = result.warnings
+    result.walking_direction_front = front_direction(sub)
+    if result.walking_direction_front is None:
+        warnings.append("front view: the silhouette neither grows nor shrinks; walking direction unknown.")
+    if period_frames is None:
+        result.period = estimate_gait_period(sub.frames, fps=fps, source=volume.source_name)
+        period_frames = result.period.frames
+    result.period_frames = _finite(period_frames, "period_frames", warnings, positive=True)
+    if result.period_frames is None:
+        return result
+    result.head_bob = head_bob(sub.top_px, sub.height_px)
+    result.keys = key_phase_frames(-result.head_bob, period_frames=result.period_frames)
+    if height_m is None:
+        warnings.append("front view: no body height from the side view; width not measured.")
+        return result
+    width = estimate_width(sub, ssp_frames=result.keys.ssp, height_m=height_m)
+    result.width_m = _finite(width.value, "width_m", warnings, positive=True)
+    result.width_to_height = _finite(width.ratio, "width_to_height", warnings, positive=True)
+    result.width_per_frame_m = width.per_frame
+    if width.value is None:
+        warnings.append("front view: no single-support frame found; width not measured.")
+    return result

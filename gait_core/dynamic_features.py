@@ -1,0 +1,576 @@
+"""Dynamic features: speed and direction, leg-phase asymmetry (Eq. 9–12), arm swing (Eq. 13–15)
+and stoop (section 2.5.3).
+
+Front/back quantities are computed on a *canonical* GSV in which the walker always walks to
+the left of the image (the orientation of the method's figures): a walk to the right is
+mirrored first (:func:`canonical_frames`).  So in every canonical frame the front of the body
+is at small ``x`` and the back at large ``x``.
+
+Side assignment (which physical side is near the camera): when a person walks to the left of
+the side image their left side faces the camera, when walking to the right their right side.
+The near foot reaches lower in a pinhole image (Eq. 9–12 detect it); the arm swinging forward
+is the one opposite to the leg in front (section 2.5.2).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import stats
+
+from .camera import ViewCamera
+from .keyframes import ARM_BAND, KeyPhaseFrames, band_rows
+from .volume import SilhouetteVolume
+
+__all__ = [
+    "FOOT_LINE", "ARM_BAND", "CURVATURE_K",
+    "Velocity", "walking_velocity", "front_direction",
+    "canonical_frames", "foot_moments", "NearLeg", "near_leg", "Asymmetry", "leg_phase_asymmetry",
+    "ArmSwing", "HalfCycleSwing", "arm_swing", "front_back_lines", "Stoop", "stoop", "k_curvature",
+]
+
+FOOT_LINE = 0.914          # y_L as a fraction of h_g (ARM_BAND: a_top, a_bottom, from keyframes)
+CURVATURE_K = 8            # k of the back line's k-curvature, GSV rows
+
+
+# ---------------------------------------------------------------------- speed and direction
+@dataclass(frozen=True)
+class Velocity:
+    """Horizontal walking velocity in the side view.
+
+    Attributes
+    ----------
+    speed_m_per_s : float or None
+        Walking speed (magnitude); None if the walker hardly moves.
+    px_per_frame : float
+        Signed slope of the silhouette centroid, image pixels per frame (+ = to the right).
+    direction : {"left", "right"} or None
+        Direction of travel in the side image.
+    frames : (N,) int
+        Indices of the frames used.
+    """
+
+    speed_m_per_s: float | None
+    px_per_frame: float
+    direction: str | None
+    frames: np.ndarray
+
+
+def walking_velocity(volume: SilhouetteVolume, *, camera: ViewCamera, fps: float | None = None,
+                     min_speed_m_per_s: float = 0.05) -> Velocity:
+    """Walking speed and direction from the centroid's horizontal motion (side view).
+
+    A Theil–Sen line (median of pairwise slopes: robust to a few bad silhouettes) is fitted
+    to the centroid x (pixels) against the frame number over the usable frames; the slope
+    converts to metres per second by ``l / f`` and the frame rate.
+
+    Parameters
+    ----------
+    volume : SilhouetteVolume
+        Side view.
+    camera : ViewCamera
+        Side camera (``distance_m``, ``focal_px``).
+    fps : float, optional
+        Frame rate; default ``volume.fps``.
+    min_speed_m_per_s : float, optional
+        Below this the walker is considered standing: speed and direction are None.
+
+    Returns
+    -------
+    Velocity
+    """
+    frames = np.flatnonzero(volume.usable & np.isfinite(volume.centroid_x_px))
+    if len(frames) < 2:
+        return Velocity(None, 0.0, None, frames)
+    x = volume.centroid_x_px[frames]
+    t = volume.frame_index[frames].astype(float)
+    slope = float(stats.theilslopes(x, t)[0])
+    speed = abs(slope) * camera.metres_per_px * float(fps or volume.fps)
+    if not np.isfinite(speed) or speed < min_speed_m_per_s:
+        return Velocity(None, slope if np.isfinite(slope) else 0.0, None, frames)
+    return Velocity(speed, slope, "left" if slope < 0 else "right", frames)
+
+
+def front_direction(volume: SilhouetteVolume, *, min_change_per_s: float = 0.02) -> str | None:
+    """Whether the walker approaches ("toward") or leaves ("away") the front camera.
+
+    The silhouette grows when approaching: the Theil–Sen slope of log(height in pixels)
+    against time.  None when the relative change is below ``min_change_per_s`` per second.
+    """
+    frames = np.flatnonzero(volume.usable & np.isfinite(volume.height_px) & (volume.height_px > 0))
+    if len(frames) < 2:
+        return None
+    slope = float(stats.theilslopes(np.log(volume.height_px[frames]),
+                                    volume.frame_index[frames].astype(float))[0]) * volume.fps
+    if not np.isfinite(slope) or abs(slope) < min_change_per_s:
+        return None
+    return "toward" if slope > 0 else "away"
+
+
+def canonical_frames(frames, *, direction: str) -> np.ndarray:
+    """GSV frames mirrored, if needed, so that the walker walks to the left of the image.
+
+    Parameters
+    ----------
+    frames : (T, H, W) bool
+    direction : {"left", "right"}
+        Direction of travel in the side image.
+
+    Returns
+    -------
+    (T, H, W) bool
+    """
+    frames = np.asarray(frames, dtype=bool)
+    if direction == "left":
+        return frames
+    if direction == "right":
+        return frames[:, :, ::-1]
+    raise ValueError(f"direction must be 'left' or 'right', got {direction!r}")
+
+
+# ---------------------------------------------------------------------- near leg, asymmetry
+def foot_moments(frames, *, foot_line: float = FOOT_LINE) -> tuple[np.ndarray, np.ndarray]:
+    """Second moments of the feet about the horizontal foot line, front and back halves (Eq. 9–10).
+
+    Parameters
+    ----------
+    frames : (T, H, W) bool
+        Canonical GSV frames (walking left: the front is ``x < W / 2``).
+    foot_line : float, optional
+        ``y_L`` as a fraction of the height.
+
+    Returns
+    -------
+    s_front, s_back : (T,) float
+        ``sum over rows y >= y_L and x < x_c (front) or x >= x_c (back) of (y - y_L)^2 f``,
+        with ``y`` the row centre and ``y_L = foot_line * H``.
+    """
+    frames = np.asarray(frames, dtype=bool)
+    _, height, width = frames.shape
+    y_line = foot_line * height
+    rows = np.arange(height) + 0.5
+    weight = np.where(rows >= y_line, (rows - y_line) ** 2, 0.0)
+    per_row_front = frames[:, :, : width // 2].sum(axis=2)
+    per_row_back = frames[:, :, width // 2:].sum(axis=2)
+    return (per_row_front * weight).sum(axis=1).astype(float), (per_row_back * weight).sum(axis=1).astype(float)
+
+
+@dataclass(frozen=True)
+class NearLeg:
+    """Which leg is in front in each interval between leg SSPs, and which one is near.
+
+    Attributes
+    ----------
+    boundaries : (N + 2,) int
+        Interval limits ``[0, ssp_0, ..., ssp_{N-1}, T]``: interval ``j`` is
+        ``[boundaries[j], boundaries[j + 1])``.
+    l_even, l_odd : float
+        Eq. 11 / 12: total foot moment of the leg that is in front in the even-numbered
+        intervals, and of the leg in front in the odd-numbered ones.
+    even_leg_is_near : bool or None
+        The leg in front in even intervals is the near leg (None: undecided, equal totals).
+    near_side : {"left", "right"}
+        The walker's side facing the camera (from the walking direction).
+    front_side : list of {"left", "right", None}
+        Physical side of the leg in front, per interval.
+    confidence : float
+        ``|l_even - l_odd| / (l_even + l_odd)``.
+    """
+
+    boundaries: np.ndarray
+    l_even: float
+    l_odd: float
+    even_leg_is_near: bool | None
+    near_side: str
+    front_side: list
+    confidence: float
+
+    def front_leg_at(self, frame: float) -> str | None:
+        """Side ("left"/"right") of the leg in front at a frame (None if undecided)."""
+        j = int(np.searchsorted(self.boundaries, frame, side="right")) - 1
+        j = int(np.clip(j, 0, len(self.front_side) - 1))
+        return self.front_side[j]
+
+
+def near_leg(frames, *, leg_ssp, direction: str, foot_line: float = FOOT_LINE) -> NearLeg:
+    """Decide the near leg from the feet's lowness in alternating intervals (Eq. 9–12).
+
+    Parameters
+    ----------
+    frames : (T, H, W) bool
+        Canonical GSV frames (walking left).
+    leg_ssp : (N,) int
+        Leg SSP frames, increasing.
+    direction : {"left", "right"}
+        Direction of travel in the original side image (gives the near side).
+    foot_line : float, optional
+
+    Returns
+    -------
+    NearLeg
+    """
+    frames = np.asarray(frames, dtype=bool)
+    count = len(frames)
+    s_front, s_back = foot_moments(frames, foot_line=foot_line)
+    ssp = np.asarray(leg_ssp, dtype=int)
+    ssp = ssp[(ssp > 0) & (ssp < count)]
+    boundaries = np.concatenate([[0], ssp, [count]]).astype(int)
+    l_even = l_odd = 0.0
+    for j in range(len(boundaries) - 1):
+        span = slice(boundaries[j], boundaries[j + 1])
+        if j % 2 == 0:
+            l_even += s_front[span].sum()
+            l_odd += s_back[span].sum()
+        else:
+            l_even += s_back[span].sum()
+            l_odd += s_front[span].sum()
+    near_side = "left" if direction == "left" else "right"
+    far_side = "right" if near_side == "left" else "left"
+    if l_even == l_odd:
+        even_near = None
+        sides = [None] * (len(boundaries) - 1)
+    else:
+        even_near = bool(l_even > l_odd)
+        even_side = near_side if even_near else far_side
+        odd_side = far_side if even_near else near_side
+        sides = [even_side if j % 2 == 0 else odd_side for j in range(len(boundaries) - 1)]
+    total = l_even + l_odd
+    return NearLeg(boundaries=boundaries, l_even=float(l_even), l_odd=float(l_odd),
+                   even_leg_is_near=even_near, near_side=near_side, front_side=sides,
+                   confidence=float(abs(l_even - l_odd) / total) if total > 0 else 0.0)
+
+
+@dataclass(frozen=True)
+class Asymmetry:
+    """Leg-phase asymmetry: left minus right DSP-to-DSP swing duration.
+
+    Attributes
+    ----------
+    frames : float or None
+        ``mean(left swings) - mean(right swings)``, frames.
+    left_swings, right_swings : (N,) float
+        Individual swing durations, frames (from sub-frame DSP times).
+    """
+
+    frames: float | None
+    left_swings: np.ndarray
+    right_swings: np.ndarray
+
+
+def leg_phase_asymmetry(leg_keys: KeyPhaseFrames, legs: NearLeg) -> Asymmetry:
+    """Left minus right leg swing duration (section 2.5.1).
+
+    The swing of a leg is the time from the DSP where it is behind to the DSP where it is in
+    front; the leg in front at a DSP is the one labelled for the interval holding it.
+
+    Parameters
+    ----------
+    leg_keys : KeyPhaseFrames
+        Leg key frames (sub-frame ``dsp_time`` used).
+    legs : NearLeg
+        Interval labels from :func:`near_leg`.
+
+    Returns
+    -------
+    Asymmetry
+    """
+    dsp = np.asarray(leg_keys.dsp_time, dtype=float)
+    swings = {"left": [], "right": []}
+    for k in range(1, len(dsp)):
+        now, before = legs.front_leg_at(dsp[k]), legs.front_leg_at(dsp[k - 1])
+        if now is None or now == before:  # undecided, or key frames out of step
+            continue
+        swings[now].append(dsp[k] - dsp[k - 1])
+    left, right = np.array(swings["left"]), np.array(swings["right"])
+    if len(left) == 0 or len(right) == 0:
+        return Asymmetry(None, left, right)
+    return Asymmetry(float(left.mean() - right.mean()), left, right)
+
+
+# ---------------------------------------------------------------------- arm swing
+def front_back_lines(frame, *, band_top: float = ARM_BAND[0], band_bottom: float = ARM_BAND[1]):
+    """Front and back lines of a canonical silhouette over a band of rows.
+
+    Parameters
+    ----------
+    frame : (H, W) bool
+        Canonical GSV frame (walking left).
+    band_top, band_bottom : float, optional
+        Rows to use, fractions of H from the top (default a_top ... a_bottom).
+
+    Returns
+    -------
+    rows : (R,) int
+        The band's rows that hold silhouette pixels.
+    front, back : (R,) float
+        ``l_f(y)``: left edge of the leftmost silhouette pixel (edge coordinates);
+        ``l_b(y)``: right edge of the rightmost one.
+    """
+    frame = np.asarray(frame, dtype=bool)
+    band = band_rows(frame.shape[0], band_top, band_bottom)
+    rows, front, back = [], [], []
+    for y in range(band.start, band.stop):
+        cols = np.flatnonzero(frame[y])
+        if len(cols):
+            rows.append(y)
+            front.append(float(cols[0]))
+            back.append(float(cols[-1] + 1))
+    return np.array(rows, dtype=int), np.array(front), np.array(back)
+
+
+@dataclass(frozen=True)
+class HalfCycleSwing:
+    """Arm areas swept in one half cycle (SSP to the next DSP), GSV pixels."""
+
+    ssp: int
+    dsp: int
+    front_area: float
+    back_area: float
+    forward_arm: str | None      # "left" / "right": the arm swinging forward
+    front_mask: np.ndarray       # (H, W) bool, swept pixels beyond the front line
+    back_mask: np.ndarray        # (H, W) bool, swept pixels beyond the back line
+
+
+@dataclass(frozen=True)
+class ArmSwing:
+    """Arm swing per arm and direction (Eq. 13–15), GSV pixels, averaged over half cycles.
+
+    Attributes
+    ----------
+    front_left, front_right, back_left, back_right : float or None
+        Mean area swept beyond the front (back) line by the left (right) arm.
+    half_cycles : list of HalfCycleSwing
+    """
+
+    front_left: float | None
+    front_right: float | None
+    back_left: float | None
+    back_right: float | None
+    half_cycles: list = field(default_factory=list)
+
+    def representative(self) -> HalfCycleSwing | None:
+        """The half cycle whose total swept area is the median one (for the sheet)."""
+        if not self.half_cycles:
+            return None
+        totals = np.array([h.front_area + h.back_area for h in self.half_cycles])
+        return self.half_cycles[int(np.argsort(totals)[(len(totals) - 1) // 2])]
+
+
+def _head_column(frame: np.ndarray, head_bottom: float) -> float | None:
+    """Mean column (pixel centres) of the silhouette above ``head_bottom`` (fraction of H)."""
+    rows = band_rows(frame.shape[0], 0.0, head_bottom)
+    _, xs = np.nonzero(frame[rows])
+    return float(xs.mean() + 0.5) if len(xs) else None
+
+
+def _shift_columns(frame: np.ndarray, shift: int) -> np.ndarray:
+    """``frame`` moved ``shift`` columns to the right (vacated columns empty)."""
+    if shift == 0:
+        return frame
+    out = np.zeros_like(frame)
+    if shift > 0:
+        out[:, shift:] = frame[:, :-shift]
+    else:
+        out[:, :shift] = frame[:, -shift:]
+    return out
+
+
+def _swept_beyond_lines(frames, ssp: int, dsp: int, band_top: float, band_bottom: float,
+                        align_on_head: bool = True):
+    """Masks of the pixels swept between ``ssp`` and ``dsp`` beyond the SSP frame's lines."""
+    frames = np.asarray(frames, dtype=bool)
+    span = frames[ssp:dsp + 1]
+    if align_on_head:
+        # The GSV centres each frame on its centroid, which moves with the limbs: the trunk
+        # drifts a pixel or two within a half cycle, and every drifted trunk pixel would count
+        # as swept.  Register each frame to the SSP frame on the head (the rows above
+        # a_top, which the arms never reach) before taking the union.
+        reference = _head_column(frames[ssp], band_top)
+        if reference is not None:
+            moved = []
+            for frame in span:
+                column = _head_column(frame, band_top)
+                moved.append(frame if column is None else _shift_columns(frame, int(round(reference - column))))
+            span = np.array(moved)
+    union = span.any(axis=0)                                # Eq. 13 / 14
+    rows, front, back = front_back_lines(frames[ssp], band_top=band_top, band_bottom=band_bottom)
+    width = frames.shape[2]
+    cols = np.arange(width) + 0.5
+    front_mask = np.zeros_like(union)
+    back_mask = np.zeros_like(union)
+    for y, f, b in zip(rows, front, back):
+        front_mask[y] = union[y] & (cols < f)               # Eq. 15: x from 0 to l_f(y)
+        back_mask[y] = union[y] & (cols > b)
+    return front_mask, back_mask
+
+
+def arm_swing(frames, *, arm_keys: KeyPhaseFrames, legs: NearLeg | None, period_frames: float,
+              band_top: float = ARM_BAND[0], band_bottom: float = ARM_BAND[1],
+              align_on_head: bool = True) -> ArmSwing:
+    """Forward and backward arm swing of each arm (section 2.5.2).
+
+    For every arm SSP followed by an arm DSP within about half a cycle, the silhouettes from
+    the SSP to the DSP are OR-ed (Eq. 13–14); the pixels of that union in front of the SSP
+    frame's front line (behind its back line) within ``a_top ... a_bottom`` are the forward
+    (backward) sweep (Eq. 15).  Unlike the method, each frame is first registered to the SSP
+    frame on the head (``align_on_head``): the centroid-centred GSV otherwise lets the trunk
+    drift by a pixel or two within the half cycle, which counted as sweep (on the synthetic
+    walker about 100 GSV pixels per side whatever the arms did).  The arm swinging forward is the one opposite to the leg in
+    front at that DSP (from :func:`near_leg`); the other arm swings backward.
+
+    Parameters
+    ----------
+    frames : (T, H, W) bool
+        Canonical GSV frames (walking left).
+    arm_keys : KeyPhaseFrames
+        Arm key frames.
+    legs : NearLeg or None
+        Leg labels; None: areas are measured but not assigned to sides.
+    period_frames : float
+        Gait period, frames.
+    band_top, band_bottom : float, optional
+    align_on_head : bool, optional
+        Register the frames on the head before the union (see above); False: the method as
+        published.
+
+    Returns
+    -------
+    ArmSwing
+    """
+    frames = np.asarray(frames, dtype=bool)
+    halves = []
+    dsp_all = np.asarray(arm_keys.dsp, dtype=int)
+    for ssp in np.asarray(arm_keys.ssp, dtype=int):
+        later = dsp_all[dsp_all > ssp]
+        if len(later) == 0 or later[0] - ssp > 0.75 * period_frames:
+            continue
+        dsp = int(later[0])
+        front_mask, back_mask = _swept_beyond_lines(frames, int(ssp), dsp, band_top, band_bottom,
+                                                    align_on_head)
+        forward = None
+        if legs is not None:
+            front_leg = legs.front_leg_at(dsp)
+            if front_leg is not None:
+                forward = "right" if front_leg == "left" else "left"
+        halves.append(HalfCycleSwing(int(ssp), dsp, float(front_mask.sum()), float(back_mask.sum()),
+                                     forward, front_mask, back_mask))
+
+    def mean_of(values):
+        return float(np.mean(values)) if values else None
+
+    front = {"left": [], "right": []}
+    back = {"left": [], "right": []}
+    for half in halves:
+        if half.forward_arm is None:
+            continue
+        backward = "right" if half.forward_arm == "left" else "left"
+        front[half.forward_arm].append(half.front_area)
+        back[backward].append(half.back_area)
+    return ArmSwing(mean_of(front["left"]), mean_of(front["right"]), mean_of(back["left"]),
+                    mean_of(back["right"]), halves)
+
+
+# ---------------------------------------------------------------------- stoop
+def k_curvature(x, y, *, k: int = CURVATURE_K) -> np.ndarray:
+    """Signed k-curvature of a digital curve, radians.
+
+    At each point ``p_j`` with ``p_{j-k}`` and ``p_{j+k}`` on the curve, the turning angle
+    from ``u = p_j - p_{j-k}`` to ``v = p_{j+k} - p_j``: ``atan2(u × v, u · v)``, with
+    ``u × v = u_x v_y - u_y v_x``.  For a back line traced top to bottom (y down) in a
+    canonical frame (back on the right), a positive angle means the line bulges backward:
+    a convex, hunched back.
+
+    Parameters
+    ----------
+    x, y : (N,) float
+        Curve points in order (e.g. back line x per row, row y).
+    k : int, optional
+        Point offset (the method uses k = 8 rows of the 128-row GSV).
+
+    Returns
+    -------
+    (N - 2k,) float
+        Turning angle at points ``k .. N-k-1``; empty if ``N <= 2k``.
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if len(x) <= 2 * k:
+        return np.zeros(0)
+    ux, uy = x[k:-k] - x[:-2 * k], y[k:-k] - y[:-2 * k]
+    vx, vy = x[2 * k:] - x[k:-k], y[2 * k:] - y[k:-k]
+    return np.arctan2(ux * vy - uy * vx, ux * vx + uy * vy)
+
+
+@dataclass(frozen=True)
+class Stoop:
+    """Back-line slope and curvature (section 2.5.3), median over SSP frames.
+
+    Attributes
+    ----------
+    slope_deg : float or None
+        Angle of the straight line fitted to the back line from vertical, degrees; positive
+        when its top leans in the direction of travel.
+    curvature_rad : float or None
+        Mean k-curvature (k = 8) of the back line, radians; positive = convex (hunched).
+    per_frame_slope_deg, per_frame_curvature_rad : (N,) float
+    frames : (N,) int
+        SSP frames used.
+    rows, back_line : (R,) arrays
+        Back line of the first SSP frame used (canonical GSV: row, x), for the sheet.
+    front_line : (R,) float
+        Front line of that frame.
+    """
+
+    slope_deg: float | None
+    curvature_rad: float | None
+    per_frame_slope_deg: np.ndarray
+    per_frame_curvature_rad: np.ndarray
+    frames: np.ndarray
+    rows: np.ndarray
+    back_line: np.ndarray
+    front_line: np.ndarray
+
+
+def stoop(frames, *, ssp_frames, k: int = CURVATURE_K, band_top: float = ARM_BAND[0],
+          band_bottom: float = ARM_BAND[1]) -> Stoop:
+    """Stoop from the back line of the side view's SSP frames (section 2.5.3).
+
+    The back line ``l_b(y)`` (rightmost silhouette edge of each row in a canonical frame)
+    over ``a_top ... a_bottom`` gets a least-squares line ``x = c + s * y``; its angle from
+    vertical is ``atan(s)`` (positive: the top is further forward, i.e. to the left).  The
+    curvature is the mean of :func:`k_curvature` along the back line.
+
+    Parameters
+    ----------
+    frames : (T, H, W) bool
+        Canonical GSV frames (walking left).
+    ssp_frames : (N,) int
+        Arm SSP frames (arms closest to the body).
+    k : int, optional
+    band_top, band_bottom : float, optional
+
+    Returns
+    -------
+    Stoop
+    """
+    frames = np.asarray(frames, dtype=bool)
+    slopes, curvatures, used = [], [], []
+    first = None
+    for n in np.asarray(ssp_frames, dtype=int):
+        if not 0 <= n < len(frames):
+            continue
+        rows, front, back = front_back_lines(frames[n], band_top=band_top, band_bottom=band_bottom)
+        if len(rows) < max(5, 2 * k + 1):
+            continue
+        s, _ = np.polyfit(rows + 0.5, back, 1)
+        slopes.append(float(np.degrees(np.arctan(s))))
+        curvatures.append(float(k_curvature(back, rows + 0.5, k=k).mean()))
+        used.append(int(n))
+        if first is None:
+            first = (rows, back, front)
+    if not used:
+        empty = np.zeros(0)
+        return Stoop(None, None, empty, empty, np.zeros(0, int), np.zeros(0, int), empty, empty)
+    rows, back, front = first
+    return Stoop(float(np.median(slopes)), float(np.median(curvatures)), np.array(slopes),
+                 np.array(curvatures), np.array(used), rows, back, front)

@@ -1,0 +1,254 @@
+"""Gait period from the silhouette volume: the lag that maximizes its normalized autocorrelation.
+
+The GSV of a walk repeats after one gait cycle (two steps).  In a side view it very nearly
+repeats after *half* a cycle too (the legs have swapped, which a silhouette hardly shows), and
+of course after two cycles.  So the autocorrelation has peaks at P/2, P, 3P/2, 2P, ... of
+similar height, and "the highest peak in the plausible range" may be any of them.
+
+The estimate therefore works through the step (half cycle), which every view shows: half a
+cycle later a side silhouette looks the same, and a front (or back) silhouette looks like
+its own mirror image (the other leg and arm are forward).
+
+1. Normalized autocorrelation ``C`` of the mean-removed GSV along time (Pearson correlation
+   of frame ``t`` with frame ``t + lag`` over all overlapping frames and pixels), and the
+   same with frame ``t + lag`` mirrored left-right, ``M``.
+2. The step lag: the first peak of ``max(C, M)`` at or above ``min_period_s / 2`` that
+   reaches ``STEP_PEAK_FRACTION`` of the way from the lowest value to the highest peak in
+   the step range ``[min_period_s / 2, max_period_s / 2]``.  A step lasts at least 0.3 s,
+   and the first such peak is the step, not the stride, because half-cycle peaks are about
+   as high as full-cycle ones.
+3. The period: the autocorrelation peak nearest to twice the step lag (so a limping gait,
+   whose half cycles differ, still gives its true cycle), refined to a fraction of a frame
+   by fitting a parabola through the peak and its two neighbours.
+4. Where the walk holds two cycles or more, the peak is refined again with the correlation
+   taken over a fixed span of a whole number of cycles.  Seen off-axis through a pinhole,
+   the far limbs shift toward the image centre relative to the near ones as the walker
+   crosses the picture (up to ~10 GSV pixels over a 4 m section at 3.5 m), so one cycle later
+   the silhouette is not quite the same; over whole cycles that drift averages out, over a
+   fraction of one it biases the peak (up to 0.5 frame at 60 fps, 1.6 s cycles).  Walks of
+   1.5–2 cycles keep that bias (about 0.02 s at most).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .errors import WalkTooShortError
+
+__all__ = ["GaitPeriod", "estimate_gait_period", "normalized_autocorrelation", "MIN_CYCLES"]
+
+MIN_CYCLES = 1.5  # fewer usable frames than this many gait cycles: too short to measure
+STEP_PEAK_FRACTION = 0.3  # a step peak reaches this fraction of the highest peak (above the floor)
+BLUR_SIGMA_PX = 1.0  # GSV smoothing before correlating: the one-column centring jitter of
+                     # binary GSVs would otherwise flip every edge pixel from frame to frame
+
+
+@dataclass(frozen=True)
+class GaitPeriod:
+    """A gait period estimate and the curve it came from.
+
+    Attributes
+    ----------
+    frames : float
+        Gait period (one cycle, two steps) in frames, refined below one frame.
+    seconds : float
+        ``frames / fps``.
+    lags : (L,) int
+        Lags of the autocorrelation curve, frames (0, 1, ...).
+    autocorrelation : (L,) float
+        Normalized autocorrelation of the mean-removed GSV at each lag, in [-1, 1].
+    peak_value : float
+        Autocorrelation at the chosen period (how periodic the walk is; 1 = perfectly).
+    step_frames : float
+        The half-cycle lag found first (diagnostic).
+    """
+
+    frames: float
+    seconds: float
+    lags: np.ndarray
+    autocorrelation: np.ndarray
+    peak_value: float
+    step_frames: float
+
+
+def normalized_autocorrelation(frames, *, max_lag: int, blur_sigma_px: float = 0.0,
+                               mirror: bool = False) -> np.ndarray:
+    """Normalized autocorrelation of a frame sequence along time.
+
+    Parameters
+    ----------
+    frames : (T, H, W) bool or float
+        The GSV (or any image sequence).
+    max_lag : int
+        Largest lag, frames (clipped to ``T - 2``).
+    blur_sigma_px : float, optional
+        Gaussian smoothing of each frame first (pixels); 0: none.
+    mirror : bool, optional
+        Correlate each frame with the left-right mirror image of the later frame instead.
+
+    Returns
+    -------
+    (max_lag + 1,) float
+        ``C[lag]`` = Pearson correlation, over all pixels and all ``t`` with ``t + lag < T``,
+        of the mean-removed frames ``t`` and ``t + lag``; ``C[0] = 1`` (without ``mirror``).
+        0 where undefined.
+    """
+    data = _prepare(frames, blur_sigma_px)
+    count = len(data)
+    later = data[:, :, ::-1] if mirror else data
+    data = data.reshape(count, -1)
+    later = later.reshape(count, -1)
+    max_lag = int(min(max_lag, count - 2))
+    energy = (data * data).sum(axis=1)
+    gram = data @ later.T                    # (T, T): frame t against (mirrored) frame t'
+    out = np.zeros(max_lag + 1)
+    for lag in range(max_lag + 1):
+        cross = np.trace(gram, offset=lag)
+        norm = np.sqrt(energy[: count - lag].sum() * energy[lag:].sum())
+        out[lag] = cross / norm if norm > 0 else 0.0
+    return out
+
+
+def _prepare(frames, blur_sigma_px: float) -> np.ndarray:
+    """(T, H, W) float64 frames, smoothed, with the temporal mean image removed."""
+    data = np.asarray(frames, dtype=np.float32)
+    if blur_sigma_px > 0:
+        data = np.array([cv2.GaussianBlur(frame, (0, 0), blur_sigma_px) for frame in data])
+    data = data.astype(np.float64)
+    # Removing the temporal mean image leaves the moving parts: the static trunk would
+    # otherwise push every lag's correlation close to 1.
+    return data - data.mean(axis=0, keepdims=True)
+
+
+def _whole_cycle_refinement(frames, period_frames: float, lag: int) -> float | None:
+    """Period refined with the correlation over a fixed span of whole cycles (None: too short)."""
+    count = len(frames)
+    width = max(2, int(round(0.05 * lag)))
+    available = count - (lag + width)
+    cycles = int(available // period_frames)
+    if cycles < 1:
+        return None
+    span = int(round(cycles * period_frames))
+    start = (available - span) // 2
+    data = _prepare(frames, BLUR_SIGMA_PX).reshape(count, -1)
+    first = data[start:start + span]
+    first_energy = (first * first).sum()
+    curve = {}
+    for tau in range(lag - width, lag + width + 1):
+        second = data[start + tau:start + tau + span]
+        norm = np.sqrt(first_energy * (second * second).sum())
+        curve[tau] = (first * second).sum() / norm if norm > 0 else 0.0
+    best = max(range(lag - width + 1, lag + width), key=lambda tau: curve[tau])
+    values = np.array([curve[best - 1], curve[best], curve[best + 1]])
+    refined, _ = _parabolic_peak(values, 1)
+    return best - 1 + refined
+
+
+def _local_peaks(curve: np.ndarray, low: int, high: int) -> np.ndarray:
+    """Lags in [low, high] that are local maxima of ``curve`` (plateaus: their first lag)."""
+    peaks = []
+    for lag in range(max(low, 1), min(high, len(curve) - 2) + 1):
+        if curve[lag] > curve[lag - 1] and curve[lag] >= curve[lag + 1]:
+            peaks.append(lag)
+    return np.array(peaks, dtype=int)
+
+
+def _parabolic_peak(curve: np.ndarray, lag: int) -> tuple[float, float]:
+    """Sub-sample position and height of a peak from a parabola through three samples."""
+    if lag <= 0 or lag >= len(curve) - 1:
+        return float(lag), float(curve[lag])
+    left, centre, right = curve[lag - 1], curve[lag], curve[lag + 1]
+    denominator = left - 2 * centre + right
+    if denominator >= 0:  # not a proper maximum
+        return float(lag), float(centre)
+    shift = 0.5 * (left - right) / denominator
+    shift = float(np.clip(shift, -0.5, 0.5))
+    return lag + shift, float(centre - 0.25 * (left - right) * shift)
+
+
+def _too_short(count: int, needed: float, fps: float, source: str | None, reason: str):
+    return WalkTooShortError(
+        f"only {count} usable full-body frames ({count / fps:.2f} s); {reason} at least "
+        f"{int(np.ceil(needed))} frames ({needed / fps:.2f} s, {MIN_CYCLES:g} gait cycles) are needed.",
+        source=source,
+        hint="Record a longer walk: the whole body must stay in the picture for at least two "
+             "steps beyond one full cycle (lengthen the capture section or walk more slowly).")
+
+
+def estimate_gait_period(frames, *, fps: float, min_period_s: float = 0.6, max_period_s: float = 2.0,
+                         source: str | None = None) -> GaitPeriod:
+    """Estimate the gait period (one cycle, two steps) of a walk.
+
+    Parameters
+    ----------
+    frames : (T, 128, 88) bool
+        GSV frames of consecutive, usable (full-body) frames.
+    fps : float
+        Frame rate, frames per second.
+    min_period_s, max_period_s : float, optional
+        Plausible range of the gait cycle, seconds (0.6–2.0 s: 60–200 steps/min).
+    source : str, optional
+        Name of the video, for error messages.
+
+    Returns
+    -------
+    GaitPeriod
+
+    Raises
+    ------
+    WalkTooShortError
+        Fewer frames than 1.5 gait cycles (of the shortest plausible cycle before the
+        estimate, of the estimated cycle after it), or no periodicity found.
+    """
+    frames = np.asarray(frames)
+    count = len(frames)
+    if not (np.isfinite(fps) and fps > 0):
+        raise ValueError(f"fps must be positive, got {fps!r}")
+    min_lag = min_period_s * fps
+    max_lag = max_period_s * fps
+    if count < MIN_CYCLES * min_lag:
+        raise _too_short(count, MIN_CYCLES * min_lag, fps, source, "even for the quickest gait")
+    # Lags up to the longest plausible period that still overlap by half a cycle or more.
+    longest = int(np.ceil(min(max_lag + 2, count - 0.5 * min_lag)))
+    curve = normalized_autocorrelation(frames, max_lag=longest, blur_sigma_px=BLUR_SIGMA_PX)
+    mirrored = normalized_autocorrelation(frames, max_lag=longest, blur_sigma_px=BLUR_SIGMA_PX, mirror=True)
+    half_cycle = np.maximum(curve, mirrored)
+    lags = np.arange(len(curve))
+
+    step_low, step_high = int(np.floor(min_lag / 2)), int(np.ceil(max_lag / 2))
+    step_peaks = _local_peaks(half_cycle, step_low, step_high)
+    if len(step_peaks) == 0:
+        raise WalkTooShortError(
+            "no repeating walking motion found in the silhouettes (no autocorrelation peak "
+            f"between {min_period_s / 2:.2f} and {max_period_s / 2:.2f} s).", source=source,
+            hint="Check that one person walks straight across the whole picture.")
+    best = half_cycle[step_peaks].max()
+    floor = min(0.0, float(half_cycle[step_low:step_high + 1].min()))
+    threshold = floor + STEP_PEAK_FRACTION * (best - floor)
+    step_lag = int(step_peaks[np.argmax(half_cycle[step_peaks] >= threshold)])
+    step_frames, _ = _parabolic_peak(half_cycle, step_lag)
+
+    # The cycle is the peak near twice the step.  If that lag is not measurable (walk too
+    # short), fall back to twice the refined step.
+    window = max(2, int(round(0.15 * step_frames)))
+    cycle_peaks = _local_peaks(curve, 2 * step_lag - window, 2 * step_lag + window)
+    if len(cycle_peaks):
+        cycle_lag = int(cycle_peaks[np.argmax(curve[cycle_peaks])])
+        period_frames, peak_value = _parabolic_peak(curve, cycle_lag)
+        refined = _whole_cycle_refinement(frames, period_frames, cycle_lag)
+        if refined is not None and abs(refined - period_frames) < 1.5:
+            period_frames = refined
+    else:
+        period_frames, peak_value = 2.0 * step_frames, float(half_cycle[step_lag])
+    if not (min_lag * 0.95 <= period_frames <= max_lag * 1.05):
+        raise WalkTooShortError(
+            f"the walking rhythm found ({period_frames / fps:.2f} s per cycle) is outside the "
+            f"plausible {min_period_s:g}–{max_period_s:g} s.", source=source,
+            hint="Check the frame rate of the video, and that the person walks at a steady pace.")
+    if count < MIN_CYCLES * period_frames:
+        raise _too_short(count, MIN_CYCLES * period_frames, fps, source,
+                         f"for this gait cycle of {period_frames / fps:.2f} s")
+    return GaitPeriod(frames=float(period_frames), seconds=float(period_frames / fps), lags=lags,
+                      autocorrelation=curve, peak_value=float(peak_value), step_frames=float(step_frames))

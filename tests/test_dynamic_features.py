@@ -1,0 +1,178 @@
+"""Dynamic features against the synthetic walker: speed and direction, near leg and leg-phase
+asymmetry (Eq. 9–12), arm swing and its sides (Eq. 13–15), stoop (section 2.5.3)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gait_core.camera import ViewCamera
+from gait_core.dynamic_features import (arm_swing, canonical_frames, foot_moments, front_back_lines,
+                                        front_direction, k_curvature, leg_phase_asymmetry, near_leg,
+                                        stoop, walking_velocity)
+from gait_core.keyframes import ARM_BAND, LEG_BAND, key_phase_frames, second_moment_about_vertical
+from gait_core.synthetic import SyntheticWalker
+
+SMALL = ViewCamera(distance_m=3.5, focal_px=280.0, width_px=320, height_px=240, camera_height_m=1.0)
+SMALL_FRONT = ViewCamera(distance_m=5.0, focal_px=280.0, width_px=320, height_px=240, camera_height_m=1.0)
+
+
+def _side(walker: SyntheticWalker):
+    """Canonical run frames, leg and arm key frames, and the run's offset in the walk."""
+    volume = walker.volume("side")
+    run = volume.longest_usable_run()
+    frames = canonical_frames(volume.frames[run], direction=walker.direction)
+    keys = {}
+    for name, band in (("legs", LEG_BAND), ("arms", ARM_BAND)):
+        moment = second_moment_about_vertical(frames, band_top=band[0], band_bottom=band[1])
+        keys[name] = key_phase_frames(moment, period_frames=walker.period_frames)
+    return frames, keys, run.start
+
+
+@pytest.mark.parametrize("direction, speed", [("left", 1.2), ("right", 1.2), ("left", 0.8), ("right", 1.5)])
+def test_speed_within_2_percent_and_direction(direction, speed):
+    walker = SyntheticWalker(direction=direction, speed_m_per_s=speed, period_s=1.34 / speed * 1.0,
+                             side_camera=SMALL, front_camera=SMALL_FRONT)
+    volume = walker.volume("side")
+    velocity = walking_velocity(volume.subset(volume.longest_usable_run()), camera=SMALL)
+    assert velocity.direction == direction
+    assert velocity.speed_m_per_s == pytest.approx(speed, rel=0.02)
+    assert np.sign(velocity.px_per_frame) == (-1 if direction == "left" else 1)
+
+
+def test_a_walker_who_does_not_move_has_no_speed_or_direction():
+    walker = SyntheticWalker(speed_m_per_s=0.0, n_frames=60, start_x_m=0.0, side_camera=SMALL,
+                             front_camera=SMALL_FRONT)
+    velocity = walking_velocity(walker.volume("side"), camera=SMALL)
+    assert velocity.speed_m_per_s is None and velocity.direction is None
+
+
+@pytest.mark.parametrize("front, expected", [("toward", "toward"), ("away", "away")])
+def test_front_direction_from_the_silhouette_growing_or_shrinking(front, expected):
+    walker = SyntheticWalker(front_direction=front, side_camera=SMALL, front_camera=SMALL_FRONT)
+    assert front_direction(walker.volume("front")) == expected
+
+
+@pytest.mark.parametrize("direction", ["left", "right"])
+def test_near_leg_and_the_leg_in_front(direction):
+    walker = SyntheticWalker(direction=direction, period_s=1.1, side_camera=SMALL, front_camera=SMALL_FRONT)
+    frames, keys, offset = _side(walker)
+    legs = near_leg(frames, leg_ssp=keys["legs"].ssp, direction=direction)
+    assert legs.near_side == direction and legs.confidence > 0.05
+    truth = walker.truth()
+    # At each drawn heel strike the striking leg is in front.
+    for side in ("right", "left"):
+        for frame in truth[f"{side}_heel_strike_frames"]:
+            if 3 <= frame - offset < len(frames) - 3:
+                assert legs.front_leg_at(frame - offset) == side
+
+
+@pytest.mark.parametrize("direction", ["left", "right"])
+@pytest.mark.parametrize("asymmetry", [-4.0, 0.0, 4.0])
+def test_leg_phase_asymmetry(direction, asymmetry):
+    walker = SyntheticWalker(direction=direction, asymmetry_frames=asymmetry, period_s=1.2, speed_m_per_s=1.1,
+                             side_camera=SMALL, front_camera=SMALL_FRONT)
+    frames, keys, _ = _side(walker)
+    legs = near_leg(frames, leg_ssp=keys["legs"].ssp, direction=direction)
+    result = leg_phase_asymmetry(keys["legs"], legs)
+    assert len(result.left_swings) >= 1 and len(result.right_swings) >= 1
+    if asymmetry:
+        assert np.sign(result.frames) == np.sign(asymmetry)
+    assert result.frames == pytest.approx(asymmetry, abs=1.5)
+
+
+def _arm_areas(**options):
+    walker = SyntheticWalker(period_s=1.1, side_camera=SMALL, front_camera=SMALL_FRONT, **options)
+    frames, keys, _ = _side(walker)
+    legs = near_leg(frames, leg_ssp=keys["legs"].ssp, direction=walker.direction)
+    return arm_swing(frames, arm_keys=keys["arms"], legs=legs, period_frames=walker.period_frames)
+
+
+@pytest.mark.parametrize("direction", ["left", "right"])
+def test_larger_arm_swing_sweeps_a_larger_area(direction):
+    small = _arm_areas(direction=direction, arm_forward_left_deg=12, arm_forward_right_deg=12,
+                       arm_backward_left_deg=8, arm_backward_right_deg=8)
+    large = _arm_areas(direction=direction, arm_forward_left_deg=32, arm_forward_right_deg=32,
+                       arm_backward_left_deg=26, arm_backward_right_deg=26)
+    for name in ("front_left", "front_right", "back_left", "back_right"):
+        assert getattr(large, name) > 1.5 * getattr(small, name), name
+
+
+@pytest.mark.parametrize("direction", ["left", "right"])
+def test_arm_swing_is_assigned_to_the_right_arm(direction):
+    # The far arm is partly hidden and smaller, so a clear difference is needed to win on
+    # the far side; both walking directions put each arm once on each side.
+    forward = _arm_areas(direction=direction, arm_forward_left_deg=35, arm_forward_right_deg=10)
+    assert forward.front_left > 1.5 * forward.front_right
+    forward = _arm_areas(direction=direction, arm_forward_left_deg=10, arm_forward_right_deg=35)
+    assert forward.front_right > 1.5 * forward.front_left
+    backward = _arm_areas(direction=direction, arm_backward_left_deg=32, arm_backward_right_deg=5)
+    assert backward.back_left > 1.5 * backward.back_right
+    # Every half cycle knows its forward arm, and the masks match the areas.
+    assert all(h.forward_arm in ("left", "right") for h in backward.half_cycles)
+    assert all(h.front_mask.sum() == h.front_area and h.back_mask.sum() == h.back_area
+               for h in backward.half_cycles)
+    assert backward.representative() in backward.half_cycles
+
+
+def test_arm_swing_without_leg_labels_has_no_sides():
+    walker = SyntheticWalker(period_s=1.1, side_camera=SMALL, front_camera=SMALL_FRONT)
+    frames, keys, _ = _side(walker)
+    result = arm_swing(frames, arm_keys=keys["arms"], legs=None, period_frames=walker.period_frames)
+    assert result.front_left is None and result.back_right is None
+    assert result.half_cycles and all(h.front_area > 0 for h in result.half_cycles)
+
+
+@pytest.mark.parametrize("direction", ["left", "right"])
+def test_stoop_slope_follows_the_drawn_lean(direction):
+    slopes = []
+    for lean in (0.0, 8.0, 16.0):
+        walker = SyntheticWalker(direction=direction, lean_deg=lean, side_camera=SMALL, front_camera=SMALL_FRONT)
+        frames, keys, _ = _side(walker)
+        result = stoop(frames, ssp_frames=keys["arms"].ssp)
+        slopes.append(result.slope_deg)
+        assert result.slope_deg == pytest.approx(lean, abs=2.0)
+    assert slopes[0] < slopes[1] < slopes[2]
+
+
+def test_hunched_upper_back_has_a_larger_curvature():
+    values = []
+    for bend in (0.0, 25.0):
+        walker = SyntheticWalker(upper_back_curvature_deg=bend, side_camera=SMALL, front_camera=SMALL_FRONT)
+        frames, keys, _ = _side(walker)
+        values.append(stoop(frames, ssp_frames=keys["arms"].ssp).curvature_rad)
+    assert values[1] > values[0] + 0.02
+
+
+def test_k_curvature_sign_and_size():
+    y = np.arange(40, dtype=float)
+    assert np.allclose(k_curvature(10 + 0.3 * y, y), 0.0)
+    # A circle of radius 100 bulging to the right (a convex back in a canonical frame).
+    x = 20 + np.sqrt(100.0 ** 2 - (y - 20) ** 2)
+    turning = k_curvature(x, y, k=8)
+    assert len(turning) == 40 - 16
+    assert np.allclose(turning, 8 / 100, rtol=0.05)
+    assert np.all(k_curvature(40 - x, y, k=8) < 0)
+
+
+def test_front_back_lines_and_foot_moments():
+    frame = np.zeros((128, 88), bool)
+    frame[20:64, 30:50] = True
+    rows, front, back = front_back_lines(frame)
+    assert rows[0] == 20 and rows[-1] == 63
+    assert np.all(front == 30) and np.all(back == 50)
+    frames = np.zeros((1, 128, 88), bool)
+    frames[0, 127, 10] = True      # front half, (127.5 - 116.992)^2
+    frames[0, 120, 60] = True      # back half
+    s_front, s_back = foot_moments(frames)
+    y_line = 0.914 * 128
+    assert s_front[0] == pytest.approx((127.5 - y_line) ** 2)
+    assert s_back[0] == pytest.approx((120.5 - y_line) ** 2)
+
+
+def test_canonical_frames_mirror_a_walk_to_the_right():
+    frames = np.zeros((1, 4, 6), bool)
+    frames[0, :, 0] = True
+    assert canonical_frames(frames, direction="left")[0, 0, 0]
+    assert canonical_frames(frames, direction="right")[0, 0, 5]
+    with pytest.raises(ValueError):
+        canonical_frames(frames, direction="up")
