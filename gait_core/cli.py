@@ -125,15 +125,21 @@ def run_measure(args) -> int:
         width = _probe_width(args.side)
     camera = _camera_from_args(args, side_width_px=width)
 
+    interactive = sys.stderr.isatty() and not args.quiet
+    last = {"stage": None}
+
     def progress(fraction: float, stage: str) -> None:
-        if not args.quiet:
+        if interactive:
             print(f"\r  {stage:<28s} {100 * fraction:5.1f} %", end="", file=sys.stderr, flush=True)
+        elif not args.quiet and stage != last["stage"]:  # logs get one line per stage
+            print(f"  {stage} ...", file=sys.stderr, flush=True)
+        last["stage"] = stage
 
     result = measure_walk(side=args.side, front=args.front, camera=camera,
                           side_background=args.side_background, front_background=args.front_background,
                           key=_parse_key(args.key), key_tolerance=args.key_tolerance, fps=args.fps,
                           progress=progress)
-    if not args.quiet:
+    if interactive:
         print(file=sys.stderr)
     result.features.save(args.out, force=args.force)
     if args.sheet is not None:
