@@ -22,10 +22,12 @@ LAST_REGISTER_SECONDS: float | None = None
 
 
 def _cancel_jobs_on_load(*_args) -> None:
-    # A measurement of a scene that is about to disappear (File > Open / New) is pointless.
-    from .services import jobs
+    # A measurement (or a queued slider re-mix) of a scene that is about to disappear
+    # (File > Open / New) is pointless.
+    from .services import character, jobs
 
     jobs.cancel_all(timeout_s=2.0)
+    character.cancel_pending()
 
 
 def _handler_list():
@@ -46,9 +48,10 @@ def register() -> None:
 
 
 def unregister() -> None:
-    from .services import jobs
+    from .services import character, jobs
 
     jobs.cancel_all(timeout_s=5.0)
+    character.cancel_pending()
     handlers = _handler_list()
     while _cancel_jobs_on_load in handlers:
         handlers.remove(_cancel_jobs_on_load)

@@ -1,18 +1,38 @@
 """Headless entry: run the add-on's steps from a command line, without the UI.
 
-With the bpy module (repository run)::
+One shot, from two walk videos to a walking character (``make``)::
 
-    python -m addon.cli --side walk_side.mp4 --front walk_front.mp4 --output-dir out/ \\
+    python -m addon.cli make --side side.mp4 --front front.mp4 [--camera camera.json |
+        --side-distance-m 3.5 --focal-px 560 ...] --out DIR [--name NAME] [--cycles N] [--force]
+
+writes ``DIR/features.json``, ``sheet.png``, ``blend_rates.json``, ``character.blend`` and
+``preview.mp4`` (see :func:`addon.pipeline.make`).  Without camera options the virtual
+studio's camera is assumed (3.5 m, 560 px).  Nothing existing is replaced unless ``--force``
+(checked before any work starts).
+
+Step by step, each the same operator the panel's button runs (``gait_character.*``)::
+
+    python -m addon.cli --side walk_side.mp4 --front walk_front.mp4 --output-dir out/ \
         --solve --build --preview --export GLB --save-blend out/person.blend
 
-With Blender itself (after ``--`` Blender passes the rest to the script)::
+With a Blender binary instead of the bpy module (Blender passes what follows ``--`` to the
+script; ``--python-exit-code 1`` turns a crash into exit code 1)::
 
-    blender --background --python addon/cli.py -- --features out/walk.features.json --solve --build
+    blender -b --python-exit-code 1 --python addon/cli.py -- make --side S --front F --out DIR
 
-Each step is the same operator the panel's button runs (``gait_character.*``), so the
-results, the files written and the refusal to overwrite (without ``--force``) are the same.
-Exit codes: 0 done, 2 bad input (one line on stderr naming the file or parameter), 130
-cancelled with Ctrl-C.
+(run it from the repository root, or give the full path of ``addon/cli.py``; the script puts
+the repository on ``sys.path`` itself).  Blender's own Python has numpy but not SciPy, OpenCV
+or cvxpy: either install the extension (``python3 build.py extension``, then *Install from
+Disk*; its wheels are then on Blender's path, and its own copy runs as
+``blender -b --python <user extensions>/user_default/gait_character/cli.py -- make ...``), or
+let a repository run find the venv's packages with
+``PYTHONPATH=.venv/lib/python3.11/site-packages`` (Blender 5.0 runs Python 3.11 too).  There, write ``--walk-cycles N`` instead of
+``--cycles N``: Blender's Cycles add-on reads the arguments after ``--`` too, and takes
+``--cycles`` for an ambiguous abbreviation of its ``--cycles-device`` (it exits with
+"ambiguous option" before the script runs).
+
+Exit codes: 0 done, 2 bad input (one line on stderr naming the file or parameter, and what to
+do), 130 cancelled with Ctrl-C; anything else is a bug (traceback on stderr).
 """
 from __future__ import annotations
 
@@ -20,11 +40,142 @@ import argparse
 import sys
 from pathlib import Path
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "build_make_parser", "run_make"]
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """Usage errors as one line on stderr, exit code 2 (like every other bad input)."""
+
+    def error(self, message):
+        self.exit(2, f"error: {message} (see {self.prog} --help)\n")
+
+
+def build_make_parser() -> argparse.ArgumentParser:
+    parser = _OneLineParser(prog="python -m addon.cli make",
+                            description="From a side and a front walk video to a walking character: "
+                                        "features.json, sheet.png, blend_rates.json, character.blend, preview.mp4.")
+    parser.add_argument("--side", type=Path, required=True, help="side-view walk video")
+    parser.add_argument("--front", type=Path, help="front-view walk video (without it, width is not measured)")
+    parser.add_argument("--side-background", type=Path, help="empty-scene clip of the side camera")
+    parser.add_argument("--front-background", type=Path, help="empty-scene clip of the front camera")
+    parser.add_argument("--key", default="auto", metavar="green|blue|none|B,G,R|auto", help="segmentation")
+    parser.add_argument("--key-tolerance", type=float, help="chroma-key tolerance")
+    cam = parser.add_argument_group("camera (default: the virtual studio, 3.5 m and 560 px)")
+    cam.add_argument("--camera", type=Path, help="camera.json (schema gait-camera/1)")
+    cam.add_argument("--side-distance-m", type=float, help="side camera to the walking line, metres")
+    cam.add_argument("--front-distance-m", type=float, help="front camera to the middle of the section, metres")
+    cam.add_argument("--focal-px", type=float, help="focal length in pixels (both cameras)")
+    cam.add_argument("--focal-mm", type=float, help="focal length in millimetres (with --sensor-width-mm)")
+    cam.add_argument("--sensor-width-mm", type=float, help="sensor width in millimetres")
+    cam.add_argument("--fps", type=float, help="frame rate (frame folders; overrides the videos')")
+    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument("--name", default=None, help="character name (default: the video's folder name)")
+    parser.add_argument("--cycles", "--walk-cycles", dest="cycles", type=int, default=4,
+                        help="gait cycles of the walk (default 4); with a Blender binary write --walk-cycles")
+    parser.add_argument("--preview-size", type=int, nargs=2, metavar=("W", "H"), default=(640, 480),
+                        help="preview video size, pixels (default 640 480)")
+    parser.add_argument("--no-asymmetry", action="store_true", help="do not apply left/right asymmetry")
+    parser.add_argument("--no-match-stride", action="store_true",
+                        help="keep the blend's own stride (speed may then differ from the measurement)")
+    parser.add_argument("--force", action="store_true", help="replace existing results in --out")
+    parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    return parser
+
+
+def _camera_for_make(args):
+    """``CameraSetup`` from --camera or the numbers; the studio's defaults when none is given."""
+    from .services import core
+
+    errors = core.gait_core().errors
+    numbers = (args.side_distance_m, args.front_distance_m, args.focal_px, args.focal_mm, args.sensor_width_mm)
+    if args.camera is not None:
+        if any(n is not None for n in numbers):
+            raise errors.CameraParameterError("give either --camera or the individual camera options, not both.",
+                                              source="command line")
+        return core.import_backend("gait_core.camera", feature="Measuring").CameraSetup.load(args.camera)
+    focal_px = args.focal_px
+    if args.focal_mm is not None or args.sensor_width_mm is not None:
+        if focal_px is not None or args.focal_mm is None or args.sensor_width_mm is None:
+            raise errors.CameraParameterError("give --focal-px, or --focal-mm with --sensor-width-mm.",
+                                              source="command line")
+        if not args.side.exists():
+            raise errors.InputFileError("side video not found.", source=str(args.side), hint="Check the path.")
+        camera = core.import_backend("gait_core.camera", feature="Measuring")
+        sources = core.import_backend("gait_core.sources", feature="Measuring")
+        with sources.open_frames(args.side, fps=1.0) as frames:
+            width_px = frames.info.width_px
+        focal_px = camera.focal_px_from_mm(args.focal_mm, args.sensor_width_mm, width_px)
+    from . import pipeline
+
+    return pipeline.camera_setup(None, side_distance_m=args.side_distance_m, front_distance_m=args.front_distance_m,
+                                 focal_px=focal_px, fps=args.fps, side=True, front=args.front is not None)
+
+
+def _parse_key(text: str):
+    from .services import core
+
+    text = text.strip().lower()
+    if text in ("auto", "green", "blue", "none"):
+        return text
+    try:
+        parts = tuple(int(p) for p in text.split(","))
+    except ValueError:
+        parts = ()
+    if len(parts) != 3 or not all(0 <= p <= 255 for p in parts):
+        raise core.gait_core().errors.GaitInputError(f"--key {text!r} is not a colour.", source="command line",
+                                                     hint="Use green, blue, none, auto or B,G,R with values 0-255.")
+    return parts
+
+
+def run_make(args) -> int:
+    from . import pipeline
+    from .services import core
+
+    errors = core.gait_core().errors
+    if args.cycles < 1 or args.cycles > 200:
+        raise errors.GaitInputError(f"--cycles {args.cycles} is outside 1..200.", source="command line",
+                                    hint="Give the number of gait cycles (two steps each) to animate, e.g. 4.")
+    if min(args.preview_size) < 16 or max(args.preview_size) > 8192:
+        raise errors.GaitInputError(f"--preview-size {args.preview_size[0]} {args.preview_size[1]} is outside "
+                                    "16..8192 pixels.", source="command line")
+    for path, what in ((args.side, "side video"), (args.front, "front video"),
+                       (args.side_background, "side background clip"),
+                       (args.front_background, "front background clip")):
+        if path is not None and not path.exists():
+            raise errors.InputFileError(f"{what} not found.", source=str(path), hint="Check the path.")
+    camera = _camera_for_make(args)
+    say = (lambda line: None) if args.quiet else (lambda line: print(f"make: {line}", file=sys.stderr, flush=True))
+
+    live = sys.stderr.isatty()
+    shown = {"stage": None, "tenth": -1}
+
+    def progress(fraction: float, stage: str) -> None:
+        if args.quiet:
+            return
+        if live:  # one updating line on a terminal
+            print(f"\r  {stage:<28s} {100 * fraction:5.1f} %", end="\n" if fraction >= 1.0 else "",
+                  file=sys.stderr, flush=True)
+        elif stage != shown["stage"] or int(10 * fraction) != shown["tenth"]:
+            # Logs get a line per stage and per 10 %, not hundreds of carriage returns.
+            shown.update(stage=stage, tenth=int(10 * fraction))
+            print(f"  {stage} {100 * fraction:.0f} %", file=sys.stderr, flush=True)
+
+    options = {"key": _parse_key(args.key), "key_tolerance": args.key_tolerance, "fps": args.fps}
+    if args.side_background is not None:
+        options["side_background"] = args.side_background
+    if args.front_background is not None:
+        options["front_background"] = args.front_background
+    result = pipeline.make(args.side, args.front, out_dir=args.out, camera=camera, name=args.name,
+                           cycles=args.cycles, force=args.force, preview_size=tuple(args.preview_size),
+                           asymmetry=not args.no_asymmetry, match_stride=not args.no_match_stride,
+                           log=say, progress=progress, **options)
+    if not args.quiet:
+        print(result.summary())
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m addon.cli",
+    parser = _OneLineParser(prog="python -m addon.cli",
                                      description="Gait Character without the UI: measure, solve, build, render, export.")
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--side", type=Path, help="side-view walk video (measured first)")
@@ -41,7 +192,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--name", default="", help="file-name stem of the outputs (default: the video's)")
     parser.add_argument("--solve", action="store_true", help="solve the blend rates")
     parser.add_argument("--build", action="store_true", help="build the character")
-    parser.add_argument("--cycles", type=int, help="gait cycles of the walk animation")
+    parser.add_argument("--cycles", "--walk-cycles", dest="cycles", type=int,
+                        help="gait cycles of the walk animation (with a Blender binary: --walk-cycles)")
     parser.add_argument("--no-asymmetry", action="store_true", help="do not apply left/right asymmetry")
     parser.add_argument("--preview", action="store_true", help="Workbench preview render (PNG)")
     parser.add_argument("--preview-size", type=int, nargs=2, metavar=("W", "H"), default=(640, 480))
@@ -127,10 +279,24 @@ def run(args) -> int:
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    from .services import core
+
     try:
-        return run(args)
+        if argv[:1] == ["make"]:
+            args = build_make_parser().parse_args(argv[1:])
+            try:
+                return run_make(args)
+            except core.user_errors() as error:
+                # Anything else from make is a bug and keeps its traceback (exit 1).
+                print(f"error: {core.error_message(error)}", file=sys.stderr)
+                return 2
+        return run(build_parser().parse_args(argv))
+    except core.user_errors() as error:
+        print(f"error: {core.error_message(error)}", file=sys.stderr)
+        return 2
     except RuntimeError as error:
+        # bpy.ops raises RuntimeError("Error: <report>") for an operator's ERROR report.
         print(f"error: {_error_line(error)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
@@ -143,11 +309,23 @@ def _script_argv() -> list[str]:
     return sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
 
 
+def _package_of_this_file() -> str:
+    """The package name this file belongs to, importable: an enabled extension's own
+    (``bl_ext.<repo>.gait_character``, already imported by Blender), else the folder's name
+    (``addon``) with its parent folder put on ``sys.path``."""
+    here = Path(__file__).resolve().parent
+    for name, module in list(sys.modules.items()):
+        location = getattr(module, "__file__", None)
+        if location and name.count(".") >= 1 and Path(location).resolve() == here / "__init__.py":
+            return name
+    sys.path.insert(0, str(here.parent))
+    return here.name
+
+
 if __name__ == "__main__":
     if not __package__:
-        # ``blender --python addon/cli.py``: run as a plain file; import the package properly.
-        sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-        import addon.cli
+        # ``blender --python addon/cli.py -- ...``: run as a plain file; import the package properly.
+        import importlib
 
-        sys.exit(addon.cli.main(_script_argv()))
+        sys.exit(importlib.import_module(f"{_package_of_this_file()}.cli").main(_script_argv()))
     sys.exit(main(_script_argv()))

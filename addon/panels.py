@@ -7,6 +7,7 @@ from bpy.types import Panel
 
 from .properties import BODY_MODELS, MOTION_MODELS, body_rate_property, motion_rate_property
 from .services import jobs, results
+from .services.results import blend_summary, character_summary
 
 __all__ = ["CLASSES", "PANEL_CATEGORY"]
 
@@ -138,8 +139,9 @@ class GAIT_CHARACTER_PT_blend_rates(_GaitSubPanel, Panel):
         row = layout.row()
         row.enabled = bool(settings.features_json)
         row.operator("gait_character.solve_blend_rates", icon='MOD_VERTEX_WEIGHT')
-        for title, models, prop_name in (("Body", BODY_MODELS, body_rate_property),
-                                         ("Motion", MOTION_MODELS, motion_rate_property)):
+        summary = blend_summary(settings.blend_json)
+        for title, kind, models, prop_name in (("Body", "body", BODY_MODELS, body_rate_property),
+                                               ("Motion", "motion", MOTION_MODELS, motion_rate_property)):
             box = layout.box()
             total = sum(getattr(settings, prop_name(m)) for m in models)
             header = box.row()
@@ -148,6 +150,20 @@ class GAIT_CHARACTER_PT_blend_rates(_GaitSubPanel, Panel):
             col = box.column(align=True)
             for model in models:
                 col.prop(settings, prop_name(model), slider=True)
+            part = summary.get(kind)
+            if part:
+                if part.get("residual") is not None:
+                    box.label(text=f"Fit residual {part['residual']:.3f} (1 = the models' spread)")
+                if part["outside_range"]:
+                    box.label(text="Outside the standard models' range: " + ", ".join(part["outside_range"]),
+                              icon='ERROR')
+                for warning in part["warnings"][:2]:
+                    box.label(text=warning, icon='INFO')
+        asym = summary.get("asymmetry")
+        if asym:
+            layout.label(text=f"Asymmetry: arm swing L {asym.get('arm_swing_scale_left', 1):.2f} / "
+                              f"R {asym.get('arm_swing_scale_right', 1):.2f}, left leg phase "
+                              f"{asym.get('leg_phase_offset_cycles', 0):+.3f} cycle")
 
 
 class GAIT_CHARACTER_PT_character(_GaitSubPanel, Panel):
@@ -159,11 +175,23 @@ class GAIT_CHARACTER_PT_character(_GaitSubPanel, Panel):
         layout.use_property_split = True
         layout.use_property_decorate = False
         settings = context.scene.gait_character
+        layout.prop(settings, "character_name")
         layout.prop(settings, "cycles")
         layout.prop(settings, "asymmetry")
+        layout.prop(settings, "match_stride")
         row = layout.row()
         row.scale_y = 1.3
         row.operator("gait_character.build_character", icon='ARMATURE_DATA')
+        layout.prop(settings, "character_rig")
+        info = character_summary(settings.character_json)
+        if info:
+            col = layout.column(align=True)
+            for label, value in info["rows"]:
+                row = col.row()
+                row.label(text=label)
+                row.label(text=value)
+            for note in info["notes"]:
+                layout.label(text=note, icon='ERROR')
 
 
 class GAIT_CHARACTER_PT_output(_GaitSubPanel, Panel):

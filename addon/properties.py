@@ -37,7 +37,7 @@ def _rates_changed(self, context):
     # Runs on every slider drag: cheap, and it never raises into Blender's UI code.
     from .services import character
 
-    character.on_rates_changed(self.id_data)
+    character.on_rates_changed(self.id_data, context)
 
 
 def _rate(model: str, *, kind: str, default: float):
@@ -46,6 +46,17 @@ def _rate(model: str, *, kind: str, default: float):
         description=f"Blend rate of the {model!r} {kind} standard model (rates of one kind sum to 1)",
         default=default, min=0.0, max=1.0, soft_min=0.0, soft_max=1.0, subtype='FACTOR',
         update=_rates_changed)
+
+
+def _asymmetry_changed(self, context):
+    # Re-mix the current character's walk with or without the measured asymmetry.
+    from .services import character
+
+    character.on_asymmetry_changed(self.id_data, context)
+
+
+def _is_character_rig(self, obj):
+    return obj.type == 'ARMATURE' and obj.get("gait_character") is not None
 
 
 _KEY_MODES = [
@@ -105,10 +116,22 @@ class GaitCharacterSettings(PropertyGroup):
                             for m in MOTION_MODELS})
 
     # ------------------------------------------------------------- character
+    character_name: StringProperty(name="Name", default="",
+                                   description="Name of the next character's collection; empty = the features "
+                                               "file's (or output) name.  Existing names get .001, .002 ...")
     cycles: IntProperty(name="Gait cycles", default=4, min=1, max=200,
                         description="Number of gait cycles (two steps each) in the walk animation")
-    asymmetry: BoolProperty(name="Asymmetry", default=True,
+    asymmetry: BoolProperty(name="Asymmetry", default=True, update=_asymmetry_changed,
                             description="Apply the measured left/right arm-swing and leg-phase asymmetry")
+    match_stride: BoolProperty(name="Match measured stride", default=True,
+                               description="Stretch the blended leg swing (within 0.6-1.5x) so that the "
+                                           "character's stride, hence its speed at the measured period, "
+                                           "matches the measurement; the feet stay planted either way")
+    character_rig: PointerProperty(name="Character", type=bpy.types.Object, poll=_is_character_rig,
+                                   description="The character the sliders, Preview Render and Export act on "
+                                               "(the last one built)")
+    character_json: StringProperty(name="Character JSON", default="", options={'HIDDEN'},
+                                   description="Figures of the last built character's walk")
 
     # ------------------------------------------------------------- output
     output_dir: StringProperty(name="Output folder", subtype='DIR_PATH', default="",

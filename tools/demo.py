@@ -1,8 +1,16 @@
-"""``python3 build.py demo``: the main job on the bundled sample walk.
+"""``python3 build.py demo``: the main job on the bundled sample walk, from videos to a character.
 
-Measures the sample pair of walk videos in ``samples/`` and writes into ``out/demo/``:
-``features.json`` (schema gait-features/1) and ``sheet.png`` (the measurement sheet).
-``out/demo/`` belongs to the demo: its previous results are replaced, and it says so.
+Runs ``python -m addon.cli make`` (:func:`addon.pipeline.make`) on the sample's ``side.mp4``,
+``front.mp4`` and ``camera.json`` and leaves in ``out/demo/``:
+
+- ``features.json`` (schema gait-features/1) and ``sheet.png`` (the measurement sheet),
+- ``blend_rates.json`` (body and motion blend rates, residuals, asymmetry controls),
+- ``character.blend`` (the character walking, a side camera following it) and
+  ``preview.mp4`` (Workbench render of the walk).
+
+``out/demo/`` belongs to the demo: its previous results are replaced, and it says so.  When
+the sample folder has a ``truth.json`` (the studio's or the synthetic walker's ground truth),
+the measured height, speed and period are printed next to it.
 """
 from __future__ import annotations
 
@@ -17,39 +25,57 @@ SAMPLE = ROOT / "samples" / "synthetic_walk"
 OUT = ROOT / "out" / "demo"
 
 
+def _truth_line(sample: Path, features) -> str | None:
+    truth_path = sample / "truth.json"
+    if not truth_path.exists():
+        return None
+    truth = json.loads(truth_path.read_text(encoding="utf-8"))
+    f = features
+    parts = []
+    for label, key, measured, unit in (("height", "height_m", f.height_m, "m"),
+                                       ("speed", "speed_m_per_s", f.speed_m_per_s, "m/s"),
+                                       ("period", "period_s", f.gait_period_s, "s")):
+        if truth.get(key) is not None and measured is not None:
+            parts.append(f"{label} {truth[key]:.3f} {unit} (measured {measured:.3f})")
+    return "truth: " + ", ".join(parts) if parts else None
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="build.py demo", description=__doc__.splitlines()[0])
-    parser.add_argument("--sample", type=Path, default=SAMPLE, help="folder with side.mp4, front.mp4, camera.json")
+    parser.add_argument("--sample", type=Path, default=SAMPLE,
+                        help="folder with side.mp4, front.mp4 and camera.json (default samples/synthetic_walk)")
     parser.add_argument("--out", type=Path, default=OUT, help="output folder (default out/demo)")
+    parser.add_argument("--cycles", type=int, default=2, help="gait cycles of the walk (default 2)")
+    parser.add_argument("--preview-size", type=int, nargs=2, metavar=("W", "H"), default=(640, 480))
     args = parser.parse_args(argv)
     sys.path.insert(0, str(ROOT))
-    from gait_core import CameraSetup, GaitInputError
-    from gait_core.pipeline import measure_walk
-    from gait_core.sheet import save_sheet
+    from addon import pipeline
+    from addon.services import core
 
-    args.out.mkdir(parents=True, exist_ok=True)
-    replaced = [p.name for p in (args.out / "features.json", args.out / "sheet.png") if p.exists()]
+    sample = args.sample
+    missing = [name for name in ("side.mp4", "front.mp4", "camera.json") if not (sample / name).is_file()]
+    if missing:
+        print(f"demo: error: {sample / missing[0]}: not found. Hint: give --sample a folder with side.mp4, "
+              "front.mp4 and camera.json.", file=sys.stderr)
+        return 2
+    replaced = [name for name in pipeline.MAKE_OUTPUTS.values() if (args.out / name).exists()]
     if replaced:
         print(f"demo: replacing the previous demo results in {args.out}: {', '.join(replaced)}")
+    started = time.perf_counter()
     try:
-        camera = CameraSetup.load(args.sample / "camera.json")
-        started = time.perf_counter()
-        result = measure_walk(side=args.sample / "side.mp4", front=args.sample / "front.mp4", camera=camera)
-        elapsed = time.perf_counter() - started
-        result.features.save(args.out / "features.json", force=True)
-        save_sheet(result, args.out / "sheet.png", force=True)
-    except GaitInputError as error:
-        print(f"demo: error: {error.message}", file=sys.stderr)
+        result = pipeline.make(sample / "side.mp4", sample / "front.mp4", camera=sample / "camera.json",
+                               out_dir=args.out, name=sample.name, cycles=args.cycles, force=True,
+                               preview_size=tuple(args.preview_size),
+                               log=lambda line: print(f"demo: {line}", flush=True))
+    except core.user_errors() as error:
+        print(f"demo: error: {core.error_message(error)}", file=sys.stderr)
         return 2
     print(result.summary())
-    truth_path = args.sample / "truth.json"
-    if truth_path.exists():
-        truth = json.loads(truth_path.read_text(encoding="utf-8"))
-        f = result.features
-        print(f"truth: height {truth['height_m']:.3f} m (measured {f.height_m:.3f}), "
-              f"speed {truth['speed_m_per_s']:.3f} m/s (measured {f.speed_m_per_s:.3f}), "
-              f"period {truth['period_s']:.3f} s (measured {f.gait_period_s:.3f})")
-    print(f"measured in {elapsed:.2f} s; wrote {args.out / 'features.json'} and {args.out / 'sheet.png'}")
+    truth = _truth_line(sample, result.features)
+    if truth:
+        print(truth)
+    print(f"demo done in {time.perf_counter() - started:.1f} s; results in {args.out}: "
+          + ", ".join(pipeline.MAKE_OUTPUTS.values()))
     return 0
 
 

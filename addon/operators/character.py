@@ -34,7 +34,7 @@ class GAIT_CHARACTER_OT_solve_blend_rates(Operator):
 
 
 class GAIT_CHARACTER_OT_build_character(Operator):
-    """Build the character from the standard models with the current blend rates (adds new objects)"""
+    """Build a new character from the standard models with the current blend rates (adds a new collection)"""
 
     bl_idname = "gait_character.build_character"
     bl_label = "Build Character"
@@ -47,10 +47,17 @@ class GAIT_CHARACTER_OT_build_character(Operator):
     def execute(self, context):
         from ..services import character
 
-        ok, objects = call_service(self, character.build, context, context.scene.gait_character)
+        ok, built = call_service(self, character.build, context, context.scene.gait_character)
         if not ok:
             return {'CANCELLED'}
-        self.report({'INFO'}, f"Built the character ({len(objects)} new objects)")
+        walk = built.walk
+        for note in walk.get("notes", []):
+            self.report({'WARNING'}, note)
+        measured = walk.get("measured_speed_m_per_s")
+        versus = f" (measured {measured:.2f} m/s)" if measured else ""
+        self.report({'INFO'}, f"Built {built.collection.name!r} in {built.seconds:.2f} s: {walk['cycles']} cycles of "
+                              f"{walk['period_s']:.2f} s, stride {walk['stride_m']:.2f} m, "
+                              f"speed {walk['speed_m_per_s']:.2f} m/s{versus}")
         return {'FINISHED'}
 
 

@@ -4,7 +4,8 @@ from bpy.types import Operator
 
 from ._common import call_service
 
-__all__ = ["GAIT_CHARACTER_OT_preview_render", "GAIT_CHARACTER_OT_export", "CLASSES", "EXPORT_FORMATS"]
+__all__ = ["GAIT_CHARACTER_OT_preview_render", "GAIT_CHARACTER_OT_export", "CLASSES", "EXPORT_FORMATS",
+           "PREVIEW_MODES"]
 
 EXPORT_FORMATS = [
     ('GLB', "glTF Binary (.glb)", "One .glb file with mesh, armature and walk animation"),
@@ -13,18 +14,30 @@ EXPORT_FORMATS = [
 ]
 
 
+PREVIEW_MODES = [
+    ('AUTO', "Auto", "The walk as a video when the character walks, else the current frame as a PNG"),
+    ('VIDEO', "Video", "The walk (the character's walk frames, else the scene's range) as an H.264 MP4"),
+    ('STILL', "Still", "The current frame as a PNG"),
+]
+
+
 class GAIT_CHARACTER_OT_preview_render(Operator):
-    """Render the current frame with Workbench into the output folder (never overwrites unless asked)"""
+    """Render a Workbench preview into the output folder: the walk as MP4, or the current frame as PNG"""
 
     bl_idname = "gait_character.preview_render"
     bl_label = "Preview Render"
     bl_options = {'REGISTER'}
 
+    mode: EnumProperty(name="Mode", items=PREVIEW_MODES, default='AUTO')
+
     def execute(self, context):
         from ..services import render
 
-        settings = context.scene.gait_character
-        ok, path = call_service(self, render.preview_render, context.scene, width_px=settings.preview_width_px,
+        scene = context.scene
+        settings = scene.gait_character
+        video = self.mode == 'VIDEO' or (self.mode == 'AUTO' and render.walk_frames(scene) is not None)
+        function = render.preview_video if video else render.preview_render
+        ok, path = call_service(self, function, scene, width_px=settings.preview_width_px,
                                 height_px=settings.preview_height_px, overwrite=settings.overwrite)
         if not ok:
             return {'CANCELLED'}

@@ -1,31 +1,25 @@
 """Solving the blend rates of the standard models for the measured person (gait_core.blend).
 
-Integration point: ``gait_core.blend.body_blend_rates`` / ``motion_blend_rates`` /
-``asymmetry_controls`` and the table ``blend_assets/standard_models.json``.
+``gait_core.blend.body_blend_rates`` / ``motion_blend_rates`` / ``asymmetry_controls`` with the
+table ``blend_assets/standard_models.json`` (checked by :func:`assets.load_standard_models`).
+The asymmetry controls are always computed; the panel's *Asymmetry* switch decides whether
+the walk uses them (so switching it needs no new solve).
 """
 from __future__ import annotations
 
 import json
 
-from . import character, core
+from . import assets, character, core
 
-__all__ = ["STANDARD_MODELS_FILE", "standard_models", "features_from_settings", "solve", "store"]
+__all__ = ["STANDARD_MODELS_FILE", "standard_models", "features_from_settings", "solve", "solve_features",
+           "store", "warnings_of", "summary_of"]
 
-STANDARD_MODELS_FILE = "standard_models.json"
+STANDARD_MODELS_FILE = assets.STANDARD_MODELS_FILE
 
 
 def standard_models() -> dict:
-    """The standard models' feature table shipped with blend_assets."""
-    errors = core.gait_core().errors
-    path = core.blend_assets_file(STANDARD_MODELS_FILE)
-    if not path.is_file():
-        raise core.BackendMissingError(
-            f"Solving blend rates is not available yet: {path} is not part of this build "
-            "(python3 build.py assets writes it).")
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise errors.FeaturesFileError(f"is not valid JSON ({error}).", source=str(path)) from None
+    """The standard models' feature table shipped with blend_assets (schema-checked)."""
+    return assets.load_standard_models()
 
 
 def features_from_settings(settings):
@@ -39,44 +33,66 @@ def features_from_settings(settings):
                                             source=settings.features_path or "scene features")
 
 
-def solve(settings) -> dict:
-    """Body and motion blend rates (and asymmetry controls) for the scene's features.
+def solve_features(features, *, table: dict | None = None) -> dict:
+    """Body and motion blend rates and asymmetry controls for ``features`` (no bpy needed).
+
+    Parameters
+    ----------
+    features : gait_core.GaitFeatures
+    table : dict, optional
+        The standard-models table (default :func:`standard_models`).
 
     Returns
     -------
     dict
-        ``{"body": BlendResult.to_dict(), "motion": ..., "asymmetry": AsymmetryControls.to_dict()}``.
+        ``{"schema": "gait-blend-rates/1", "body": BlendResult.to_dict(), "motion": ...,
+        "asymmetry": AsymmetryControls.to_dict()}`` (finite numbers only).
     """
-    features = features_from_settings(settings)
-    body_rates = core.backend_function("gait_core.blend", ("body_blend_rates",),
-                                       feature="Solving blend rates", owner="the blend solver")
-    motion_rates = core.backend_function("gait_core.blend", ("motion_blend_rates",),
-                                         feature="Solving blend rates", owner="the blend solver")
-    table = standard_models()
+    feature = "Solving blend rates"
+    body_rates = core.backend_function("gait_core.blend", ("body_blend_rates",), feature=feature,
+                                       owner="the blend solver")
+    motion_rates = core.backend_function("gait_core.blend", ("motion_blend_rates",), feature=feature,
+                                         owner="the blend solver")
+    asymmetry = core.backend_function("gait_core.blend", ("asymmetry_controls",), feature=feature,
+                                      owner="the blend solver")
+    table = standard_models() if table is None else table
     body = body_rates(table, features)
     motion = motion_rates(table, features)
-    result = {"body": body.to_dict(), "motion": motion.to_dict()}
-    try:
-        asymmetry = core.backend_function("gait_core.blend", ("asymmetry_controls",),
-                                          feature="Asymmetry", owner="the blend solver")
-    except core.BackendMissingError:
-        asymmetry = None
-    if asymmetry is not None:
-        rec = motion.reconstructed
-        reference = rec["arm_swing_front"] + rec["arm_swing_back"] \
-            if "arm_swing_front" in rec and "arm_swing_back" in rec else None
-        result["asymmetry"] = asymmetry(features, reference_arm_swing=reference,
-                                        enabled=bool(settings.asymmetry)).to_dict()
-    return result
+    rec = motion.reconstructed
+    # The blend's own swept area of one arm: the scales then also make up for swing the
+    # blend could not reach (see gait_core.blend.asymmetry_controls).
+    reference = rec["arm_swing_front"] + rec["arm_swing_back"] \
+        if "arm_swing_front" in rec and "arm_swing_back" in rec else None
+    controls = asymmetry(features, reference_arm_swing=reference, enabled=True)
+    return {"schema": "gait-blend-rates/1", "body": body.to_dict(), "motion": motion.to_dict(),
+            "asymmetry": controls.to_dict()}
+
+
+def solve(settings) -> dict:
+    """:func:`solve_features` for the scene's measured features."""
+    return solve_features(features_from_settings(settings))
 
 
 def store(scene, result: dict) -> None:
-    """Write solved rates into the sliders (one apply at the end) and keep the full result."""
+    """Write solved rates into the sliders and keep the full result.
+
+    The sliders then describe the *next* character: characters built before are left as they
+    are (``character_rig`` is cleared), so solving for a new person never changes someone
+    else's character.  Select a character and move a slider to edit it.
+    """
     settings = scene.gait_character
     character.set_rates(settings, body=result["body"]["rates"], motion=result["motion"]["rates"])
     settings.blend_json = json.dumps(result, allow_nan=False)
-    character.apply_rates(scene, full=True)
+    settings.character_rig = None
+    character.apply_rates(scene)   # a hand-made body with the four shape keys follows at once
 
 
 def warnings_of(result: dict) -> list[str]:
     return [*result.get("body", {}).get("warnings", []), *result.get("motion", {}).get("warnings", [])]
+
+
+def summary_of(blend_json: str) -> dict:
+    """What the Blend Rates panel shows (see :func:`results.blend_summary`)."""
+    from .results import blend_summary
+
+    return blend_summary(blend_json)

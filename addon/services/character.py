@@ -1,25 +1,52 @@
-"""The character in the scene: finding it, building it, and applying blend rates to it.
+"""The character in the scene: building it, finding it, and applying blend rates to it.
 
-Body rates are shape-key values (team convention: keys ``tall_large``, ``tall_small``,
-``short_large``, ``short_small`` on the body mesh), so they are applied here directly to every
-mesh in the scene that has all four keys.  Motion rates (weights of the actions
-``gait.<model>``) and the character itself come from ``blend_assets.character`` /
-``blend_assets.motion`` (integration points: :func:`build` and :func:`_apply_motion_rates`).
+Build (:func:`build`)
+---------------------
+1. Append the standard character from ``blend_assets/gait_character.blend``
+   (:func:`assets.append_character`) into a new collection named after the person
+   (unique: ``Alice``, ``Alice.001`` ...), never touching existing data.
+2. Body: shape-key values = body blend rates, rest bones moved to the blended body's joints
+   (``blend_assets.character.apply_body_rates``).
+3. Motion: one action ``<name>.walk`` mixed from the 7 standard motions by the motion rates,
+   time-scaled to the measured gait period, looped for ``cycles`` cycles, with root motion
+   (:mod:`.walk`; the speed/step-length decision is documented there).
+4. Tag: ``obj["gait_character"]`` on the rig and the body (role, name, rates, period, speeds);
+   ``scene.gait_character.character_rig`` points at the new rig, so the sliders drive it.
+
+All of it runs in :func:`assets.data_transaction`: if any step fails, every data-block it
+created is removed and the scene's frame range, selection and active object are restored.
+
+Sliders (:func:`on_rates_changed`)
+----------------------------------
+The sliders act on the current character (:func:`current_rig`: the active object's, else the
+last built).  Body sliders set its shape-key values at once (cheap).  The rest bones
+(edit-mode work) and the walk re-mix (0.3-1 s: the root motion is solved again for the new
+body and rates) follow *debounced*: in the UI a timer applies them :data:`DEBOUNCE_S` after
+the last slider change; without a UI (background, bpy module) at once, so scripts see a
+consistent character after each assignment.  Solving new rates changes no existing
+character (see :func:`blend.store`).
 """
 from __future__ import annotations
 
 import contextlib
 import json
+import math
+import time
 
 from . import core
 
 __all__ = ["rates_from_settings", "rates_suspended", "on_rates_changed", "apply_rates", "body_meshes",
-           "find_character", "build", "CHARACTER_TAG"]
+           "find_character", "character_objects", "current_rig", "build", "CHARACTER_TAG", "set_rates",
+           "effective_body_rates", "tag_of", "character_name", "BuildResult", "DEBOUNCE_S",
+           "on_asymmetry_changed", "cancel_pending"]
 
-# Custom property the character builder puts on the objects it creates ("body" / "armature").
+# Custom property the builder puts on the objects it creates (a dict; "role" = "armature"/"body").
 CHARACTER_TAG = "gait_character"
+TAG_VERSION = 1
+DEBOUNCE_S = 0.25
 
 _suspended = 0
+_pending: set[tuple[str, str]] = set()    # (scene, rig) names with a debounced full apply queued
 
 
 @contextlib.contextmanager
@@ -53,32 +80,87 @@ def set_rates(settings, *, body: dict | None = None, motion: dict | None = None)
             setattr(settings, motion_rate_property(model), min(max(float(value), 0.0), 1.0))
 
 
-def on_rates_changed(scene) -> None:
-    """Update callback of the rate sliders: apply, and never raise into Blender's UI."""
-    if _suspended or scene is None:
-        return
+def effective_body_rates(values: dict[str, float]) -> dict[str, float]:
+    """Blend rates (sum 1) of the body that shape-key ``values`` actually show.
+
+    Relative shape keys give ``basis + Σ v_i (key_i − basis)``; the Basis body is the equal
+    blend of the four models (``blend_assets.character_data``), so the mesh is the blend with
+    rates ``v_i + (1 − Σ v) / 4`` — equal to ``values`` when they sum to 1.  Used to move the
+    bones to the body the sliders show even while their sum is off (the panel warns).  Rates
+    pushed below 0 by a large sum are clipped and renormalized.
+    """
+    count = len(values)
+    spare = (1.0 - sum(values.values())) / count
+    rates = {m: max(0.0, v + spare) for m, v in values.items()}
+    total = sum(rates.values())
+    if total <= 0:
+        return {m: 1.0 / count for m in values}
+    return {m: v / total for m, v in rates.items()}
+
+
+# ------------------------------------------------------------------------------ finding
+def tag_of(obj) -> dict:
+    """The builder's tag of ``obj`` as a plain dict ({} when untagged)."""
+    tag = obj.get(CHARACTER_TAG) if obj is not None else None
+    if tag is None:
+        return {}
     try:
-        apply_rates(scene)
-    except Exception as error:  # a slider drag must never fail; say why on the console
-        print(f"Gait Character: could not apply the blend rates: {core.error_message(error)}")
+        return tag.to_dict()
+    except AttributeError:
+        return {"role": str(tag)}
 
 
-def body_meshes(scene) -> list:
-    """Mesh objects of ``scene`` that carry all four body-model shape keys."""
+def _alive(obj) -> bool:
+    try:
+        return obj is not None and obj.name is not None
+    except ReferenceError:
+        return False
+
+
+def character_objects(rig) -> list:
+    """The rig and the body meshes parented to it."""
+    return [rig, *[child for child in rig.children if child.type == 'MESH']]
+
+
+def current_rig(scene, context=None):
+    """The character the sliders, Preview Render and Export act on.
+
+    The active object's character if it is one, else ``settings.character_rig`` (the last
+    built), else None.
+    """
+    view_layer = getattr(context, "view_layer", None) if context is not None else None
+    active = view_layer.objects.active if view_layer is not None else None
+    if active is not None and tag_of(active):
+        rig = active if active.type == 'ARMATURE' else active.parent
+        if rig is not None and tag_of(rig) and scene.objects.get(rig.name) is not None:
+            return rig
+    rig = getattr(scene.gait_character, "character_rig", None)
+    if _alive(rig) and scene.objects.get(rig.name) is not None:
+        return rig
+    return None
+
+
+def body_meshes(scene, rig=None) -> list:
+    """Mesh objects with all four body-model shape keys: the rig's, or (no rig) the scene's untagged ones."""
     from ..properties import BODY_MODELS
 
+    candidates = character_objects(rig)[1:] if rig is not None else \
+        [obj for obj in scene.objects if not tag_of(obj)]
     found = []
-    for obj in scene.objects:
+    for obj in candidates:
         keys = getattr(getattr(obj.data, "shape_keys", None), "key_blocks", None) if obj.type == 'MESH' else None
         if keys is not None and all(name in keys for name in BODY_MODELS):
             found.append(obj)
     return found
 
 
-def find_character(scene) -> list:
-    """The character's objects in ``scene``: tagged by the builder, else the body meshes
-    and the armatures they are parented to."""
-    tagged = [obj for obj in scene.objects if obj.get(CHARACTER_TAG)]
+def find_character(scene, context=None) -> list:
+    """The objects of the current character (:func:`current_rig`); without one, every tagged
+    object in the scene, else the body meshes and the armatures they are parented to."""
+    rig = current_rig(scene, context)
+    if rig is not None:
+        return character_objects(rig)
+    tagged = [obj for obj in scene.objects if tag_of(obj)]
     if tagged:
         return tagged
     meshes = body_meshes(scene)
@@ -86,56 +168,213 @@ def find_character(scene) -> list:
     return [*rigs, *meshes]
 
 
-def apply_rates(scene, *, full: bool = False) -> int:
-    """Apply the scene's rates to the character; returns how many objects changed.
+# ------------------------------------------------------------------------------ sliders
+def on_rates_changed(scene, context=None) -> None:
+    """Update callback of the rate sliders: apply, and never raise into Blender's UI."""
+    if _suspended or scene is None:
+        return
+    try:
+        rig = current_rig(scene, context)
+        apply_rates(scene, full=False, rig=rig)
+        _schedule_full_apply(scene, rig)
+    except Exception as error:  # a slider drag must never fail; say why on the console
+        print(f"Gait Character: could not apply the blend rates: {core.error_message(error)}")
+
+
+def on_asymmetry_changed(scene, context=None) -> None:
+    """Update callback of the Asymmetry switch: re-mix the current character's walk."""
+    if _suspended or scene is None:
+        return
+    try:
+        _schedule_full_apply(scene, current_rig(scene, context))
+    except Exception as error:
+        print(f"Gait Character: could not re-mix the walk: {core.error_message(error)}")
+
+
+def _deferred() -> bool:
+    """Whether the expensive part waits for a timer: only when Blender runs an event loop (UI)."""
+    import bpy
+
+    return not bpy.app.background
+
+
+def _schedule_full_apply(scene, rig) -> None:
+    import bpy
+
+    if rig is None:
+        return
+    if not _deferred():
+        apply_rates(scene, full=True, rig=rig)
+        return
+    _pending.add((scene.name, rig.name))
+    # Restart the wait on every change: the re-mix runs once the user stops dragging.
+    if bpy.app.timers.is_registered(_run_pending):
+        bpy.app.timers.unregister(_run_pending)
+    bpy.app.timers.register(_run_pending, first_interval=DEBOUNCE_S)
+
+
+def _run_pending():
+    import bpy
+
+    queued = sorted(_pending)
+    _pending.clear()
+    for scene_name, rig_name in queued:
+        scene = bpy.data.scenes.get(scene_name)
+        rig = bpy.data.objects.get(rig_name)
+        if scene is None or rig is None or not hasattr(scene, "gait_character"):
+            continue  # gone meanwhile (deleted, file reloaded)
+        try:
+            apply_rates(scene, full=True, rig=rig)
+        except Exception as error:
+            print(f"Gait Character: could not apply the blend rates: {core.error_message(error)}")
+    return None  # one-shot timer
+
+
+def cancel_pending() -> None:
+    """Drop a queued debounced apply (add-on unregister, file load)."""
+    import bpy
+
+    _pending.clear()
+    if bpy.app.timers.is_registered(_run_pending):
+        bpy.app.timers.unregister(_run_pending)
+
+
+_CURRENT = object()
+
+
+def apply_rates(scene, *, full: bool = False, context=None, rig=_CURRENT) -> int:
+    """Apply the scene's rates to a character; returns how many objects changed.
 
     Parameters
     ----------
     scene : bpy.types.Scene
     full : bool, optional
-        Also let ``blend_assets.character.apply_body_rates`` move the rest bones to the
-        blended body's joints (edit-mode work: done by the operators, not on every slider
-        drag, where only the shape-key values change).
+        Also move the rest bones to the blended body (edit mode) and re-mix the walk from the
+        motion rates (what the operators and the debounced slider update do); otherwise only
+        the shape-key values change.
+    context : bpy.types.Context, optional
+        For finding the current character (:func:`current_rig`).
+    rig : bpy.types.Object or None, optional
+        The character to change; default :func:`current_rig`.  None: only meshes with the
+        four shape keys that no character owns.
     """
     settings = scene.gait_character
     body, motion = rates_from_settings(settings)
+    if rig is _CURRENT:
+        rig = current_rig(scene, context)
+    meshes = body_meshes(scene, rig)
     changed = 0
-    meshes = body_meshes(scene)
     for obj in meshes:
         blocks = obj.data.shape_keys.key_blocks
         for model, value in body.items():
             if abs(blocks[model].value - value) > 1e-9:
                 blocks[model].value = value
         changed += 1
-    if full and meshes:
-        _apply_body_rates_fully(scene, body)
-    changed += _apply_motion_rates(scene, motion, settings)
+    if not full or rig is None:
+        return changed
+    tag = tag_of(rig)
+    effective = effective_body_rates(body)
+    body_changed = bool(meshes) and tag.get("body_rates") != effective
+    if body_changed:
+        _apply_body_rates(rig, meshes[0], body, effective)
+    asymmetry = _asymmetry(settings)
+    # New rest bones change the stride the feet give, so the walk is re-mixed with them too.
+    if sum(motion.values()) > 0 and (body_changed or tag.get("motion_rates") != _normalized(motion)
+                                     or (tag.get("asymmetry") or {}) != (asymmetry or {})):
+        _remix(scene, rig, motion, asymmetry=asymmetry)
+        changed += 1
     return changed
 
 
-def _apply_body_rates_fully(scene, body: dict[str, float]) -> None:
-    try:
-        apply = core.backend_function("blend_assets.character", ("apply_body_rates",),
-                                      feature="Applying body rates", owner="the character builder")
-    except core.BackendMissingError:
-        return
-    objects = find_character(scene)
-    rig = next((obj for obj in objects if obj.type == 'ARMATURE'), None)
-    mesh = next((obj for obj in objects if obj.type == 'MESH'), None)
-    core.call_with_supported(apply, scene=scene, rates=body, body_rates=body, rig=rig, armature=rig,
-                             mesh=mesh, body=mesh, objects=objects)
+def _normalized(rates: dict[str, float]) -> dict[str, float]:
+    total = sum(rates.values())
+    return {m: v / total for m, v in rates.items()} if total > 0 else dict(rates)
 
 
-def _apply_motion_rates(scene, motion: dict[str, float], settings) -> int:
-    """Motion rates onto the walk (``blend_assets.motion``); 0 until that module exists."""
-    try:
-        apply = core.backend_function("blend_assets.motion", ("apply_motion_rates",),
-                                      feature="Applying motion rates", owner="the walk actions")
-    except core.BackendMissingError:
-        return 0
-    result = core.call_with_supported(apply, scene=scene, rates=motion, motion_rates=motion,
-                                      objects=find_character(scene), asymmetry=settings.asymmetry)
-    return int(result) if isinstance(result, int) else 0
+def _apply_body_rates(rig, mesh, shown: dict[str, float], effective: dict[str, float]) -> None:
+    apply = core.backend_function("blend_assets.character", ("apply_body_rates",),
+                                  feature="Applying body rates", owner="the character builder")
+    apply(rig, mesh, effective)
+    # apply_body_rates sets the shape keys to the (normalized) rates; keep what the sliders show.
+    blocks = mesh.data.shape_keys.key_blocks
+    for model, value in shown.items():
+        blocks[model].value = value
+    _update_tag(rig, mesh, body_rates=effective)
+
+
+def _asymmetry(settings) -> dict | None:
+    """The solved asymmetry controls (gait_core form) when the switch is on, else None."""
+    if not settings.asymmetry or not settings.blend_json:
+        return None
+    controls = json.loads(settings.blend_json).get("asymmetry")
+    return controls if controls and controls.get("enabled", True) else None
+
+
+def _remix(scene, rig, motion: dict[str, float], *, asymmetry) -> None:
+    from . import walk
+
+    import bpy
+
+    tag = tag_of(rig)
+    # The character's own walk (never whatever else the user may have put on the rig).
+    name = tag.get("walk", {}).get("action") or f"{tag.get('name', rig.name)}.walk"
+    action = bpy.data.actions.get(name)
+    info = walk.mix_walk(scene, rig, motion, name=name, cycles=int(tag.get("cycles", 4)),
+                         period_s=float(tag.get("period_s", walk.STANDARD_PERIOD_S)),
+                         asymmetry=asymmetry, measured=tag.get("measured", {}),
+                         match_stride=bool(tag.get("match_stride", True)), replace=action)
+    _update_tag(rig, *character_objects(rig)[1:], motion_rates=_normalized(motion), asymmetry=asymmetry or {},
+                walk=info)
+    settings = scene.gait_character
+    if settings.character_rig == rig:
+        settings.character_json = json.dumps({"name": tag.get("name", rig.name), **info}, allow_nan=False)
+
+
+def _update_tag(*objects, **values) -> None:
+    for obj in objects:
+        tag = tag_of(obj)
+        tag.update(values)
+        obj[CHARACTER_TAG] = json.loads(json.dumps(tag))   # plain types only
+
+
+# ------------------------------------------------------------------------------ build
+def character_name(settings) -> str:
+    """The name of the next character: the Name field, else the features file's (or output's) stem."""
+    from . import paths
+
+    text = (settings.character_name or "").strip()
+    if text:
+        return text
+    if settings.output_name.strip():
+        return paths.safe_stem(settings.output_name, default="Character")
+    if settings.features_path or settings.side_video or settings.front_video:
+        return paths.safe_stem(bpy_path_stem_from(settings), default="Character")
+    return "Character"
+
+
+_GENERIC_STEMS = ("features", "side", "front", "walk")
+
+
+def bpy_path_stem_from(settings) -> str:
+    """The first specific stem of the features file and the videos; when all are generic
+    (``features.json``, ``side.mp4``, ``front.mp4`` as ``make`` and the studio write them),
+    the name of the side video's (or features file's) folder."""
+    from pathlib import Path
+
+    import bpy
+
+    candidates = [Path(bpy.path.abspath(c)) for c in (settings.features_path, settings.side_video,
+                                                       settings.front_video) if c]
+    for path in candidates:
+        name = path.name
+        stem = name[: -len(".features.json")] if name.endswith(".features.json") else Path(name).stem
+        if stem.lower() not in _GENERIC_STEMS:
+            return stem
+    videos = [Path(bpy.path.abspath(c)) for c in (settings.side_video, settings.front_video) if c]
+    for path in [*videos, *candidates]:
+        if path.parent.name:
+            return path.parent.name
+    return "Character"
 
 
 def _features(settings):
@@ -145,39 +384,94 @@ def _features(settings):
     return gait_core.GaitFeatures.from_dict(json.loads(settings.features_json), source="scene features")
 
 
-def build(context, settings) -> list:
-    """Build (append) the character for the current rates; returns its new objects.
+class BuildResult(list):
+    """The new objects (a list: rig first, then the body), with ``collection``, ``rig``,
+    ``body``, ``action``, ``walk`` (the walk's figures, :func:`walk.mix_walk`) and ``seconds``."""
 
-    Existing objects are never renamed or replaced: the builder must create new ones (Blender
-    suffixes ``.001`` on a name clash), and this is checked afterwards.
+    collection = rig = body = action = None
+    walk: dict = {}
+    seconds: float = 0.0
+
+
+def build(context, settings, *, name: str | None = None, asset_path=None) -> BuildResult:
+    """Build a new character for the scene's rates and features; returns its objects.
+
+    Parameters
+    ----------
+    context : bpy.types.Context
+        Its scene gets the new collection; must be in object mode.
+    settings : GaitCharacterSettings
+        ``scene.gait_character``: body / motion rates, ``cycles``, ``asymmetry``,
+        ``match_stride``, features (period, speed, step length; optional).
+    name : str, optional
+        Collection / object name stem (default :func:`character_name`).
+    asset_path : path, optional
+        The character .blend (default: the one in ``blend_assets``).
+
+    Raises
+    ------
+    assets.AssetError
+        The bundled character is missing, corrupt or from another version.
+    gait_core.errors.GaitInputError
+        Rates that cannot be blended (e.g. all motion rates 0).
     """
-    import bpy
+    from . import assets, walk
 
-    builder = core.backend_function("blend_assets.character", ("build_character", "build"),
-                                    feature="Building the character", owner="the character builder")
+    errors = core.gait_core().errors
+    started = time.perf_counter()
+    scene = context.scene
     body, motion = rates_from_settings(settings)
-    blend = json.loads(settings.blend_json) if settings.blend_json else {}
-    before = {obj.as_pointer(): obj.name for obj in bpy.data.objects}
-    result = core.call_with_supported(
-        builder, context=context, scene=context.scene, features=_features(settings), body_rates=body,
-        motion_rates=motion, cycles=int(settings.cycles), asymmetry=blend.get("asymmetry") if settings.asymmetry
-        else None, use_asymmetry=bool(settings.asymmetry), blend_path=_asset_blend_path())
-    renamed = [f"{old!r} -> {obj.name!r}" for obj in bpy.data.objects
-               if (old := before.get(obj.as_pointer())) is not None and old != obj.name]
-    if renamed:
-        raise RuntimeError(f"the character builder renamed existing objects: {', '.join(renamed)}")
-    created = [obj for obj in bpy.data.objects if obj.as_pointer() not in before]
-    if isinstance(result, (list, tuple)) and result:
-        created = [obj for obj in result if isinstance(obj, bpy.types.Object)] or created
-    apply_rates(context.scene, full=True)
-    return created
+    if sum(motion.values()) <= 0:
+        raise errors.GaitInputError("all motion blend rates are 0.", source="Blend Rates",
+                                    hint="Solve the blend rates, or give the average motion a rate of 1.")
+    features = _features(settings)
+    period_s, period_source = walk.period_from_features(features)
+    measured = walk.measured_walk(features)
+    asymmetry = _asymmetry(settings)
+    name = name or character_name(settings)
+    with assets.data_transaction(context):
+        appended = assets.append_character(scene, name=name, path=asset_path)
+        rig, mesh = appended.rig, appended.body
+        effective = effective_body_rates(body)
+        apply = core.backend_function("blend_assets.character", ("apply_body_rates",),
+                                      feature="Building the character", owner="the character builder")
+        apply(rig, mesh, effective)
+        for model, value in body.items():
+            mesh.data.shape_keys.key_blocks[model].value = value
+        info = walk.mix_walk(scene, rig, motion, name=f"{appended.collection.name}.walk",
+                             cycles=int(settings.cycles), period_s=period_s, asymmetry=asymmetry,
+                             measured=measured, match_stride=bool(settings.match_stride))
+        info["period_source"] = period_source
+        tag = {"version": TAG_VERSION, "name": appended.collection.name, "collection": appended.collection.name,
+               "features": settings.features_path, "body_rates": effective, "motion_rates": _normalized(motion),
+               "asymmetry": asymmetry or {}, "cycles": int(settings.cycles), "period_s": period_s,
+               "match_stride": bool(settings.match_stride), "measured": measured, "walk": info}
+        rig[CHARACTER_TAG] = json.loads(json.dumps({**tag, "role": "armature"}))
+        mesh[CHARACTER_TAG] = json.loads(json.dumps({**tag, "role": "body"}))
+        _show_whole_walk(scene, info)
+        _select_only(context, rig)
+    settings.character_rig = rig
+    settings.character_json = json.dumps({"name": appended.collection.name, **info}, allow_nan=False)
+    result = BuildResult([rig, mesh])
+    result.collection, result.rig, result.body = appended.collection, rig, mesh
+    result.action, result.walk = rig.animation_data.action, info
+    result.seconds = time.perf_counter() - started
+    return result
 
 
-def _asset_blend_path():
-    """The standard character's .blend inside blend_assets, if this build has one."""
-    try:
-        folder = core.blend_assets_file("")
-    except core.BackendMissingError:
-        return None
-    blends = sorted(folder.glob("*.blend"))
-    return blends[0] if blends else None
+def _show_whole_walk(scene, info: dict) -> None:
+    """Extend the scene's frame range so that playback shows the whole walk (never shrinks it)."""
+    first, last = int(info["frame_start"]), int(math.ceil(info["frame_end"]))
+    if scene.frame_start > first:
+        scene.frame_start = first
+    if scene.frame_end < last:
+        scene.frame_end = last
+
+
+def _select_only(context, obj) -> None:
+    view_layer = context.view_layer
+    for other in view_layer.objects:
+        if other.select_get(view_layer=view_layer):
+            other.select_set(False, view_layer=view_layer)
+    obj.select_set(True, view_layer=view_layer)
+    view_layer.objects.active = obj

@@ -15,20 +15,23 @@ from . import character, core, paths
 
 __all__ = ["FORMATS", "export_path", "export_character"]
 
-# format: (extension, exporter, keyword arguments)
+# format: (extension, exporter, keyword arguments).  Only the character's own walk is
+# exported (the 7 standard actions kept in the file with fake users are not): glTF's
+# ACTIVE_ACTIONS, FBX without "all actions"; the body's shape keys go along as morph targets.
 FORMATS = {
-    'GLB': (".glb", "gltf", {"export_format": 'GLB', "export_animations": True, "export_yup": True}),
-    'GLTF': (".gltf", "gltf", {"export_format": 'GLTF_SEPARATE', "export_animations": True, "export_yup": True}),
-    'FBX': (".fbx", "fbx", {"bake_anim": True, "add_leaf_bones": False, "axis_forward": '-Z', "axis_up": 'Y'}),
+    'GLB': (".glb", "gltf", {"export_format": 'GLB', "export_animations": True, "export_yup": True,
+                             "export_animation_mode": 'ACTIVE_ACTIONS', "export_morph": True}),
+    'GLTF': (".gltf", "gltf", {"export_format": 'GLTF_SEPARATE', "export_animations": True, "export_yup": True,
+                               "export_animation_mode": 'ACTIVE_ACTIONS', "export_morph": True}),
+    'FBX': (".fbx", "fbx", {"bake_anim": True, "bake_anim_use_all_actions": False, "bake_anim_use_nla_strips": False,
+                            "add_leaf_bones": False, "axis_forward": '-Z', "axis_up": 'Y'}),
 }
 
 
 def export_path(scene, fmt: str) -> Path:
-    from .render import bpy_path_stem
+    from .render import output_stem
 
-    settings = scene.gait_character
-    stem = paths.safe_stem(settings.output_name or bpy_path_stem(scene))
-    return paths.output_dir(settings) / f"{stem}{FORMATS[fmt][0]}"
+    return paths.output_dir(scene.gait_character) / f"{output_stem(scene)}{FORMATS[fmt][0]}"
 
 
 @contextlib.contextmanager
@@ -74,7 +77,7 @@ def export_character(context, *, fmt: str, path: Path | None = None, overwrite: 
     target = paths.check_writable(Path(path) if path else export_path(context.scene, fmt), overwrite=overwrite)
     if fmt == 'GLTF':
         paths.check_writable(target.with_suffix(".bin"), overwrite=overwrite)
-    objects = character.find_character(context.scene) or list(context.selected_objects)
+    objects = character.find_character(context.scene, context) or list(context.selected_objects)
     if not objects:
         raise errors.GaitInputError("nothing to export.", source="Output",
                                     hint="Build the character first, or select the objects to export.")

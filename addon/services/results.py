@@ -7,7 +7,7 @@ from pathlib import Path
 
 from . import core
 
-__all__ = ["load_features_file", "store_features", "summary_rows", "sheet_next_to"]
+__all__ = ["load_features_file", "store_features", "summary_rows", "sheet_next_to", "blend_summary", "character_summary"]
 
 # (attribute, label, format) of the Results panel; unit in the format.
 _ROWS = (
@@ -77,3 +77,44 @@ def warnings_of(features_json: str) -> tuple[str, ...]:
         return tuple(json.loads(features_json).get("warnings", ())) if features_json else ()
     except (ValueError, AttributeError):
         return ()
+
+
+@lru_cache(maxsize=8)
+def blend_summary(blend_json: str) -> dict:
+    """What the Blend Rates panel shows of a solve: per kind ``residual``, ``outside_range``,
+    ``warnings``, and the ``asymmetry`` controls ({} when nothing was solved or it is unreadable)."""
+    try:
+        result = json.loads(blend_json) if blend_json else {}
+    except ValueError:
+        return {}
+    out = {}
+    for kind in ("body", "motion"):
+        part = result.get(kind) or {}
+        if part:
+            out[kind] = {"residual": part.get("residual"), "outside_range": list(part.get("outside_range", [])),
+                         "warnings": list(part.get("warnings", []))}
+    if result.get("asymmetry"):
+        out["asymmetry"] = dict(result["asymmetry"])
+    return out
+
+
+@lru_cache(maxsize=8)
+def character_summary(character_json: str) -> dict:
+    """Rows (label, value) the Character panel shows about the last built character's walk."""
+    try:
+        info = json.loads(character_json) if character_json else {}
+    except ValueError:
+        return {}
+    if not info:
+        return {}
+    rows = [("Character", str(info.get("name", "—"))),
+            ("Walk", f"{info.get('cycles', 0)} cycles × {info.get('period_s', 0):.3f} s "
+                     f"({info.get('period_frames', 0):.1f} frames at {info.get('fps', 0):g} fps)"),
+            ("Stride", f"{info.get('stride_m', 0):.3f} m (step {info.get('step_length_m', 0):.3f} m)")]
+    speed = f"{info.get('speed_m_per_s', 0):.2f} m/s"
+    if info.get("measured_speed_m_per_s"):
+        speed += f" (measured {info['measured_speed_m_per_s']:.2f}, {100 * (info.get('speed_ratio', 1) - 1):+.1f} %)"
+    rows.append(("Speed", speed))
+    if info.get("speed_scale", 1.0) != 1.0:
+        rows.append(("Leg swing", f"× {info['speed_scale']:.2f} to match the stride"))
+    return {"rows": tuple(rows), "notes": tuple(info.get("notes", ()))}

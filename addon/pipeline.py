@@ -1,0 +1,394 @@
+"""Gait Character for pipeline scripts: measure → solve → build → render, each callable on its own.
+
+Runs in the bpy module (``import bpy`` in any Python 3.11 with ``bpy==5.0.1``) and inside
+Blender (``blender -b --python script.py``)::
+
+    from addon import pipeline            # installed extension: bl_ext.<repo>.gait_character.pipeline
+
+    measurement = pipeline.measure("side.mp4", "front.mp4", camera="camera.json")
+    rates = pipeline.solve(measurement.features)
+    built = pipeline.build(measurement.features, rates, name="Alice", cycles=4)
+    pipeline.render_preview("alice.mp4", width_px=640, height_px=480)
+    pipeline.save_blend("alice.blend")
+
+or all of it, into one folder, as ``python -m addon.cli make`` does::
+
+    result = pipeline.make("side.mp4", "front.mp4", camera="camera.json", out_dir="out/alice")
+
+:func:`measure` and :func:`solve` need no Blender data (they can run in any process);
+:func:`build`, :func:`render_preview` and :func:`save_blend` work on ``bpy.context.scene``
+through the same services as the panel's buttons.  Errors from bad input are gait_core's
+typed errors (``GaitInputError``: one line naming the file or parameter, and a hint) or
+:class:`services.assets.AssetError` for a missing or out-of-date ``blend_assets``.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from .services import core
+
+__all__ = ["measure", "solve", "build", "render_preview", "save_blend", "make", "MakeResult",
+           "MAKE_OUTPUTS", "camera_setup", "ensure_registered"]
+
+# What ``make`` writes into its folder (key -> file name).
+MAKE_OUTPUTS = {"features": "features.json", "sheet": "sheet.png", "blend_rates": "blend_rates.json",
+                "blend": "character.blend", "preview": "preview.mp4"}
+
+
+def ensure_registered() -> None:
+    """Register the add-on if ``scene.gait_character`` is not defined yet (bpy module use)."""
+    import importlib
+
+    import bpy
+
+    if not hasattr(bpy.types.Scene, "gait_character"):
+        importlib.import_module(__package__).register()
+
+
+def camera_setup(camera=None, *, side_distance_m: float | None = None, front_distance_m: float | None = None,
+                 focal_px: float | None = None, fps: float | None = None, side: bool = True, front: bool = True):
+    """A ``gait_core.CameraSetup`` from a camera.json path, an existing setup, or numbers.
+
+    Without a camera file and numbers, the virtual studio's defaults are used (side camera
+    3.5 m from the walking line, front camera 5 m from the middle of the section, 560 px).
+    """
+    camera_module = core.import_backend("gait_core.camera", feature="Measuring")
+    if isinstance(camera, camera_module.CameraSetup):
+        return camera
+    if camera is not None:
+        if side_distance_m is not None or focal_px is not None:
+            raise core.gait_core().errors.CameraParameterError(
+                "give either a camera file or the camera numbers, not both.", source="camera")
+        return camera_module.CameraSetup.load(Path(camera))
+    focal = 560.0 if focal_px is None else float(focal_px)
+    side_view = camera_module.ViewCamera(distance_m=3.5 if side_distance_m is None else float(side_distance_m),
+                                         focal_px=focal, fps=fps) if side else None
+    front_view = camera_module.ViewCamera(distance_m=5.0 if front_distance_m is None else float(front_distance_m),
+                                          focal_px=focal, fps=fps) if front else None
+    return camera_module.CameraSetup(side=side_view, front=front_view)
+
+
+# ------------------------------------------------------------------------------ the steps
+def measure(side, front=None, *, camera=None, features_path=None, sheet_path=None, force: bool = False,
+            progress: Callable[[float, str], None] | None = None, **options):
+    """Measure a walk (``gait_core.measure_walk``); optionally write the features and the sheet.
+
+    Parameters
+    ----------
+    side, front : path
+        Side-view and front-view walk videos (or frame folders).
+    camera : path or CameraSetup, optional
+        camera.json or a setup; default the virtual studio's (see :func:`camera_setup`).
+    features_path, sheet_path : path, optional
+        Write ``features.json`` (gait-features/1) / the measurement sheet PNG there.
+    force : bool
+        Replace existing files.
+    progress : callable(fraction, stage), optional
+    **options
+        ``key``, ``key_tolerance``, ``fps``, ``side_background``, ``front_background`` of
+        ``gait_core.measure_walk``.
+
+    Returns
+    -------
+    gait_core.Measurement
+        ``.features`` is the ``GaitFeatures``.
+    """
+    gait_core = core.gait_core()
+    errors = gait_core.errors
+    for path, what in ((side, "side video"), (front, "front video")):
+        if path is not None and not Path(path).exists():
+            raise errors.InputFileError(f"{what} not found.", source=str(path), hint="Check the path.")
+    for target in (features_path, sheet_path):
+        if target is not None and Path(target).exists() and not force:
+            raise errors.OutputFileError("exists already; not overwritten.", source=str(target),
+                                         hint="Choose another folder, or pass force=True (--force).")
+    setup = camera_setup(camera, side=side is not None, front=front is not None)
+    measure_walk = core.backend_function("gait_core.pipeline", ("measure_walk",), feature="Measuring",
+                                         owner="the measurement core")
+    result = measure_walk(side=side, front=front, camera=setup, progress=progress, **options)
+    if sheet_path is not None:
+        save_sheet = core.backend_function("gait_core.sheet", ("save_sheet",), feature="The measurement sheet")
+        save_sheet(result, Path(sheet_path), force=force)
+    if features_path is not None:
+        result.features.save(Path(features_path), force=force)   # last: the result of record
+    return result
+
+
+def solve(features, *, path=None, force: bool = False) -> dict:
+    """Blend rates of the standard models for ``features`` (and the asymmetry controls).
+
+    Parameters
+    ----------
+    features : GaitFeatures, mapping, or path of a features JSON
+    path : path, optional
+        Write the result as JSON (schema ``gait-blend-rates/1``) there.
+
+    Returns
+    -------
+    dict
+        ``{"body": {"rates", "residual", "outside_range", "warnings", ...}, "motion": {...},
+        "asymmetry": {...}}``.
+    """
+    from .services import blend
+
+    features = _features(features)
+    result = blend.solve_features(features)
+    if path is not None:
+        write = core.import_backend("gait_core.features", feature="Writing the blend rates").write_json_atomic
+        write(Path(path), json.dumps(result, indent=1, allow_nan=False) + "\n", force=force)
+    return result
+
+
+def _features(features):
+    gait_core = core.gait_core()
+    if isinstance(features, gait_core.GaitFeatures):
+        return features
+    if isinstance(features, (str, os.PathLike)):
+        return gait_core.GaitFeatures.load(Path(features))
+    return gait_core.GaitFeatures.from_dict(dict(features), source="features")
+
+
+def build(features=None, rates: dict | None = None, *, name: str | None = None, cycles: int | None = None,
+          asymmetry: bool = True, match_stride: bool = True, context=None, asset_path=None):
+    """Build a character in the current scene (appends a new collection; never touches existing data).
+
+    Parameters
+    ----------
+    features : GaitFeatures, mapping or path, optional
+        The measurement (period, speed, step length for the walk; stored in the scene).
+        Default: the scene's current measurement, if any (else the walk keeps the standard
+        models' period and stride).
+    rates : dict, optional
+        :func:`solve`'s result, or ``{"body": {model: rate}, "motion": {model: rate}}``;
+        default: solve ``features``.
+    name : str, optional
+        Collection name (``Alice``; ``Alice.001`` if taken); default the features file's stem.
+    cycles : int, optional
+        Gait cycles of the walk (default: the scene setting, 4).
+    asymmetry, match_stride : bool
+        See the panel's switches (``scene.gait_character.asymmetry`` / ``.match_stride``).
+
+    Returns
+    -------
+    services.character.BuildResult
+        List of the new objects (rig, body) with ``.collection``, ``.rig``, ``.body``,
+        ``.action``, ``.walk`` (period, frames, stride, speeds) and ``.seconds``.
+    """
+    import bpy
+
+    from .services import character, results
+
+    ensure_registered()
+    context = context or bpy.context
+    settings = context.scene.gait_character
+    if features is not None:
+        features = _features(features)
+        source = str(features) if isinstance(features, (str, os.PathLike)) else ""
+        results.store_features(settings, features, features_path=source)
+    if rates is None and features is not None:
+        rates = solve(features)
+    if rates is not None:
+        body = rates["body"]["rates"] if "rates" in rates.get("body", {}) else rates.get("body", {})
+        motion = rates["motion"]["rates"] if "rates" in rates.get("motion", {}) else rates.get("motion", {})
+        character.set_rates(settings, body=body, motion=motion)
+        # A solve's result carries the asymmetry controls; plain rates mean a symmetric walk.
+        settings.blend_json = json.dumps(rates, allow_nan=False) if "asymmetry" in rates else ""
+    if cycles is not None:
+        settings.cycles = int(cycles)
+    with character.rates_suspended():
+        settings.asymmetry = bool(asymmetry)
+    settings.match_stride = bool(match_stride)
+    return character.build(context, settings, name=name, asset_path=asset_path)
+
+
+def render_preview(path, *, width_px: int = 640, height_px: int = 480, still: bool | None = None,
+                   overwrite: bool = False, frames: tuple[int, int] | None = None, scene=None) -> Path:
+    """Workbench preview of the current character: an MP4 of its walk, or a PNG (``still``).
+
+    ``still`` defaults to ``path`` ending in ``.png``.
+    """
+    import bpy
+
+    from .services import render
+
+    scene = scene or bpy.context.scene
+    path = Path(path)
+    if still is None:
+        still = path.suffix.lower() == ".png"
+    if still:
+        return render.preview_render(scene, width_px=width_px, height_px=height_px, path=path, overwrite=overwrite)
+    return render.preview_video(scene, width_px=width_px, height_px=height_px, path=path, overwrite=overwrite,
+                                frames=frames)
+
+
+def save_blend(path, *, overwrite: bool = False) -> Path:
+    """Save the current file as a copy at ``path`` (atomically; never replaces unless ``overwrite``).
+
+    The session keeps its own file path (``save_as_mainfile(copy=True)``).
+    """
+    import bpy
+
+    from .services import paths
+
+    target = paths.check_writable(Path(path).absolute(), overwrite=overwrite)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    partial = target.with_name(f".{target.stem}.partial.blend")
+    try:
+        result = bpy.ops.wm.save_as_mainfile(filepath=str(partial), check_existing=False, copy=True,
+                                             compress=True, relative_remap=False)
+        if 'FINISHED' not in result or not partial.is_file():
+            raise core.gait_core().errors.OutputFileError("Blender could not save the file.", source=str(target))
+        os.replace(partial, target)
+    finally:
+        for leftover in (partial, partial.with_name(partial.name + "1")):
+            if leftover.exists():
+                leftover.unlink()
+    return target
+
+
+# ------------------------------------------------------------------------------ make
+@dataclass
+class MakeResult:
+    """What :func:`make` wrote and measured."""
+
+    paths: dict[str, Path]
+    features: object                        # GaitFeatures
+    rates: dict
+    walk: dict                              # the built character's walk figures
+    seconds: dict[str, float] = field(default_factory=dict)
+
+    def summary(self) -> str:
+        walk = self.walk
+        body = ", ".join(f"{m} {v:.2f}" for m, v in self.rates["body"]["rates"].items() if v > 0.005)
+        motion = ", ".join(f"{m} {v:.2f}" for m, v in self.rates["motion"]["rates"].items() if v > 0.005)
+        speed = walk.get("speed_m_per_s")
+        measured = walk.get("measured_speed_m_per_s")
+        lines = [f"body rates: {body} (residual {self.rates['body']['residual']:.3f})",
+                 f"motion rates: {motion} (residual {self.rates['motion']['residual']:.3f})",
+                 f"walk: period {walk['period_s']:.3f} s, stride {walk['stride_m']:.3f} m, speed {speed:.3f} m/s"
+                 + (f" (measured {measured:.3f} m/s)" if measured else "")]
+        lines += [f"warning: {w}" for kind in ("body", "motion") for w in self.rates[kind].get("warnings", [])]
+        lines.append("times: " + ", ".join(f"{k} {v:.2f} s" for k, v in self.seconds.items()))
+        return "\n".join(lines)
+
+
+def _check_outputs(out_dir: Path, *, force: bool) -> dict[str, Path]:
+    errors = core.gait_core().errors
+    if out_dir.exists() and not out_dir.is_dir():
+        raise errors.OutputFileError("is not a folder.", source=str(out_dir), hint="Give a folder for --out.")
+    targets = {key: out_dir / name for key, name in MAKE_OUTPUTS.items()}
+    existing = [p for p in targets.values() if p.exists()]
+    if existing and not force:
+        raise errors.OutputFileError("exists already; not overwritten.", source=str(existing[0]),
+                                     hint="Choose another --out folder, or pass --force to replace the results.")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise errors.OutputFileError(f"cannot create the folder ({error.strerror}).", source=str(out_dir),
+                                     hint="Choose a folder you can write to.") from None
+    return targets
+
+
+def make(side, front=None, *, out_dir, camera=None, name: str | None = None, cycles: int = 4,
+         force: bool = False, preview_size: tuple[int, int] = (640, 480), asymmetry: bool = True,
+         match_stride: bool = True, new_file: bool = True, log: Callable[[str], None] | None = None,
+         progress: Callable[[float, str], None] | None = None, **measure_options) -> MakeResult:
+    """From two walk videos to a walking character: every output in ``out_dir``.
+
+    Writes ``features.json``, ``sheet.png``, ``blend_rates.json``, ``character.blend`` (the
+    character with its walk, a side camera following it, Workbench settings) and
+    ``preview.mp4`` (the walk from that camera).  Existing outputs are refused before
+    anything runs, unless ``force``.
+
+    Parameters
+    ----------
+    side, front : path
+    out_dir : path
+    camera : path or CameraSetup, optional
+        Default: the virtual studio's camera (see :func:`camera_setup`).
+    name : str, optional
+        Character (collection) name; default the side video's folder name.
+    cycles : int
+        Gait cycles of the walk.
+    preview_size : (int, int)
+        Width and height of the preview video, pixels.
+    new_file : bool
+        Start from an empty file (``read_homefile(use_empty=True)``): the saved .blend holds
+        only the character.  False builds into the current scene.
+    log : callable(str), optional
+        Progress lines (the CLI prints them to stderr).
+    """
+    import bpy
+
+    log = log or (lambda _line: None)
+    out_dir = Path(out_dir).absolute()
+    targets = _check_outputs(out_dir, force=force)
+    seconds: dict[str, float] = {}
+
+    started = time.perf_counter()
+    log("measuring the walk")
+    measurement = measure(side, front, camera=camera, features_path=targets["features"],
+                          sheet_path=targets["sheet"], force=force, progress=progress, **measure_options)
+    features = measurement.features
+    seconds["measure"] = time.perf_counter() - started
+
+    started = time.perf_counter()
+    log("solving the blend rates")
+    rates = solve(features, path=targets["blend_rates"], force=force)
+    seconds["solve"] = time.perf_counter() - started
+
+    started = time.perf_counter()
+    log("building the character")
+    if new_file:
+        bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    ensure_registered()
+    scene = bpy.context.scene
+    fps = features.fps_side or features.fps_front
+    if fps:
+        # Key the walk at the videos' frame rate, so the preview plays in real time like them.
+        from .services.walk import fps_pair
+
+        scene.render.fps, scene.render.fps_base = fps_pair(float(fps))
+    scene.render.engine = 'BLENDER_WORKBENCH'
+    scene.render.resolution_x, scene.render.resolution_y = int(preview_size[0]), int(preview_size[1])
+    settings = scene.gait_character
+    settings.output_dir = str(out_dir)
+    settings.features_path = str(targets["features"])
+    settings.sheet_path = str(targets["sheet"])
+    built = build(features, rates, name=name or _default_name(side, front), cycles=cycles,
+                  asymmetry=asymmetry, match_stride=match_stride)
+    settings.features_path = str(targets["features"])
+    from .services import render
+
+    render.add_follow_camera(scene, built.rig)
+    if new_file:
+        render.add_preview_stage(scene, length_m=float(built.walk["stride_m"]) * (cycles + 1) + 4.0)
+    seconds["build"] = time.perf_counter() - started
+
+    started = time.perf_counter()
+    log(f"rendering the preview ({preview_size[0]}x{preview_size[1]}, "
+        f"{int(built.walk['frame_end']) - int(built.walk['frame_start']) + 1} frames)")
+    render_preview(targets["preview"], width_px=preview_size[0], height_px=preview_size[1], still=False,
+                   overwrite=force)
+    seconds["preview"] = time.perf_counter() - started
+
+    started = time.perf_counter()
+    scene.frame_set(int(built.walk["frame_start"]))
+    save_blend(targets["blend"], overwrite=force)
+    seconds["save"] = time.perf_counter() - started
+    log(f"wrote {', '.join(p.name for p in targets.values())} in {out_dir}")
+    return MakeResult(paths=targets, features=features, rates=rates, walk=dict(built.walk), seconds=seconds)
+
+
+def _default_name(side, front) -> str:
+    from .services import paths
+
+    source = Path(side if side is not None else front)
+    # Studio renders are side.mp4 / front.mp4 in a folder named after the walker.
+    stem = source.parent.name if source.stem in ("side", "front") and source.parent.name else source.stem
+    return paths.safe_stem(stem, default="Character")
