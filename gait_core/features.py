@@ -232,6 +232,11 @@ def write_bytes_atomic(path: str | os.PathLike, payload: bytes, *, force: bool =
         raise OutputFileError(f"cannot write here ({error.strerror}).", source=str(path),
                               hint="Choose a folder you can write to.") from None
     try:
+        # mkstemp creates the file readable by its owner only; give it the permissions an
+        # ordinary open() would (0666 less the umask).
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(temporary, 0o666 & ~umask)
         with os.fdopen(descriptor, "wb") as handle:
             handle.write(payload)
             handle.flush()

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SAMPLE = ROOT / "samples" / "synthetic_walk"
+SAMPLE = ROOT / "samples" / "studio_walk"
 OUT = ROOT / "out" / "demo"
 
 
@@ -43,7 +43,7 @@ def _truth_line(sample: Path, features) -> str | None:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="build.py demo", description=__doc__.splitlines()[0])
     parser.add_argument("--sample", type=Path, default=SAMPLE,
-                        help="folder with side.mp4, front.mp4 and camera.json (default samples/synthetic_walk)")
+                        help="folder with side.mp4, front.mp4 and camera.json (default samples/studio_walk)")
     parser.add_argument("--out", type=Path, default=OUT, help="output folder (default out/demo)")
     parser.add_argument("--cycles", type=int, default=2, help="gait cycles of the walk (default 2)")
     parser.add_argument("--preview-size", type=int, nargs=2, metavar=("W", "H"), default=(640, 480))
