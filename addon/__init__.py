@@ -10,7 +10,7 @@ took is kept in :data:`LAST_REGISTER_SECONDS`.
 """
 import time
 
-from . import _registry, operators, panels, properties
+from . import _compat, _registry, operators, panels, properties
 
 __all__ = ["register", "unregister", "CLASSES", "LAST_REGISTER_SECONDS"]
 
@@ -39,12 +39,28 @@ def _handler_list():
 def register() -> None:
     global LAST_REGISTER_SECONDS
     start = time.perf_counter()
-    _classes.register()
-    properties.register()
-    handlers = _handler_list()
-    if _cancel_jobs_on_load not in handlers:
-        handlers.append(_cancel_jobs_on_load)
+    # Before anything is registered: an unsupported Blender gets one clear line, and no
+    # half-registered add-on.
+    _compat.check_blender_version()
+    try:
+        _classes.register()
+        properties.register()
+        handlers = _handler_list()
+        if _cancel_jobs_on_load not in handlers:
+            handlers.append(_cancel_jobs_on_load)
+    except BaseException:
+        # All or nothing: a registration that fails half-way leaves Blender as it was.
+        _remove_registration()
+        raise
     LAST_REGISTER_SECONDS = time.perf_counter() - start
+
+
+def _remove_registration() -> None:
+    handlers = _handler_list()
+    while _cancel_jobs_on_load in handlers:
+        handlers.remove(_cancel_jobs_on_load)
+    properties.unregister()
+    _classes.unregister()
 
 
 def unregister() -> None:
@@ -52,8 +68,4 @@ def unregister() -> None:
 
     jobs.cancel_all(timeout_s=5.0)
     character.cancel_pending()
-    handlers = _handler_list()
-    while _cancel_jobs_on_load in handlers:
-        handlers.remove(_cancel_jobs_on_load)
-    properties.unregister()
-    _classes.unregister()
+    _remove_registration()

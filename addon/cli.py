@@ -8,7 +8,8 @@ One shot, from two walk videos to a walking character (``make``)::
 writes ``DIR/features.json``, ``sheet.png``, ``blend_rates.json``, ``character.blend`` and
 ``preview.mp4`` (see :func:`addon.pipeline.make`).  Without camera options the virtual
 studio's camera is assumed (3.5 m, 560 px).  Nothing existing is replaced unless ``--force``
-(checked before any work starts).
+(checked before any work starts), and a ``make`` that fails leaves nothing of its own in DIR
+(the outputs are moved into place together at the end; earlier results stay as they were).
 
 Step by step, each the same operator the panel's button runs (``gait_character.*``)::
 
@@ -267,19 +268,26 @@ def run(args) -> int:
             print(f"gait_character: {label} did not finish", file=sys.stderr)
             return 2
     if args.save_blend is not None:
-        target = args.save_blend.resolve()
-        if target.exists() and not args.force:
-            print(f"error: {target}: exists already; not overwritten. Hint: pass --force to replace it.",
-                  file=sys.stderr)
-            return 2
-        target.parent.mkdir(parents=True, exist_ok=True)
-        bpy.ops.wm.save_as_mainfile(filepath=str(target), check_existing=False)
+        from . import pipeline
+
+        # Atomically, as a copy (a full disk leaves no half .blend), never over an existing file
+        # unless --force.
+        target = pipeline.save_blend(args.save_blend.resolve(), overwrite=args.force)
         print(f"gait_character: saved {target}", file=sys.stderr)
     return 0
 
 
+def _quiet_video_decoders() -> None:
+    """OpenCV's and FFmpeg's own log lines off stderr (see ``gait_core.cli.quiet_video_decoders``)."""
+    import os
+
+    os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")   # AV_LOG_QUIET
+
+
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    _quiet_video_decoders()
     from .services import core
 
     try:

@@ -11,7 +11,8 @@ Blender (``blender -b --python script.py``)::
     pipeline.render_preview("alice.mp4", width_px=640, height_px=480)
     pipeline.save_blend("alice.blend")
 
-or all of it, into one folder, as ``python -m addon.cli make`` does::
+or all of it, into one folder, as ``python -m addon.cli make`` does (all or nothing: a make
+that fails leaves ``out_dir`` as it was)::
 
     result = pipeline.make("side.mp4", "front.mp4", camera="camera.json", out_dir="out/alice")
 
@@ -23,8 +24,11 @@ typed errors (``GaitInputError``: one line naming the file or parameter, and a h
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import shutil
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -111,11 +115,20 @@ def measure(side, front=None, *, camera=None, features_path=None, sheet_path=Non
     measure_walk = core.backend_function("gait_core.pipeline", ("measure_walk",), feature="Measuring",
                                          owner="the measurement core")
     result = measure_walk(side=side, front=front, camera=setup, progress=progress, **options)
+    payloads = {}
     if sheet_path is not None:
-        save_sheet = core.backend_function("gait_core.sheet", ("save_sheet",), feature="The measurement sheet")
-        save_sheet(result, Path(sheet_path), force=force)
+        from .services.sheet import sheet_png
+
+        png = sheet_png(result)
+        if png is None:
+            raise core.BackendMissingError("The measurement sheet is not available in this build.")
+        payloads[Path(sheet_path)] = png
     if features_path is not None:
-        result.features.save(Path(features_path), force=force)   # last: the result of record
+        payloads[Path(features_path)] = result.features.to_json().encode("utf-8")
+    if payloads:
+        # Both files or neither (a full disk or Ctrl-C while writing leaves no lone file).
+        write = core.import_backend("gait_core.features", feature="Writing the results").write_files_atomic
+        write(payloads, force=force)
     return result
 
 
@@ -235,14 +248,27 @@ def save_blend(path, *, overwrite: bool = False) -> Path:
 
     from .services import paths
 
+    errors = core.gait_core().errors
     target = paths.check_writable(Path(path).absolute(), overwrite=overwrite)
-    target.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise errors.OutputFileError(f"cannot create the folder ({error.strerror}).", source=str(target.parent),
+                                     hint="Choose a folder you can write to.") from None
     partial = target.with_name(f".{target.stem}.partial.blend")
     try:
-        result = bpy.ops.wm.save_as_mainfile(filepath=str(partial), check_existing=False, copy=True,
-                                             compress=True, relative_remap=False)
-        if 'FINISHED' not in result or not partial.is_file():
-            raise core.gait_core().errors.OutputFileError("Blender could not save the file.", source=str(target))
+        try:
+            result = bpy.ops.wm.save_as_mainfile(filepath=str(partial), check_existing=False, copy=True,
+                                                 compress=True, relative_remap=False)
+        except RuntimeError as error:
+            # bpy.ops raises RuntimeError("Error: <Blender's report>"), e.g. a full disk.
+            reason = core.error_message(error).removeprefix("Error: ").rstrip(".")
+            raise errors.OutputFileError(f"Blender could not save the file ({reason}); nothing was left behind.",
+                                         source=str(target),
+                                         hint="Free some disk space or choose a folder you can write to.") from None
+        if 'FINISHED' not in result or not partial.is_file() or partial.stat().st_size == 0:
+            raise errors.OutputFileError("Blender could not save the file.", source=str(target),
+                                         hint="See Blender's console for its message.")
         os.replace(partial, target)
     finally:
         for leftover in (partial, partial.with_name(partial.name + "1")):
@@ -278,20 +304,98 @@ class MakeResult:
 
 
 def _check_outputs(out_dir: Path, *, force: bool) -> dict[str, Path]:
+    """The final paths of make's outputs, after refusing existing ones (unless ``force``)."""
     errors = core.gait_core().errors
     if out_dir.exists() and not out_dir.is_dir():
         raise errors.OutputFileError("is not a folder.", source=str(out_dir), hint="Give a folder for --out.")
+    existing_parent = next((p for p in (out_dir, *out_dir.parents) if p.exists()), None)
+    if existing_parent is not None and not existing_parent.is_dir():
+        raise errors.OutputFileError(f"cannot be created: {existing_parent} is a file.", source=str(out_dir),
+                                     hint="Give a folder for --out.")
     targets = {key: out_dir / name for key, name in MAKE_OUTPUTS.items()}
+    for target in targets.values():
+        if target.is_dir():
+            raise errors.OutputFileError("is a folder, where make writes a file.", source=str(target),
+                                         hint="Move it away, or choose another --out folder.")
     existing = [p for p in targets.values() if p.exists()]
     if existing and not force:
         raise errors.OutputFileError("exists already; not overwritten.", source=str(existing[0]),
                                      hint="Choose another --out folder, or pass --force to replace the results.")
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise errors.OutputFileError(f"cannot create the folder ({error.strerror}).", source=str(out_dir),
-                                     hint="Choose a folder you can write to.") from None
     return targets
+
+
+class _Staging:
+    """make's outputs written into a hidden folder inside ``out_dir``, moved into place at the end.
+
+    ``out_dir/.gait-make-XXXX.partial/`` gets every output; :meth:`commit` moves them to their
+    final names only once all were written (renames within one folder: quick, and they need
+    no disk space).  If anything fails, before or during the commit, the staging folder is
+    removed, the previous results (``force``) are put back, and a folder that make created
+    is removed again: ``out_dir`` is left as it was.
+    """
+
+    def __init__(self, out_dir: Path):
+        errors = core.gait_core().errors
+        self.out_dir = out_dir
+        missing = [p for p in (out_dir, *out_dir.parents) if not p.exists()]
+        try:
+            out_dir.mkdir(parents=True, exist_ok=True)
+            self.folder = Path(tempfile.mkdtemp(prefix=".gait-make-", suffix=".partial", dir=out_dir))
+        except OSError as error:
+            for folder in missing:          # deepest first
+                with contextlib.suppress(OSError):
+                    folder.rmdir()
+            raise errors.OutputFileError(f"cannot write into the folder ({error.strerror}).", source=str(out_dir),
+                                         hint="Choose a folder you can write to.") from None
+        self.created = missing
+
+    def path(self, target: Path) -> Path:
+        return self.folder / target.name
+
+    def commit(self, targets: dict[str, Path], *, force: bool) -> None:
+        errors = core.gait_core().errors
+        previous = self.folder / "previous"
+        moved_away: list[Path] = []
+        placed: list[Path] = []
+        try:
+            for target in targets.values():
+                if target.exists():
+                    if not force:
+                        raise errors.OutputFileError("appeared while make ran; not overwritten.", source=str(target),
+                                                     hint="Pass --force to replace it.")
+                    previous.mkdir(exist_ok=True)
+                    os.replace(target, previous / target.name)
+                    moved_away.append(target)
+            for target in targets.values():
+                os.replace(self.path(target), target)
+                placed.append(target)
+        except BaseException as error:
+            for target in placed:
+                with contextlib.suppress(OSError):
+                    target.unlink()
+            for target in moved_away:
+                with contextlib.suppress(OSError):
+                    os.replace(previous / target.name, target)
+            if isinstance(error, OSError):
+                raise errors.OutputFileError(f"moving the results into place failed ({error.strerror}); "
+                                             "nothing was changed.", source=str(self.out_dir)) from None
+            raise
+        finally:
+            shutil.rmtree(self.folder, ignore_errors=True)
+
+    def final_names(self, error):
+        """``error`` with the staging folder in its file name replaced by the output folder."""
+        source = error.source or ""
+        if str(self.folder) not in source:
+            return error
+        return type(error)(error.problem, source=source.replace(str(self.folder), str(self.out_dir)),
+                           hint=error.hint)
+
+    def abort(self) -> None:
+        shutil.rmtree(self.folder, ignore_errors=True)
+        for folder in self.created:
+            with contextlib.suppress(OSError):
+                folder.rmdir()              # only if still empty
 
 
 def make(side, front=None, *, out_dir, camera=None, name: str | None = None, cycles: int = 4,
@@ -304,6 +408,11 @@ def make(side, front=None, *, out_dir, camera=None, name: str | None = None, cyc
     character with its walk, a side camera following it, Workbench settings) and
     ``preview.mp4`` (the walk from that camera).  Existing outputs are refused before
     anything runs, unless ``force``.
+
+    All or nothing: the outputs are written into a hidden staging folder inside ``out_dir``
+    and moved into place only when every step has succeeded.  A ``make`` that fails (bad
+    video, full disk, a render error, Ctrl-C) leaves ``out_dir`` exactly as it was: no
+    partial results, earlier results (with ``force``) untouched, a folder it created removed.
 
     Parameters
     ----------
@@ -323,23 +432,43 @@ def make(side, front=None, *, out_dir, camera=None, name: str | None = None, cyc
     log : callable(str), optional
         Progress lines (the CLI prints them to stderr).
     """
-    import bpy
-
     log = log or (lambda _line: None)
     out_dir = Path(out_dir).absolute()
     targets = _check_outputs(out_dir, force=force)
+    staging = _Staging(out_dir)
+    try:
+        result = _make_into(staging, targets, side, front, camera=camera, name=name, cycles=cycles,
+                            preview_size=preview_size, asymmetry=asymmetry, match_stride=match_stride,
+                            new_file=new_file, log=log, progress=progress, **measure_options)
+        staging.commit(targets, force=force)
+    except core.gait_core().errors.GaitInputError as error:
+        staging.abort()
+        raise staging.final_names(error) from None
+    except BaseException:
+        staging.abort()
+        raise
+    log(f"wrote {', '.join(p.name for p in targets.values())} in {out_dir}")
+    return result
+
+
+def _make_into(staging: _Staging, targets: dict[str, Path], side, front, *, camera, name, cycles, preview_size,
+               asymmetry, match_stride, new_file, log, progress, **measure_options) -> MakeResult:
+    """The steps of :func:`make`, each writing into ``staging`` (the scene refers to ``targets``)."""
+    import bpy
+
+    staged = {key: staging.path(target) for key, target in targets.items()}
     seconds: dict[str, float] = {}
 
     started = time.perf_counter()
     log("measuring the walk")
-    measurement = measure(side, front, camera=camera, features_path=targets["features"],
-                          sheet_path=targets["sheet"], force=force, progress=progress, **measure_options)
+    measurement = measure(side, front, camera=camera, features_path=staged["features"],
+                          sheet_path=staged["sheet"], progress=progress, **measure_options)
     features = measurement.features
     seconds["measure"] = time.perf_counter() - started
 
     started = time.perf_counter()
     log("solving the blend rates")
-    rates = solve(features, path=targets["blend_rates"], force=force)
+    rates = solve(features, path=staged["blend_rates"])
     seconds["solve"] = time.perf_counter() - started
 
     started = time.perf_counter()
@@ -357,7 +486,7 @@ def make(side, front=None, *, out_dir, camera=None, name: str | None = None, cyc
     scene.render.engine = 'BLENDER_WORKBENCH'
     scene.render.resolution_x, scene.render.resolution_y = int(preview_size[0]), int(preview_size[1])
     settings = scene.gait_character
-    settings.output_dir = str(out_dir)
+    settings.output_dir = str(staging.out_dir)
     settings.features_path = str(targets["features"])
     settings.sheet_path = str(targets["sheet"])
     built = build(features, rates, name=name or _default_name(side, front), cycles=cycles,
@@ -373,15 +502,13 @@ def make(side, front=None, *, out_dir, camera=None, name: str | None = None, cyc
     started = time.perf_counter()
     log(f"rendering the preview ({preview_size[0]}x{preview_size[1]}, "
         f"{int(built.walk['frame_end']) - int(built.walk['frame_start']) + 1} frames)")
-    render_preview(targets["preview"], width_px=preview_size[0], height_px=preview_size[1], still=False,
-                   overwrite=force)
+    render_preview(staged["preview"], width_px=preview_size[0], height_px=preview_size[1], still=False)
     seconds["preview"] = time.perf_counter() - started
 
     started = time.perf_counter()
     scene.frame_set(int(built.walk["frame_start"]))
-    save_blend(targets["blend"], overwrite=force)
+    save_blend(staged["blend"])
     seconds["save"] = time.perf_counter() - started
-    log(f"wrote {', '.join(p.name for p in targets.values())} in {out_dir}")
     return MakeResult(paths=targets, features=features, rates=rates, walk=dict(built.walk), seconds=seconds)
 
 

@@ -2,20 +2,44 @@
 
 Exit codes: 0 success, 2 bad input (one line on stderr naming the file or parameter, what is
 wrong and what to do), 130 cancelled with Ctrl-C.  Anything else is a bug: please report it.
+
+The outputs (``--out`` and ``--sheet``) are written all or nothing: both complete, or neither
+changed (a full disk or Ctrl-C while writing leaves no half file and no lone features file).
+The video decoders' own console chatter (FFmpeg's "moov atom not found", OpenCV's warnings)
+is silenced so that the one error line stays one line; set ``OPENCV_LOG_LEVEL`` /
+``OPENCV_FFMPEG_LOGLEVEL`` to see it again.
 """
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 from pathlib import Path
 
 from .errors import CameraParameterError, GaitInputError, OutputFileError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "build_parser", "quiet_video_decoders"]
+
+
+def quiet_video_decoders() -> None:
+    """Keep OpenCV's and FFmpeg's native log lines off stderr (unless the user set their level).
+
+    Must run before OpenCV opens its first video: both read these variables then.
+    """
+    os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")   # AV_LOG_QUIET
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """Usage errors as one line on stderr, exit code 2 (like every other bad input)."""
+
+    def error(self, message):
+        self.exit(2, f"error: {message} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _OneLineParser(
         prog="python -m gait_core",
         description="Measure a person's gait personality from side and front walk videos.")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -110,16 +134,55 @@ def _probe_width(path):
         return frames.info.width_px
 
 
+def sheet_png(measurement) -> bytes:
+    """The measurement sheet encoded as PNG, in memory (written together with the features)."""
+    import cv2
+
+    from .sheet import render_sheet
+
+    ok, encoded = cv2.imencode(".png", render_sheet(measurement))
+    if not ok:  # pragma: no cover - OpenCV always encodes a uint8 BGR image
+        raise RuntimeError("PNG encoding failed")
+    return encoded.tobytes()
+
+
+def _check_options(args) -> None:
+    """The cheap checks, before any video is opened: numbers in range, outputs writable."""
+    for option, value in (("--fps", args.fps), ("--key-tolerance", args.key_tolerance)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise CameraParameterError(f"{option} {value:g} must be a positive number.", source="command line",
+                                       hint="--fps is frames per second, e.g. 30; omit it to use the video's own."
+                                       if option == "--fps" else "Omit it to use the default tolerance.")
+    if args.fps is not None and args.fps > 1000:
+        raise CameraParameterError(f"--fps {args.fps:g} is not a plausible frame rate (at most 1000).",
+                                   source="command line", hint="Give frames per second, e.g. 30.")
+    targets = [t for t in (args.out, args.sheet) if t is not None]
+    if len(targets) == 2 and targets[0].absolute() == targets[1].absolute():
+        raise OutputFileError("is given for both --out and --sheet.", source=str(args.out),
+                              hint="Give the sheet its own name, e.g. sheet.png.")
+    for option, target in (("--out", args.out), ("--sheet", args.sheet)):
+        if target is None:
+            continue
+        if target.is_dir():
+            raise OutputFileError(f"is a folder; {option} needs a file name.", source=str(target),
+                                  hint=f"E.g. {option} {target / ('features.json' if option == '--out' else 'sheet.png')}.")
+        if target.exists() and not args.force:
+            raise OutputFileError("exists already; not overwritten.", source=str(target),
+                                  hint="Choose another name, or pass --force to replace it.")
+        folder = target.parent if str(target.parent) else Path(".")
+        existing = next((p for p in (folder, *folder.parents) if p.exists()), None)
+        if existing is not None and not existing.is_dir():
+            raise OutputFileError(f"cannot be written: {existing} is a file, not a folder.", source=str(target),
+                                  hint=f"Choose another {option} path.")
+
+
 def run_measure(args) -> int:
+    from .features import write_files_atomic
     from .pipeline import measure_walk
-    from .sheet import save_sheet
 
     if args.side is None and args.front is None:
         raise GaitInputError("nothing to measure.", source="command line", hint="Pass --side and/or --front.")
-    for target in (args.out, args.sheet):
-        if target is not None and target.exists() and not args.force:
-            raise OutputFileError("exists already; not overwritten.", source=str(target),
-                                  hint="Choose another name, or pass --force to replace it.")
+    _check_options(args)
     width = None
     if args.focal_px is None and args.focal_mm is not None and args.side is not None:
         width = _probe_width(args.side)
@@ -141,9 +204,10 @@ def run_measure(args) -> int:
                           progress=progress)
     if interactive:
         print(file=sys.stderr)
-    result.features.save(args.out, force=args.force)
+    payloads = {args.out: result.features.to_json().encode("utf-8")}
     if args.sheet is not None:
-        save_sheet(result, args.sheet, force=args.force)
+        payloads[args.sheet] = sheet_png(result)
+    write_files_atomic(payloads, force=args.force)
     if not args.quiet:
         print(result.summary())
         print(f"wrote {args.out}" + (f" and {args.sheet}" if args.sheet else ""))
@@ -151,6 +215,7 @@ def run_measure(args) -> int:
 
 
 def main(argv=None) -> int:
+    quiet_video_decoders()
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

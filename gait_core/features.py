@@ -10,17 +10,20 @@ left leg's DSP-to-DSP swing duration minus the right leg's (Eq. 9–12), in side
 """
 from __future__ import annotations
 
+import contextlib
+import errno
 import json
 import math
 import os
 import tempfile
+import threading
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 from .errors import FeaturesFileError, OutputFileError
 
-__all__ = ["GaitFeatures", "FEATURES_SCHEMA", "write_json_atomic"]
+__all__ = ["GaitFeatures", "FEATURES_SCHEMA", "write_json_atomic", "write_bytes_atomic", "write_files_atomic"]
 
 FEATURES_SCHEMA = "gait-features/1"
 
@@ -32,6 +35,14 @@ _OPTIONAL_FLOATS = (
     "leg_phase_asymmetry_frames", "stoop_back_slope_deg", "stoop_back_curvature",
     "fps_side", "fps_front",
 )
+# Quantities that are positive whenever they were measured (the rest may be negative:
+# asymmetry and stoop are signed, arm swing may be 0).
+_POSITIVE = frozenset(_OPTIONAL_FLOATS) - {"leg_phase_asymmetry_frames", "stoop_back_slope_deg",
+                                           "stoop_back_curvature", "arm_swing_front_left",
+                                           "arm_swing_front_right", "arm_swing_back_left",
+                                           "arm_swing_back_right"}
+# A features file is a few kB; anything far larger is the wrong file (a video, say).
+_MAX_FILE_BYTES = 16_000_000
 
 
 @dataclass
@@ -140,7 +151,8 @@ class GaitFeatures:
                 f"schema is {schema!r}, expected {FEATURES_SCHEMA!r}.", source=source,
                 hint="Measure again with this version of gait_core (python -m gait_core measure ...).")
         known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known - {"schema"})
+        # Keys of a Python dict need not be strings (nor sortable together).
+        unknown = sorted((k for k in data if k not in known and k != "schema"), key=repr)
         if unknown:
             raise FeaturesFileError(f"unknown key {unknown[0]!r}.", source=source,
                                     hint="Remove it, or check its spelling against the schema.")
@@ -152,9 +164,11 @@ class GaitFeatures:
                                           or not math.isfinite(value)):
                     raise FeaturesFileError(f"key {name!r} must be a number or null, got {value!r}.",
                                             source=source)
-                if value is not None and name.endswith(("_m", "_s", "_frames", "_per_min", "_m_per_s")) \
-                        and name != "leg_phase_asymmetry_frames" and value <= 0:
+                if value is not None and name in _POSITIVE and value <= 0:
                     raise FeaturesFileError(f"key {name!r} must be positive, got {value!r}.", source=source)
+                if value is not None and name.startswith("arm_swing_") and value < 0:
+                    raise FeaturesFileError(f"key {name!r} is a swept area and cannot be negative, got {value!r}.",
+                                            source=source)
             elif name in ("frames_used_side", "frames_used_front"):
                 if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                     raise FeaturesFileError(f"key {name!r} must be a non-negative integer, got {value!r}.",
@@ -168,9 +182,9 @@ class GaitFeatures:
             elif name == "key_frames":
                 if not (isinstance(value, dict) and set(value) == {"ssp", "dsp"}
                         and all(isinstance(v, list) and all(isinstance(i, int) and not isinstance(i, bool)
-                                                            for i in v) for v in value.values())):
-                    raise FeaturesFileError("key 'key_frames' must be {'ssp': [int, ...], 'dsp': [int, ...]}.",
-                                            source=source)
+                                                            and i >= 0 for i in v) for v in value.values())):
+                    raise FeaturesFileError("key 'key_frames' must be {'ssp': [int, ...], 'dsp': [int, ...]} "
+                                            "of frame numbers (0 or more).", source=source)
             elif name == "warnings" and not (isinstance(value, list) and all(isinstance(w, str) for w in value)):
                 raise FeaturesFileError("key 'warnings' must be a list of strings.", source=source)
             elif name in ("camera", "details") and not isinstance(value, dict):
@@ -185,7 +199,14 @@ class GaitFeatures:
             raise FeaturesFileError("features file not found." if not path.exists() else "is not a file.",
                                     source=str(path), hint="Write one with: python -m gait_core measure ... --out features.json")
         try:
+            size = path.stat().st_size
+            if size > _MAX_FILE_BYTES:
+                raise FeaturesFileError(f"is {size / 1e6:.0f} MB; a features file is a few kB.", source=str(path),
+                                        hint="Is this the right file? Pick the .features.json a measurement wrote.")
             data = json.loads(path.read_text(encoding="utf-8"))
+        except OSError as error:
+            raise FeaturesFileError(f"cannot be read ({error.strerror or error}).", source=str(path),
+                                    hint="Check the file's permissions.") from None
         except UnicodeDecodeError:
             raise FeaturesFileError("is not UTF-8 text.", source=str(path)) from None
         except json.JSONDecodeError as error:
@@ -218,35 +239,103 @@ def write_json_atomic(path: str | os.PathLike, text: str, *, force: bool = False
 
 def write_bytes_atomic(path: str | os.PathLike, payload: bytes, *, force: bool = False) -> Path:
     """Binary twin of :func:`write_json_atomic` (used for PNG sheets and other outputs)."""
-    path = Path(path)
-    if path.is_dir():
-        raise OutputFileError("is a directory.", source=str(path), hint="Give a file name.")
-    if path.exists() and not force:
-        raise OutputFileError("exists already; not overwritten.", source=str(path),
-                              hint="Choose another name, or pass --force to replace it.")
+    return write_files_atomic({path: payload}, force=force)[0]
+
+
+def write_files_atomic(payloads: Mapping[str | os.PathLike, bytes], *, force: bool = False) -> list[Path]:
+    """Write several files all or nothing: every one complete, or none of them touched.
+
+    Every payload is first written to a temporary file next to its target and flushed to
+    disk; only when all of them are complete are they renamed into place (renames need no
+    space, so a full disk, a read-only folder or Ctrl-C can only strike before any target
+    changed).  Whatever fails, no temporary file is left behind.
+
+    Parameters
+    ----------
+    payloads : mapping of path to bytes
+        Target file and its complete contents.
+    force : bool, optional
+        Replace existing targets; otherwise an existing target is refused before anything
+        is written.
+
+    Returns
+    -------
+    list of Path
+        The targets, in the order given.
+
+    Raises
+    ------
+    OutputFileError
+        A target that is a folder or exists already (without ``force``), a folder that cannot
+        be created or written, or a write that failed (e.g. the disk is full).
+    """
+    items = [(Path(path), bytes(payload)) for path, payload in payloads.items()]
+    for path, _ in items:
+        if path.is_dir():
+            raise OutputFileError("is a directory.", source=str(path), hint="Give a file name.")
+        if path.exists() and not force:
+            raise OutputFileError("exists already; not overwritten.", source=str(path),
+                                  hint="Choose another name, or pass --force to replace it.")
+    staged: list[tuple[str, Path]] = []
+    try:
+        for path, payload in items:
+            staged.append((_write_temporary(path, payload), path))
+        for temporary, path in staged:
+            try:
+                os.replace(temporary, path)
+            except OSError as error:
+                raise _write_failed(path, error) from None
+    except BaseException:
+        # Also on KeyboardInterrupt: the temporary files go, the targets stay as they were.
+        for temporary, _ in staged:
+            with contextlib.suppress(OSError):
+                os.unlink(temporary)
+        raise
+    return [path for path, _ in items]
+
+
+def _write_failed(path: Path, error: OSError) -> OutputFileError:
+    if error.errno in (errno.EROFS, errno.EACCES, errno.EPERM):
+        hint = "Choose a folder you can write to."
+    else:
+        hint = "Free some disk space or choose another folder."
+    return OutputFileError(f"writing failed ({error.strerror or error}); nothing was left behind.",
+                           source=str(path), hint=hint)
+
+
+def _file_mode() -> int:
+    """The permissions an ordinary ``open()`` would give a new file (0666 less the umask)."""
+    # os.umask can only be read by setting it; done under a lock so that two writer threads
+    # never see the temporary 0 of each other.
+    with _UMASK_LOCK:
+        umask = os.umask(0)
+        os.umask(umask)
+    return 0o666 & ~umask
+
+
+_UMASK_LOCK = threading.Lock()
+
+
+def _write_temporary(path: Path, payload: bytes) -> str:
+    """``payload`` in a new temporary file next to ``path``, flushed to disk; returns its name."""
     folder = path.parent if str(path.parent) else Path(".")
     try:
         folder.mkdir(parents=True, exist_ok=True)
         descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     except OSError as error:
-        raise OutputFileError(f"cannot write here ({error.strerror}).", source=str(path),
+        raise OutputFileError(f"cannot write here ({error.strerror or error}).", source=str(path),
                               hint="Choose a folder you can write to.") from None
     try:
-        # mkstemp creates the file readable by its owner only; give it the permissions an
-        # ordinary open() would (0666 less the umask).
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temporary, 0o666 & ~umask)
+        # mkstemp creates the file readable by its owner only.
+        os.chmod(temporary, _file_mode())
         with os.fdopen(descriptor, "wb") as handle:
             handle.write(payload)
             handle.flush()
             os.fsync(handle.fileno())
-        os.replace(temporary, path)
-    except OSError as error:
-        try:
+    except BaseException as error:
+        with contextlib.suppress(OSError):
             os.unlink(temporary)
-        except OSError:
-            pass
-        raise OutputFileError(f"writing failed ({error.strerror}); nothing was left behind.",
-                              source=str(path), hint="Free some disk space or choose another folder.") from None
-    return path
+        if isinstance(error, OSError):
+            raise _write_failed(path, error) from None
+        raise
+    return temporary

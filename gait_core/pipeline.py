@@ -16,15 +16,39 @@ import numpy as np
 
 from .analysis import FrontAnalysis, SideAnalysis, analyse_front, analyse_side
 from .camera import CameraSetup, ViewCamera
-from .errors import CameraParameterError, GaitInputError, ViewMismatchError
+from .errors import CameraParameterError, GaitInputError, ViewMismatchError, WalkTooShortError
 from .features import GaitFeatures
 from .gsv import build_silhouette_volume
 from .volume import SilhouetteVolume
 
-__all__ = ["measure", "measure_walk", "Measurement"]
+__all__ = ["measure", "measure_walk", "Measurement", "steady_walk", "view_shape", "looks_like_front_view",
+           "looks_like_side_view"]
 
 # Side and front videos are two cameras of one walk: their frame rates must agree.
 _FPS_TOLERANCE = 0.01
+
+# Steady walk (side view).  At the studio's 1.2 m/s and 30 fps the centroid moves about 0.025
+# body heights a frame; a jump of a fifth of the height between two frames is the silhouette
+# switching to another blob (a second person), not walking.
+_JUMP_FRACTION_OF_HEIGHT = 0.2
+# Standing: moving at less than this fraction of the walk's own brisk speed (its 90th
+# percentile over a half-second window; the centroid's speed varies by about ±20 % within a
+# stride, far less than this).
+_STANDING_FRACTION_OF_SPEED = 0.3
+_SPEED_WINDOW_S = 0.5
+# Below this (body heights per second) nobody walks across the side view at all; the
+# analysis reports "hardly moves" itself.
+_MIN_WALK_HEIGHTS_PER_S = 0.1
+# Narrow the side analysis to the steady walk only when that drops at least this long a stretch.
+_MIN_UNSTEADY_S = 0.5
+
+# View plausibility.  Across a side view the silhouette keeps its size and travels (the 4 m
+# section is more than 2 body heights); toward or away from a front camera it grows or
+# shrinks (3-7 m away: by 2.3 times) and stays near the image centre.
+_FRONT_LIKE_GROWTH = 1.25
+_FRONT_LIKE_MAX_TRAVEL_HEIGHTS = 0.5
+_SIDE_LIKE_MAX_GROWTH = 1.1
+_SIDE_LIKE_MIN_TRAVEL_HEIGHTS = 1.0
 
 
 @dataclass
@@ -69,6 +93,138 @@ class Measurement:
         ]
         lines += [f"warning: {w}" for w in f.warnings]
         return "\n".join(lines)
+
+
+def _usable_track(volume: SilhouetteVolume):
+    """``(index, centroid_x_px, height_px)`` of the longest run of usable frames (absolute indices)."""
+    run = volume.longest_usable_run()
+    index = np.arange(run.start, run.stop)
+    return index, volume.centroid_x_px[run], volume.height_px[run]
+
+
+def view_shape(volume: SilhouetteVolume) -> tuple[float, float] | None:
+    """How the silhouette changes over the view's longest usable run.
+
+    Returns
+    -------
+    (growth, travel_heights) or None
+        ``growth``: median height of the last quarter of the run over that of the first
+        (above 1 = approaching the camera); ``travel_heights``: horizontal distance between
+        the first and last quarter's median centroids, in median body heights.  None when
+        the run is shorter than 8 frames.
+    """
+    _, x, h = _usable_track(volume)
+    if len(x) < 8 or not (np.all(np.isfinite(x)) and np.all(np.isfinite(h)) and np.all(h > 0)):
+        return None
+    quarter = max(2, len(x) // 4)
+    growth = float(np.median(h[-quarter:]) / np.median(h[:quarter]))
+    travel = float(abs(np.median(x[-quarter:]) - np.median(x[:quarter])) / np.median(h))
+    return growth, travel
+
+
+def looks_like_front_view(volume: SilhouetteVolume) -> bool:
+    """The walker grows or shrinks a lot and stays in place: filmed from the front (or back)."""
+    shape = view_shape(volume)
+    if shape is None:
+        return False
+    growth, travel = shape
+    return (growth > _FRONT_LIKE_GROWTH or growth < 1 / _FRONT_LIKE_GROWTH) and travel < _FRONT_LIKE_MAX_TRAVEL_HEIGHTS
+
+
+def looks_like_side_view(volume: SilhouetteVolume) -> bool:
+    """The walker keeps its size and crosses the picture: filmed from the side."""
+    shape = view_shape(volume)
+    if shape is None:
+        return False
+    growth, travel = shape
+    return 1 / _SIDE_LIKE_MAX_GROWTH < growth < _SIDE_LIKE_MAX_GROWTH and travel > _SIDE_LIKE_MIN_TRAVEL_HEIGHTS
+
+
+def silhouette_jumps(volume: SilhouetteVolume) -> list[int]:
+    """Video frame numbers where the silhouette jumps sideways between two consecutive usable frames.
+
+    A jump is a move of the centroid by more than a fifth of the body height from one frame
+    to the next: the silhouette switched to another blob, almost always a second person.
+    """
+    usable = np.flatnonzero(volume.usable & np.isfinite(volume.centroid_x_px) & np.isfinite(volume.height_px))
+    if len(usable) < 2:
+        return []
+    height = float(np.median(volume.height_px[usable]))
+    consecutive = np.diff(usable) == 1
+    moves = np.abs(np.diff(volume.centroid_x_px[usable]))
+    jumps = consecutive & (moves > _JUMP_FRACTION_OF_HEIGHT * height)
+    return [int(volume.frame_index[usable[i + 1]]) for i in np.flatnonzero(jumps)]
+
+
+def steady_walk(volume: SilhouetteVolume) -> tuple[slice | None, list[str]]:
+    """The longest stretch of the side view in which one walker walks steadily one way.
+
+    Within the longest run of usable frames, frames are cut where the silhouette jumps
+    sideways by more than a fifth of its height from one frame to the next (the silhouette
+    switched to another person), where the walker stands (moves at under 30 % of the walk's
+    brisk speed, over a half-second window), and where the walker goes the other way.
+
+    Parameters
+    ----------
+    volume : SilhouetteVolume
+        Side view.
+
+    Returns
+    -------
+    steady : slice or None
+        Frames of ``volume`` (absolute indices) to measure; None when the whole usable run
+        is steady, or when nobody walks across at all (then nothing is cut).
+    reasons : list of str
+        What was cut, in words with video frame numbers (empty when ``steady`` is None).
+    """
+    index, x, h = _usable_track(volume)
+    n = len(index)
+    if n < 8 or not (np.all(np.isfinite(x)) and np.all(np.isfinite(h))):
+        return None, []
+    height = float(np.median(h))
+    if not height > 0:
+        return None, []
+    fps = float(volume.fps)
+    jumps = np.abs(np.diff(x)) > _JUMP_FRACTION_OF_HEIGHT * height        # between i and i + 1
+    half = max(1, int(round(_SPEED_WINDOW_S * fps / 2)))
+    ahead = np.minimum(np.arange(n) + half, n - 1)
+    behind = np.maximum(np.arange(n) - half, 0)
+    velocity = (x[ahead] - x[behind]) / np.maximum(ahead - behind, 1)      # px per frame
+    brisk = float(np.percentile(np.abs(velocity), 90))
+    if brisk * fps < _MIN_WALK_HEIGHTS_PER_S * height:
+        return None, []
+    moving = np.abs(velocity) >= _STANDING_FRACTION_OF_SPEED * brisk
+    direction = np.sign(np.median(velocity[moving]))
+    steady = moving & (np.sign(velocity) == direction)
+    # The longest run of steady frames with no jump inside it.
+    best_start, best_length, start = 0, 0, None
+    for i in range(n):
+        if not steady[i]:
+            start = None
+            continue
+        if start is None or jumps[i - 1]:
+            start = i
+        if i + 1 - start > best_length:
+            best_start, best_length = start, i + 1 - start
+    if best_length == 0 or n - best_length < _MIN_UNSTEADY_S * fps:
+        return None, []
+    frame = volume.frame_index
+    reasons = []
+    if jumps.any():
+        reasons.append(_jump_note([int(frame[index[i + 1]]) for i in np.flatnonzero(jumps)]))
+    standing = ~moving
+    if standing.any():
+        first, last = np.flatnonzero(standing)[[0, -1]]
+        reasons.append(f"the walker stands or nearly stops around frames {int(frame[index[first]])}–"
+                       f"{int(frame[index[last]])}")
+    if (moving & ~steady).any():
+        reasons.append("the walker turns back")
+    return slice(int(index[best_start]), int(index[best_start + best_length - 1]) + 1), reasons
+
+
+def _jump_note(frames: list[int]) -> str:
+    shown = ", ".join(map(str, frames[:3])) + (", ..." if len(frames) > 3 else "")
+    return f"the silhouette jumps sideways at frame{'s' if len(frames) > 1 else ''} {shown} (a second person in the picture?)"
 
 
 def _has_no_own_fps(source) -> bool:
@@ -177,14 +333,16 @@ def measure_walk(side=None, front=None, *, camera: CameraSetup | None = None, si
             f"({front_volume.source_name}) at {front_volume.fps:g} fps.", source=side_volume.source_name,
             hint="Record both views with the same frame rate (synchronized cameras), or give --fps.")
 
+    warnings += _view_warnings(side_volume, front_volume)
+
     if side_volume is not None:
         started = time.perf_counter()
         # The volume's frame rate is the truth (the video's own, or the caller's explicit fps).
         side_camera = replace(camera.side.with_image_size(side_volume.image_width_px, side_volume.image_height_px),
                               fps=side_volume.fps)
-        side_result = analyse_side(side_volume, side_camera)
+        side_result, notes = _analyse_steady_side(side_volume, side_camera)
         timings["side_analysis"] = time.perf_counter() - started
-        warnings += list(side_result.warnings)
+        warnings += notes + list(side_result.warnings)
     if front_volume is not None:
         started = time.perf_counter()
         height_m = side_result.height_m if side_result else None
@@ -219,6 +377,47 @@ def measure_walk(side=None, front=None, *, camera: CameraSetup | None = None, si
         progress(1.0, "done")
     return Measurement(features=features, side_volume=side_volume, front_volume=front_volume,
                        side=side_result, front=front_result, timings_s=timings)
+
+
+def _view_warnings(side_volume: SilhouetteVolume | None, front_volume: SilhouetteVolume | None) -> list[str]:
+    """Warn about views that look swapped; refuse a pair that certainly is."""
+    side_is_front = side_volume is not None and looks_like_front_view(side_volume)
+    front_is_side = front_volume is not None and looks_like_side_view(front_volume)
+    if side_is_front and front_is_side:
+        raise ViewMismatchError(
+            f"the side video looks like a front view and the front video ({front_volume.source_name}) like a "
+            "side view: the walker grows in the first and crosses the picture in the second.",
+            source=side_volume.source_name, hint="Swap them: --side is the camera the walker passes, "
+                                                 "--front the one the walker walks toward.")
+    warnings = []
+    if side_is_front:
+        growth, _ = view_shape(side_volume)
+        warnings.append(f"side view: this looks like a front view (the walker {'grows' if growth > 1 else 'shrinks'} "
+                        f"{max(growth, 1 / growth):.1f}× and hardly crosses the picture); are side and front "
+                        "swapped, or is the walker walking toward the side camera? The features are unreliable.")
+    if front_is_side:
+        warnings.append("front view: this looks like a side view (the walker crosses the picture without "
+                        "growing or shrinking); are side and front swapped? The width is unreliable.")
+    return warnings
+
+
+def _analyse_steady_side(volume: SilhouetteVolume, camera: ViewCamera) -> tuple[SideAnalysis, list[str]]:
+    """``analyse_side`` on the steady walk only (see :func:`steady_walk`), with a note on what was cut."""
+    steady, reasons = steady_walk(volume)
+    if steady is None:
+        jumps = silhouette_jumps(volume)
+        notes = [f"side view: {_jump_note(jumps)}; only the largest silhouette in each frame is measured."] \
+            if jumps else []
+        return analyse_side(volume, camera), notes
+    frames = volume.frame_index[steady]
+    cut = "; ".join(reasons) if reasons else "the walk is not steady"
+    try:
+        result = analyse_side(volume.subset(steady), camera)
+    except WalkTooShortError:
+        return analyse_side(volume, camera), [
+            f"side view: {cut}; the steady part alone is too short, so the whole walk was measured and "
+            "speed, step length and period may be off."]
+    return result, [f"side view: {cut}; measured on the steady walk in frames {int(frames[0])}–{int(frames[-1])} only."]
 
 
 def measure(side=None, front=None, *, camera: CameraSetup | None = None, **options) -> GaitFeatures:

@@ -54,8 +54,16 @@ ASSETS_DIR_ENV = "GAIT_CHARACTER_ASSETS"
 
 def _asset_file(name: str) -> Path:
     override = os.environ.get(ASSETS_DIR_ENV)
-    if override and (Path(override) / name).exists():
-        return Path(override) / name
+    if override:
+        folder = Path(override).expanduser()
+        if not folder.is_dir():
+            # A mistyped folder must not silently fall back to the bundled assets.
+            raise AssetError("is not a folder." if folder.exists() else "does not exist.",
+                             source=f"{ASSETS_DIR_ENV}={override}",
+                             hint=f"Point {ASSETS_DIR_ENV} at a folder holding {ASSET_BLEND} and/or "
+                                  f"{STANDARD_MODELS_FILE}, or unset it to use the bundled assets.")
+        if (folder / name).exists():
+            return folder / name
     return core.blend_assets_file(name)
 
 
@@ -93,6 +101,12 @@ def load_standard_models(path: Path | None = None) -> dict:
     if schema != STANDARD_MODELS_SCHEMA:
         raise AssetError(f"has schema {schema!r}, this add-on needs {STANDARD_MODELS_SCHEMA!r}.", source=str(path))
     version = table.get("character_version")
+    if version is not None and (isinstance(version, bool) or not isinstance(version, int)):
+        raise AssetError(f"has character_version {version!r}, which is not a version number.", source=str(path))
+    for kind in ("body", "motion"):
+        if not isinstance(table.get(kind), dict):
+            raise AssetError(f"has no {kind!r} table of standard models (a damaged or hand-edited file?).",
+                             source=str(path))
     if version is not None and int(version) != character_version():
         raise AssetError(f"was measured on character version {version}, this add-on builds version "
                          f"{character_version()}.", source=str(path))

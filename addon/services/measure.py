@@ -8,8 +8,9 @@ Three steps, split by thread:
    files do not exist (unless *Overwrite*).  Bad input raises gait_core's typed errors.
 2. :func:`run_measurement` (worker thread, no ``bpy``) calls gait_core's measurement with a
    ``progress`` callback that also carries the cancel request, then writes the features JSON
-   and the measurement sheet atomically.  Nothing is written before the measurement is
-   complete, so cancelling leaves no files.
+   and the measurement sheet together, all or nothing (``gait_core.features.write_files_atomic``).
+   Nothing is written before the measurement is complete, so cancelling leaves no files, and
+   a failed write (full disk, read-only folder) leaves neither file.
 3. :class:`MeasureSession` (main thread) starts the job, copies its progress into the scene
    on every :meth:`MeasureSession.step`, and stores the result JSON in the scene at the end.
 
@@ -171,22 +172,23 @@ def run_measurement(request: MeasureRequest, progress: Callable, is_cancelled: C
     progress(1.0, "writing results")
     sheet_path = None
     notes: list[str] = []
+    payloads = {}
     if features is not result:
+        from .sheet import sheet_png
+
         try:
-            save_sheet = core.backend_function("gait_core.sheet", ("save_sheet",), feature="The measurement sheet")
-        except core.BackendMissingError:
-            save_sheet = None
-        if save_sheet is not None:
-            try:
-                save_sheet(result, request.sheet_path, force=request.overwrite)
-                sheet_path = request.sheet_path
-            except gait_core.GaitInputError:
-                raise
-            except Exception as error:  # a broken sheet must not cost the user the measurement
-                print(f"Gait Character: the measurement sheet failed\n{traceback.format_exc()}")
-                notes.append(f"measurement sheet not written ({type(error).__name__}: {error}).")
-    # The features file last: it is the result of record.
-    features.save(request.features_path, force=request.overwrite)
+            png = sheet_png(result)
+        except Exception as error:  # a broken sheet must not cost the user the measurement
+            print(f"Gait Character: the measurement sheet failed\n{traceback.format_exc()}")
+            notes.append(f"measurement sheet not written ({type(error).__name__}: {error}).")
+            png = None
+        if png is not None:
+            payloads[request.sheet_path] = png
+            sheet_path = request.sheet_path
+    # Features and sheet together, all or nothing (a full disk leaves neither behind).
+    payloads[request.features_path] = features.to_json().encode("utf-8")
+    write = core.import_backend("gait_core.features", feature="Writing the results").write_files_atomic
+    write(payloads, force=request.overwrite)
     summary = result.summary() if callable(getattr(result, "summary", None)) else ""
     return MeasureOutcome(features=features, features_path=request.features_path,
                           sheet_path=sheet_path, summary=summary, warnings=[*features.warnings, *notes])

@@ -20,7 +20,8 @@ from pathlib import Path
 from . import character, core, paths
 
 __all__ = ["preview_path", "output_stem", "walk_frames", "preview_render", "preview_video", "video_path", "add_follow_camera", "add_preview_stage",
-           "STUDIO_SIDE_DISTANCE_M", "STUDIO_CAMERA_HEIGHT_M", "bpy_path_stem"]
+           "STUDIO_SIDE_DISTANCE_M", "STUDIO_CAMERA_HEIGHT_M", "bpy_path_stem",
+           "png_is_complete", "mp4_is_complete"]
 
 STUDIO_SIDE_DISTANCE_M = 3.5
 STUDIO_CAMERA_HEIGHT_M = 1.0
@@ -195,6 +196,74 @@ def _prepare_target(target: Path, suffix: str) -> Path:
     return target.with_name(f".{target.stem}.partial{suffix}")
 
 
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def png_is_complete(path: Path) -> bool:
+    """The file is a PNG that ends with its IEND chunk (a full disk leaves it short or empty)."""
+    try:
+        size = path.stat().st_size
+        with open(path, "rb") as handle:
+            head = handle.read(8)
+            handle.seek(max(0, size - 12))
+            tail = handle.read(12)
+    except OSError:
+        return False
+    return head == _PNG_SIGNATURE and tail[4:8] == b"IEND"
+
+
+def mp4_is_complete(path: Path) -> bool:
+    """The file is an MP4 whose top-level boxes fill it exactly and include the ``moov`` index.
+
+    FFmpeg writes ``moov`` when it closes the file; a render cut short (full disk, crash)
+    leaves a file without it (or with a box running past the end), which no player opens.
+    """
+    try:
+        size = path.stat().st_size
+        boxes = set()
+        with open(path, "rb") as handle:
+            position = 0
+            while position < size:
+                handle.seek(position)
+                header = handle.read(16)
+                if len(header) < 8:
+                    return False
+                length = int.from_bytes(header[:4], "big")
+                kind = header[4:8]
+                if length == 1:          # 64-bit size follows
+                    if len(header) < 16:
+                        return False
+                    length = int.from_bytes(header[8:16], "big")
+                elif length == 0:        # to the end of the file
+                    length = size - position
+                if length < 8 or position + length > size:
+                    return False
+                boxes.add(kind)
+                position += length
+    except OSError:
+        return False
+    return b"ftyp" in boxes and b"moov" in boxes
+
+
+def _disk_note(folder: Path) -> str:
+    """' (the disk is full)' when the folder's file system has (almost) no space left."""
+    import shutil
+
+    try:
+        return " (the disk is full)" if shutil.disk_usage(folder).free < 1_000_000 else ""
+    except OSError:
+        return ""
+
+
+def _render_failed(error: RuntimeError, target: Path):
+    """bpy.ops' RuntimeError("Error: <report>") of a failed render, as the add-on's OutputFileError."""
+    errors = core.gait_core().errors
+    reason = core.error_message(error).removeprefix("Error: ").rstrip(".")
+    return errors.OutputFileError(f"the render failed{_disk_note(target.parent)}: {reason}; nothing was left "
+                                  "behind.", source=str(target),
+                                  hint="Free some disk space or choose another output folder.")
+
+
 def _workbench(scene, width_px: int, height_px: int) -> None:
     render = scene.render
     render.engine = 'BLENDER_WORKBENCH'
@@ -231,10 +300,17 @@ def preview_render(scene, *, width_px: int, height_px: int, path: Path | None = 
         render.image_settings.color_mode = 'RGBA'
         render.filepath = str(temporary)
         try:
-            bpy.ops.render.render(write_still=True, scene=scene.name)
+            try:
+                bpy.ops.render.render(write_still=True, scene=scene.name)
+            except RuntimeError as error:
+                raise _render_failed(error, target) from None
             if not temporary.is_file():
                 raise errors.OutputFileError("the render wrote no file.", source=str(target),
                                              hint="Check that the output folder is writable.")
+            if not png_is_complete(temporary):
+                raise errors.OutputFileError(f"the render wrote an incomplete PNG{_disk_note(target.parent)}; "
+                                             "nothing was left behind.", source=str(target),
+                                             hint="Free some disk space or choose another output folder.")
             os.replace(temporary, target)
         finally:
             with contextlib.suppress(OSError):
@@ -300,10 +376,17 @@ def preview_video(scene, *, width_px: int, height_px: int, path: Path | None = N
         scene.frame_start, scene.frame_end, scene.frame_step = int(first), int(last), 1
         render.filepath = str(temporary)
         try:
-            bpy.ops.render.render(animation=True, scene=scene.name)
+            try:
+                bpy.ops.render.render(animation=True, scene=scene.name)
+            except RuntimeError as error:
+                raise _render_failed(error, target) from None
             if not temporary.is_file() or temporary.stat().st_size == 0:
                 raise errors.OutputFileError("the render wrote no video.", source=str(target),
                                              hint="Check that the output folder is writable.")
+            if not mp4_is_complete(temporary):
+                raise errors.OutputFileError(f"the render wrote an incomplete video{_disk_note(target.parent)}; "
+                                             "nothing was left behind.", source=str(target),
+                                             hint="Free some disk space or choose another output folder.")
             os.replace(temporary, target)
         finally:
             with contextlib.suppress(OSError):
