@@ -1,0 +1,169 @@
+"""The committed standard-model assets: ``blend_assets/standard_models.json`` and the character .blend.
+
+These read the real generated files (built by ``python3 build.py assets``).  Only the slow
+test renders (one model, ~1-2 min), to check that the build is deterministic.
+"""
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from blend_assets import build
+from gait_core.blend import (BODY_FEATURES, BODY_MODELS, MOTION_MODELS, body_blend_rates,
+                             motion_blend_rates)
+from gait_core.camera import CameraSetup
+from gait_core.features import GaitFeatures
+
+REBUILD = "run `python3 build.py assets` and commit blend_assets/standard_models.json and the .blend"
+
+
+@pytest.fixture(scope="module")
+def table() -> dict:
+    if not build.JSON_PATH.is_file():
+        pytest.fail(f"{build.JSON_PATH} is missing; {REBUILD}")
+    return json.loads(build.JSON_PATH.read_text(encoding="utf-8"))
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _arm_swing_sum(features: dict) -> float:
+    return sum(features[f"arm_swing_{part}_{side}"] for part in ("front", "back") for side in ("left", "right"))
+
+
+# ---------------------------------------------------------------------------------- the table
+
+def test_table_has_every_model_and_feature(table):
+    assert table["schema"] == build.SCHEMA
+    assert sorted(table["body"]) == sorted(BODY_MODELS)
+    assert sorted(table["motion"]) == sorted(MOTION_MODELS)
+    for kind, models, keys in (("body", BODY_MODELS, BODY_FEATURES), ("motion", MOTION_MODELS, build.MOTION_TABLE_KEYS)):
+        for model in models:
+            entry = table[kind][model]
+            assert sorted(entry) == sorted(keys), f"{kind}/{model}"
+            bad = {k: v for k, v in entry.items() if not _is_number(v)}
+            assert not bad, f"{kind}/{model} has non-numeric features {bad}"
+            # the full measurement is kept and validates as a features file
+            measured = GaitFeatures.from_dict(table["measured"][kind][model], source=f"{kind}/{model}")
+            assert all(getattr(measured, k) == v for k, v in entry.items())
+            assert table["truth"][kind][model]["schema"] == "gait-studio-truth/1"
+    camera = CameraSetup.from_dict(table["camera"])
+    assert (camera.side.width_px, camera.side.height_px, camera.side.fps) == (640, 480, 30.0)
+    assert set(table["versions"]) == {"blender", "gait_core"}
+    assert table["build_seconds"] > 0
+
+
+def test_table_is_up_to_date_with_its_generator(table):
+    """CI fails when a generator or the measurement changed without rebuilding the assets."""
+    frames_margin = table["inputs"]["build"]["frames_margin"]
+    current = build.input_fingerprints(frames_margin=frames_margin)
+    if current["versions"].get("bpy") == "not installed":
+        pytest.skip("bpy is not installed: the Blender version cannot be compared")
+    if build.inputs_digest(frames_margin=frames_margin) == table["inputs_sha256"]:
+        return
+    changed = build.changed_inputs(table["inputs"], current)
+    pytest.fail(f"standard_models.json is out of date (changed: {', '.join(changed) or 'unknown'}); {REBUILD}")
+
+
+# ------------------------------------------------------------------------- ordered as designed
+
+def test_body_models_order_as_designed(table):
+    body = table["body"]
+    for size in ("large", "small"):
+        assert body[f"tall_{size}"]["height_m"] > body[f"short_{size}"]["height_m"], size
+    for height in ("tall", "short"):
+        for feature in ("width_m", "thickness_m"):
+            assert body[f"{height}_large"][feature] > body[f"{height}_small"][feature], (height, feature)
+
+
+def test_motion_models_order_as_designed(table):
+    motion = table["motion"]
+
+    def ordered(feature, get):
+        large, mid, small = (get(motion[m]) for m in (f"{feature}_large", "average", f"{feature}_small"))
+        assert large > mid > small, f"{feature}: large {large:.4g}, average {mid:.4g}, small {small:.4g}"
+
+    ordered("arm_swing", _arm_swing_sum)
+    ordered("stoop", lambda f: f["stoop_back_slope_deg"])
+    ordered("stride", lambda f: f["step_length_m"])
+
+
+# -------------------------------------------------------------- the studio measures back right
+
+def test_average_model_measures_back_to_its_truth(table):
+    features = table["motion"]["average"]
+    truth = table["truth"]["motion"]["average"]
+    mesh = table["mesh"]["motion"]["average"]
+    assert abs(truth["height_m"] - mesh["height_m"]) < 1e-3        # the truth is the mesh's
+    assert abs(features["height_m"] - mesh["height_m"]) < 0.01, (features["height_m"], mesh["height_m"])
+    assert abs(features["speed_m_per_s"] / truth["speed_m_per_s"] - 1.0) < 0.02, \
+        (features["speed_m_per_s"], truth["speed_m_per_s"])
+
+
+# ---------------------------------------------------------------------- usable by the solver
+
+def test_solver_recovers_a_model_from_its_own_features(table):
+    body = body_blend_rates(table, table["measured"]["body"]["tall_large"])
+    assert body.rates["tall_large"] == pytest.approx(1.0, abs=1e-6), body.rates
+    motion = motion_blend_rates(table, table["measured"]["motion"]["stoop_large"])
+    assert motion.rates["stoop_large"] == pytest.approx(1.0, abs=1e-6), motion.rates
+
+
+def test_incomplete_table_fails_naming_model_and_feature(table):
+    results = []
+    for kind, models in (("body", BODY_MODELS), ("motion", MOTION_MODELS)):
+        for model in models:
+            results.append({"job": {"kind": kind, "model": model}, "dir": f"build_tmp/assets/{kind}/{model}",
+                            "features": dict(table["measured"][kind][model]), "truth": {}, "mesh": {},
+                            "camera": table["camera"]})
+    results[-1]["features"]["stoop_back_curvature"] = None
+    with pytest.raises(build.StandardModelError, match=r"motion model 'stride_small': stoop_back_curvature"):
+        build.assemble_table(results, inputs={}, versions={}, build_seconds=1.0)
+
+
+def test_build_skips_when_up_to_date(table, capsys):
+    if build.inputs_digest(frames_margin=table["inputs"]["build"]["frames_margin"]) != table["inputs_sha256"]:
+        pytest.skip("the table is out of date (see test_table_is_up_to_date_with_its_generator)")
+    assert build.main(["--frames-margin", str(table["inputs"]["build"]["frames_margin"])]) == 0
+    assert "up to date" in capsys.readouterr().out
+
+
+# ---------------------------------------------------------------------------------- the .blend
+
+def test_blend_has_character_and_actions():
+    bpy = pytest.importorskip("bpy")
+    assert build.BLEND_PATH.is_file(), f"{build.BLEND_PATH} is missing; {REBUILD}"
+    try:
+        bpy.ops.wm.open_mainfile(filepath=str(build.BLEND_PATH), load_ui=False)
+        collection = bpy.data.collections.get("GaitCharacter")
+        assert collection is not None
+        names = {obj.name for obj in collection.objects}
+        assert {"GaitCharacter.rig", "GaitCharacter.body"} <= names
+        rig, body = bpy.data.objects["GaitCharacter.rig"], bpy.data.objects["GaitCharacter.body"]
+        assert rig.type == "ARMATURE" and body.type == "MESH" and body.parent == rig
+        keys = [k.name for k in body.data.shape_keys.key_blocks]
+        assert keys == ["Basis", *BODY_MODELS]
+        for model in MOTION_MODELS:
+            action = bpy.data.actions.get(f"gait.{model}")
+            assert action is not None, model
+            assert action.use_fake_user, model          # survives appending without the rig
+            assert action.frame_range[1] > action.frame_range[0], model
+    finally:
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+
+
+# ------------------------------------------------------------------------------ determinism
+
+@pytest.mark.slow
+def test_rebuilding_a_model_gives_the_committed_features(table, tmp_path):
+    pytest.importorskip("bpy")
+    job = build.model_jobs(["motion/average"])[0]
+    result = build.build_model(job, blend_path=build.BLEND_PATH, work_dir=tmp_path,
+                               frames_margin=table["inputs"]["build"]["frames_margin"])
+    committed = table["measured"]["motion"]["average"]
+    for key, value in committed.items():
+        if _is_number(value):
+            assert result["features"][key] == pytest.approx(value, abs=1e-6), key
