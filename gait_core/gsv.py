@@ -9,6 +9,8 @@ frame and a few numbers per video frame.
 """
 from __future__ import annotations
 
+import math
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -97,7 +99,7 @@ def gsv_frame(mask: np.ndarray, *, height_px: int = GSV_HEIGHT_PX, width_px: int
 
 def gsv_from_contours(contours, *, origin=(0, 0), step: int = 1, top_px: float, bottom_px: float,
                       centroid_x_px: float, height_px: int = GSV_HEIGHT_PX,
-                      width_px: int = GSV_WIDTH_PX) -> np.ndarray:
+                      width_px: int = GSV_WIDTH_PX, out: np.ndarray | None = None) -> np.ndarray:
     """A GSV frame from a silhouette's outer contours (filled: holes closed).
 
     Parameters
@@ -114,24 +116,30 @@ def gsv_from_contours(contours, *, origin=(0, 0), step: int = 1, top_px: float, 
         sub-pixel).
     centroid_x_px : float
         The frame column mapped to the GSV's centre line.
+    out : (height_px, width_px) bool, optional
+        Written into (e.g. the volume's own frame) instead of a new array.
 
     Returns
     -------
     (height_px, width_px) bool
     """
     if not bottom_px - top_px > 0:
-        return np.zeros((height_px, width_px), dtype=bool)
+        if out is None:
+            return np.zeros((height_px, width_px), dtype=bool)
+        out[:] = False
+        return out
     x, y, w, h = cv2.boundingRect(contours[0] if len(contours) == 1 else np.concatenate(contours))
     canvas = np.zeros((h, w), dtype=np.uint8)
     cv2.drawContours(canvas, contours, -1, 255, thickness=cv2.FILLED, offset=(-x, -y))
     y0, x0 = origin
     return _place_in_gsv(canvas, block=step, left=x0 + step * x, top=y0 + step * y, top_px=top_px,
                          bottom_px=bottom_px, centroid_x_px=centroid_x_px, height_px=height_px,
-                         width_px=width_px)
+                         width_px=width_px, out=out)
 
 
 def _place_in_gsv(canvas: np.ndarray, *, block: int, left: float, top: float, top_px: float,
-                  bottom_px: float, centroid_x_px: float, height_px: int, width_px: int) -> np.ndarray:
+                  bottom_px: float, centroid_x_px: float, height_px: int, width_px: int,
+                  out: np.ndarray | None = None) -> np.ndarray:
     """Resample a 0/255 silhouette image into the GSV frame.
 
     ``canvas`` pixel ``(i, j)`` is the frame block ``[left + block j, +block) × [top + block i,
@@ -152,10 +160,21 @@ def _place_in_gsv(canvas: np.ndarray, *, block: int, left: float, top: float, to
     # Destination (pixel-centre) coordinate of source pixel j: size * j + shift.
     shift_x = (left + 0.5 * block - centroid_x_px) * scale + 0.5 * width_px - 0.5
     shift_y = (top + 0.5 * block - top_px) * scale - 0.5
-    warp = np.array([[size, 0.0, shift_x], [0.0, size, shift_y]])
-    resampled = cv2.warpAffine(canvas, warp, (width_px, height_px), flags=cv2.INTER_LINEAR,
+    if out is None:
+        out = np.zeros((height_px, width_px), dtype=bool)
+    else:
+        out[:] = False
+    # Only the columns that the bilinear footprint of the canvas reaches are resampled (the
+    # warp's cost is per output pixel, and the walker fills about half the GSV's width).
+    first = max(0, int(math.floor(shift_x - size)))
+    stop = min(width_px, int(math.ceil(shift_x + size * canvas.shape[1])) + 1)
+    if stop <= first:
+        return out
+    warp = np.array([[size, 0.0, shift_x - first], [0.0, size, shift_y]])
+    resampled = cv2.warpAffine(canvas, warp, (stop - first, height_px), flags=cv2.INTER_LINEAR,
                                borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-    return resampled >= 128
+    np.greater_equal(resampled, 128, out=out[:, first:stop])
+    return out
 
 
 # --------------------------------------------------------------------------- background
@@ -352,22 +371,32 @@ def build_silhouette_volume(source, *, segmentation: str = "auto", key_color="gr
         reporter = _ProgressReporter(progress, info.frame_count)
         image_area = info.width_px * info.height_px
         frame_filling = 0   # frames whose "walker" fills most of the image
-        for index, image in frames:
+        indices: deque = deque()   # frames pushed whose silhouettes are still to come
+
+        def collect(silhouettes):
+            nonlocal frame_filling
+            for silhouette in silhouettes:
+                index = indices.popleft()
+                if silhouette is None:
+                    collector.add_empty(index)
+                    continue
+                frame = collector.add(index, silhouette)
+                gsv_from_contours(silhouette.contours, origin=silhouette.origin, step=silhouette.step,
+                                  top_px=silhouette.top_px, bottom_px=silhouette.bottom_px,
+                                  centroid_x_px=silhouette.centroid_x_px, out=frame)
+                box_area = (silhouette.right_px - silhouette.left_px) * silhouette.height_px
+                frame_filling += box_area > 0.6 * image_area
+
+        # The extractor copies what it needs out of each frame, so the decoder may reuse
+        # one buffer for all frames.
+        for index, image in frames.stream(reuse_buffers=True):
             _check_cancel(cancel)
             if needs_colour and image.ndim == 2:
                 image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
-            silhouette = extractor(image)
-            if silhouette is None:
-                collector.add_empty(index)
-            else:
-                frame = gsv_from_contours(silhouette.contours, origin=silhouette.origin,
-                                          step=silhouette.step, top_px=silhouette.top_px,
-                                          bottom_px=silhouette.bottom_px,
-                                          centroid_x_px=silhouette.centroid_x_px)
-                collector.add(index, frame, silhouette)
-                box_area = (silhouette.right_px - silhouette.left_px) * silhouette.height_px
-                frame_filling += box_area > 0.6 * image_area
-            reporter.update(collector.count)
+            indices.append(index)
+            collect(extractor.push(image))
+            reporter.update(len(indices) + collector.count)
+        collect(extractor.finish())
         reporter.finish(collector.count)
     volume = collector.volume(fps=info.fps, width_px=info.width_px, height_px=info.height_px, name=name)
     if not volume.has_person.any():
@@ -423,15 +452,16 @@ class _Collector:
         self._index[self.count] = index
         self.count += 1
 
-    def add(self, index: int, frame: np.ndarray, silhouette):
+    def add(self, index: int, silhouette) -> np.ndarray:
+        """Record a frame's silhouette; returns its GSV frame, to be filled in."""
         self._grow()
         i = self.count
         self._index[i] = index
-        self._frames[i] = frame
         self._numbers[i] = (silhouette.top_px, silhouette.bottom_px, silhouette.left_px,
                             silhouette.right_px, silhouette.centroid_x_px)
         self._flags[i] = (True, silhouette.touches_border)
         self.count += 1
+        return self._frames[i]
 
     def volume(self, *, fps, width_px, height_px, name) -> SilhouetteVolume:
         n = self.count

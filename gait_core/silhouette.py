@@ -25,7 +25,7 @@ depend on the clothes' colours); keeps the walker's blob (the largest one, plus 
 pieces next to it such as an arm) as outer contours, which fills its holes; flags blobs
 that touch the image border; and measures the top of the head and the bottom of the feet
 to a fraction of a pixel by unmixing the edge pixels' colours between the local background
-and the walker (:func:`subpixel_top_bottom`).
+and the walker (:func:`subpixel_top_bottom`), for many frames at once.
 
 Colours are unmixed in linear light: renderers anti-alias, and camera optics blur, in
 linear light, so a pixel's linear colour is the coverage-weighted mean of what it sees.
@@ -41,6 +41,7 @@ import numpy as np
 __all__ = [
     "KEY_COLORS_BGR", "parse_key_color", "ChromaKey", "BackgroundSubtractor", "MaskInput",
     "Silhouette", "SilhouetteExtractor", "subpixel_top_bottom", "snap_outline", "srgb_to_linear",
+    "estimate_background", "median_of_images",
 ]
 
 KEY_COLORS_BGR = {"green": (0, 255, 0), "blue": (255, 0, 0)}
@@ -55,6 +56,9 @@ _codes = np.arange(256) / 255.0
 _SRGB_TO_LINEAR = np.where(_codes <= 0.04045, _codes / 12.92,
                            ((_codes + 0.055) / 1.055) ** 2.4).astype(np.float32)
 _IDENTITY_UNIT = (np.arange(256) / 255.0).astype(np.float32)
+# The same as (1, 256) tables for cv2.LUT (much faster than numpy's take on uint8 codes).
+_SRGB_TO_LINEAR_ROW = _SRGB_TO_LINEAR.reshape(1, 256)
+_IDENTITY_UNIT_ROW = _IDENTITY_UNIT.reshape(1, 256)
 del _codes
 
 
@@ -219,8 +223,12 @@ class ChromaKey:
         if not self._calibrated:
             self.calibrate(image)
         scores = cv2.transform(np.ascontiguousarray(image), self._matrix)
-        background = cv2.inRange(scores, (128, 128, 128), (255, 255, 255))
-        return cv2.bitwise_not(background)
+        # Background where all three scores reach 128.  Flag each failing score, then merge
+        # the channels with the grey conversion, whose weights are all positive (any flag
+        # makes the grey value nonzero): half the time of cv2.inRange + bitwise_not.
+        cv2.threshold(scores, 127, 255, cv2.THRESH_BINARY_INV, dst=scores)
+        merged = cv2.cvtColor(scores, cv2.COLOR_BGR2GRAY)
+        return cv2.threshold(merged, 0, 255, cv2.THRESH_BINARY, dst=merged)[1]
 
     def alpha(self, image: np.ndarray) -> np.ndarray:
         """Soft foreground alpha in ``[0, 1]`` (float32, ``(h, w)``): 1 = walker, 0 = screen,
@@ -267,34 +275,39 @@ class BackgroundSubtractor:
         if background.ndim != 3 or background.shape[2] != 3:
             raise ValueError(f"background must be (H, W, 3) BGR, got {background.shape}")
         self.background = np.ascontiguousarray(background, dtype=np.uint8)
-        self._background = self.background.astype(np.float32)
+        background = self.background.astype(np.float32)
         # +100 keeps r finite over black background pixels (a 2 % bias on a mid grey).
-        self._norm2 = np.einsum("ijk,ijk->ij", self._background, self._background) + 100.0
+        self._norm2 = np.einsum("ijk,ijk->ij", background, background) + 100.0
+        # Channel-planar (3, H, W): numpy is fast on long rows, slow on rows of 3 channels.
+        self._planes = np.ascontiguousarray(background.transpose(2, 0, 1))
         self.chroma_threshold = chroma_threshold
         self.shadow_ratio = float(shadow_ratio)
         self.highlight_ratio = float(highlight_ratio)
 
     def _views(self, origin, step, shape):
-        """The background (float32) and its squared norm on the pixels of a crop."""
+        """The background planes (float32) and their squared norm on the pixels of a crop."""
         y0, x0 = origin
         row_step, col_step = (step, step) if isinstance(step, int) else step
         height, width = shape[:2]
         rows = slice(y0, y0 + row_step * height, row_step)
         cols = slice(x0, x0 + col_step * width, col_step)
-        return self._background[rows, cols], self._norm2[rows, cols]
+        return self._planes[:, rows, cols], self._norm2[rows, cols]
 
     @staticmethod
-    def _distortions(image, background, norm2):
-        """Brightness ratio and chromaticity distortion of each pixel against the background."""
-        pixels = image.astype(np.float32)
-        ratio = np.einsum("ijk,ijk->ij", pixels, background) / norm2
-        residual = pixels - ratio[..., None] * background
-        return ratio, np.sqrt(np.einsum("ijk,ijk->ij", residual, residual))
+    def _distortions(image, planes, norm2):
+        """Brightness ratio and chromaticity distortion of each pixel of ``image`` (h, w, 3)
+        against the background ``planes`` (3, h, w)."""
+        blue, green, red = cv2.split(np.ascontiguousarray(image))
+        ratio = (blue * planes[0] + green * planes[1] + red * planes[2]) / norm2
+        blue = blue - ratio * planes[0]
+        green = green - ratio * planes[1]
+        red = red - ratio * planes[2]
+        return ratio, np.sqrt(blue * blue + green * green + red * red)
 
-    def _classify(self, image, background, norm2) -> np.ndarray:
+    def _classify(self, image, planes, norm2) -> np.ndarray:
         if self.chroma_threshold is None:
             raise RuntimeError("call calibrate() on a frame first")
-        ratio, distortion = self._distortions(image, background, norm2)
+        ratio, distortion = self._distortions(image, planes, norm2)
         foreground = ((distortion > self.chroma_threshold) | (ratio < self.shadow_ratio)
                       | (ratio > self.highlight_ratio))
         return foreground.view(np.uint8) * np.uint8(255)
@@ -320,7 +333,7 @@ class BackgroundSubtractor:
         """Foreground of ``image``, the frame's rows ``rows`` (any, e.g. two bands) from
         column ``x0`` on."""
         width = image.shape[1]
-        return self._classify(image, self._background[rows, x0:x0 + width],
+        return self._classify(image, self._planes[:, rows, x0:x0 + width],
                               self._norm2[rows, x0:x0 + width])
 
 
@@ -393,6 +406,74 @@ class Silhouette:
         return canvas.view(bool)
 
 
+# --------------------------------------------------------------------------- outline snapping
+
+# Columns, relative to the left pixel c of an edge between c and c + 1, of the background
+# reference, the two edge pixels and the walker reference of a left edge (walker on the
+# right); a right edge uses the same four, mirrored.
+_SNAP_COLUMNS = np.array([-2, 0, 1, 3])
+# The left pixel of an edge and the two reference columns whose mask values are checked.
+_REFERENCE_OFFSETS = np.array([[0], [-2], [3]])
+
+
+def _snap_mask(mask: np.ndarray, pixels: np.ndarray, *, channels: int, base: int, row_stride: int,
+               step: int, linear_light: bool) -> np.ndarray:
+    """:func:`snap_outline` on a binary mask whose pixel ``(r, c)`` has its colour at pixel
+    ``base + r * row_stride + step * c`` of ``pixels`` (1-D uint8, ``channels`` per pixel)."""
+    height, width = mask.shape
+    if width < 6:
+        return mask
+    # Edges between columns c and c + 1 whose references (c - 2 and c + 3) lie in the mask:
+    # 2 <= c <= width - 4.  As 0/1 values viewed as bool, numpy finds them several times
+    # faster than OpenCV's findNonZero (and than numpy on uint8).
+    diff = cv2.absdiff(mask[:, 3:width - 2], mask[:, 2:width - 3])
+    cv2.threshold(diff, 0, 1, cv2.THRESH_BINARY, dst=diff)
+    found = np.flatnonzero(diff.view(bool))
+    if found.size == 0:
+        return mask
+    rows = found // (width - 5)
+    at = found + 5 * rows + 2            # flat index of column c in the mask
+    # 1-D takes on flat indices are much cheaper than 2-D fancy indexing in numpy.
+    flat_mask = mask.reshape(-1)
+    around = flat_mask.take(at + _REFERENCE_OFFSETS)      # (3, n): columns c, c - 2, c + 3
+    # The background reference must be background and the walker reference walker: for
+    # a left edge (background at c) mask[c - 2] == mask[c] and mask[c + 3] != mask[c], and
+    # the same two conditions for a right edge (walker at c).
+    keep = np.flatnonzero((around[1] == around[0]) & (around[2] != around[0]))
+    if keep.size == 0:
+        return mask
+    at = at.take(keep)
+    left_edge = around[0].take(keep) == 0                 # walker on the right of the edge
+    n = keep.size
+    if base == 0 and row_stride == width and step == 1:
+        pixel = at
+    else:
+        rows = rows.take(keep)
+        pixel = base + rows * row_stride + step * (at - rows * width)
+    # Colours of columns c - 2, c, c + 1, c + 3, channel-planar ((C, 4, n): numpy is fast
+    # on long rows, slow on short ones), in linear light.
+    offsets = (np.arange(channels)[:, None] + (step * channels) * _SNAP_COLUMNS).reshape(-1, 1)
+    lut = _SRGB_TO_LINEAR_ROW if linear_light else _IDENTITY_UNIT_ROW
+    values = cv2.LUT(pixels.take(channels * pixel + offsets), lut).reshape(channels, 4, n)
+    v_out, v_c, v_c1, v_in = values[:, 0], values[:, 1], values[:, 2], values[:, 3]
+    # Left edge: background reference c - 2, walker reference c + 3, outer pixel c, inner
+    # c + 1, contrast v_in - v_out; right edge: the mirror image, whose contrast is the
+    # negative (a dot product with it is the exact negative of one with the contrast).
+    # Each pixel is unmixed between its references and set by whether its coverage
+    # reaches one half.
+    contrast = v_in - v_out
+    contrast2 = (contrast * contrast).sum(axis=0)
+    half = 0.5 * contrast2
+    strong = contrast2 >= _MIN_EDGE_CONTRAST ** 2
+    grow = strong & np.where(left_edge, ((v_c - v_out) * contrast).sum(axis=0) >= half,
+                             ((v_c1 - v_in) * contrast).sum(axis=0) <= -half)
+    shrink = strong & np.where(left_edge, ((v_c1 - v_out) * contrast).sum(axis=0) < half,
+                               ((v_c - v_in) * contrast).sum(axis=0) > -half)
+    flat_mask[(at + ~left_edge)[grow]] = 255     # the outer pixel: c, or c + 1
+    flat_mask[(at + left_edge)[shrink]] = 0      # the inner pixel: c + 1, or c
+    return mask
+
+
 def snap_outline(image: np.ndarray, mask: np.ndarray, *, origin=(0, 0), step: int = 1,
                  linear_light: bool = True) -> np.ndarray:
     """Move the left and right edges of a mask to where the walker covers half a pixel.
@@ -412,8 +493,8 @@ def snap_outline(image: np.ndarray, mask: np.ndarray, *, origin=(0, 0), step: in
     image : (H, W, 3) or (H, W) uint8
         The frame (C-contiguous).
     mask : (h, w) uint8
-        Foreground mask (255 = walker) of the grid ``(y0 + step i, x0 + step j)`` of the
-        frame; updated in place and returned.
+        Binary foreground mask (255 = walker, 0 = background) of the grid ``(y0 + step i,
+        x0 + step j)`` of the frame; updated in place and returned.
     origin : (int, int)
         ``(y0, x0)``.
     step : int
@@ -421,50 +502,14 @@ def snap_outline(image: np.ndarray, mask: np.ndarray, *, origin=(0, 0), step: in
     linear_light : bool
         Unmix sRGB-decoded values (colour footage); False for coverage masks.
     """
-    width = mask.shape[1]
-    if width < 6:
-        return mask
-    # Horizontal edges (OpenCV's findNonZero: numpy's nonzero is several times slower).
-    edges = cv2.findNonZero(cv2.absdiff(mask[:, 1:], mask[:, :-1]))
-    if edges is None:
-        return mask
-    # Flat indices (1-D takes are much cheaper than 2-D fancy indexing in numpy), into the
-    # mask and, for the colours, into the whole frame (a view; a crop would be copied).
-    flat_mask = mask.reshape(-1)
     frame_width = image.shape[1]
-    flat_image = image.reshape(image.shape[0] * frame_width, -1)
-    cols = edges[:, 0, 0].astype(np.intp)
-    rows = edges[:, 0, 1].astype(np.intp)
-    base = rows * width
-    left_edge = flat_mask[base + cols] == 0      # background at c, walker at c + 1
-    direction = np.where(left_edge, 1, -1)       # towards the walker
-    outer = np.where(left_edge, cols, cols + 1)
-    inner = outer + direction
-    background_ref = outer - 2 * direction
-    walker_ref = inner + 2 * direction
-    ok = (np.minimum(background_ref, walker_ref) >= 0) & (np.maximum(background_ref, walker_ref) < width)
-    ok[ok] = (flat_mask[base[ok] + background_ref[ok]] == 0) & (flat_mask[base[ok] + walker_ref[ok]] > 0)
-    rows, base = rows[ok], base[ok]
-    columns = np.stack([outer[ok], inner[ok], background_ref[ok], walker_ref[ok]])   # (4, n)
-    n = rows.size
-    if n == 0:
-        return mask
     y0, x0 = int(origin[0]), int(origin[1])
-    frame_index = (y0 + step * rows) * frame_width + x0 + step * columns
-    lut = _SRGB_TO_LINEAR if linear_light else _IDENTITY_UNIT
-    values = lut[flat_image[frame_index.reshape(-1)]]
-    p_outer, p_inner, back, walker = values[:n], values[n:2 * n], values[2 * n:3 * n], values[3 * n:]
-    contrast = walker - back
-    # (einsum: numpy's sum over a trailing axis of 3 is slow)
-    contrast2 = np.einsum("ij,ij->i", contrast, contrast)
-    strong = contrast2 >= _MIN_EDGE_CONTRAST ** 2
-    half = 0.5 * contrast2
-    grow = strong & (np.einsum("ij,ij->i", p_outer - back, contrast) >= half)
-    shrink = strong & (np.einsum("ij,ij->i", p_inner - back, contrast) < half)
-    flat_mask[base[grow] + columns[0, grow]] = 255
-    flat_mask[base[shrink] + columns[1, shrink]] = 0
-    return mask
+    return _snap_mask(mask, image.reshape(-1), channels=1 if image.ndim == 2 else image.shape[2],
+                      base=y0 * frame_width + x0, row_stride=step * frame_width, step=step,
+                      linear_light=linear_light)
 
+
+# --------------------------------------------------------------------------- blobs
 
 def _blob_pixel_area(contour: np.ndarray) -> float:
     # A contour runs through the centres of the boundary pixels: add half the perimeter so
@@ -484,10 +529,12 @@ def _select_walker(foreground: np.ndarray, *, min_height_px: float, min_area_px:
     if not contours:
         return None
     areas = [_blob_pixel_area(c) for c in contours]
-    main = int(np.argmax(areas))
+    main = max(range(len(areas)), key=areas.__getitem__)   # the first largest, as np.argmax
     x, y, w, h = cv2.boundingRect(contours[main])
     if h < min_height_px or areas[main] < min_area_px:
         return None
+    if len(contours) == 1:
+        return [contours[0]], (x, y, w, h)
     # Pieces that belong to the walker: a hand, an arm or the head that the segmentation
     # detached, lying within (or just beside) the walker's box, and not mere specks.
     reach_x, reach_y = 0.15 * h + 2, 0.05 * h + 2
@@ -518,6 +565,8 @@ def _area_centroid_x(contours) -> float:
     return moment_x / area + 0.5
 
 
+# --------------------------------------------------------------------------- sub-pixel extent
+
 # Rows sampled around an edge by the sub-pixel measurement: the window must span the
 # anti-aliasing (1 px) and the chroma blur of 4:2:0 video (2 px); the references lie just
 # outside it.
@@ -534,6 +583,169 @@ _TOP_OFFSETS = np.arange(-_EDGE_HALF_WINDOW - 1, _EDGE_HALF_WINDOW + 1)[None, :]
 _GAP_KERNEL = np.ones((3, 1), np.uint8)
 
 
+def _segment_starts(groups: np.ndarray) -> np.ndarray:
+    """Start indices of the runs of equal values in a sorted int array (non-empty)."""
+    return np.flatnonzero(np.r_[True, groups[1:] != groups[:-1]])
+
+
+def _unmix_edge_columns(pixels: np.ndarray, *, channels: int, base, row_stride, rows, cols, bottom,
+                        groups, n_groups: int, height: int, linear_light: bool) -> np.ndarray:
+    """Sub-pixel edges of many columns of many edges (several frames at once).
+
+    Column ``i`` has a whole-pixel edge row ``rows[i]`` at column ``cols[i]``: the first
+    walker row of a top edge, or the last of a bottom edge (``bottom[i]``).  Its colours
+    are pixel ``base[i] + r * row_stride[i] + cols[i]`` of ``pixels`` (1-D uint8,
+    ``channels`` per pixel) for rows ``r`` around the edge (rows outside ``[0, height)`` are
+    not usable).  The columns of an edge form a group (``groups``, sorted, with ascending
+    ``cols`` inside a group).  Returns ``(n_groups,)`` float: each group's extreme edge (the
+    top of a rounded head, the bottom of a heel), NaN where no column could be unmixed.
+    """
+    out = np.full(n_groups, np.nan)
+    if len(rows) == 0:
+        return out
+    sign = np.where(bottom, -1, 1)
+    sample_rows = rows[None, :] + sign[None, :] * _TOP_OFFSETS.T              # (6, N)
+    valid = (sample_rows.min(axis=0) >= 0) & (sample_rows.max(axis=0) < height)
+    sample_rows = np.clip(sample_rows, 0, height - 1)
+    index = (base + cols) + sample_rows * row_stride
+    index = index.reshape(1, -1) * channels + np.arange(channels)[:, None]
+    # Channel-planar (C, 6, N): numpy is fast on long rows, slow on short ones.
+    lut = _SRGB_TO_LINEAR_ROW if linear_light else _IDENTITY_UNIT_ROW
+    values = cv2.LUT(pixels.take(index), lut).reshape(channels, 6, -1)
+    background, foreground = values[:, 0], values[:, -1]
+    contrast = foreground - background
+    contrast2 = (contrast * contrast).sum(axis=0)
+    valid &= contrast2 >= _MIN_EDGE_CONTRAST ** 2
+    # Columns at the side of the head or a foot are only partly covered, so is their walker
+    # reference: their unmixing is noisy (and a textured background does not cancel out).
+    # Keep the columns whose contrast is at least about half the typical one of their edge.
+    count = np.bincount(groups, weights=valid.astype(float), minlength=n_groups)
+    total = np.bincount(groups, weights=np.where(valid, contrast2, 0.0), minlength=n_groups)
+    floor = np.where(count >= 3, 0.25 * total / np.maximum(count, 1), -np.inf)
+    valid &= contrast2 >= floor[groups]
+    if not valid.any():
+        return out
+    alpha = ((values[:, 1:-1] - background[:, None]) * contrast[:, None]).sum(axis=0)     # (4, N)
+    coverage = np.clip(alpha / np.maximum(contrast2, 1e-12), 0.0, 1.0).sum(axis=0)
+    # The window covers rows [r - half, r + half) around the top edge row r, and
+    # [r - half + 1, r + half] around the bottom one; the edge lies `coverage` pixels
+    # outward from the window's inner end.
+    half = _EDGE_HALF_WINDOW
+    edges = np.where(bottom, rows + 1 - half + coverage, rows + half - coverage)
+    used_groups = groups[valid]
+    extremes = _profile_extremes(cols[valid].astype(float), edges[valid], sign[valid].astype(float),
+                                 used_groups)
+    out[used_groups[_segment_starts(used_groups)]] = extremes
+    return out
+
+
+def _profile_extremes(x: np.ndarray, edge: np.ndarray, sign: np.ndarray, groups: np.ndarray) -> np.ndarray:
+    """Extreme of each edge profile ``edge(x)`` (one per run of ``groups``): the vertex of a
+    parabola fitted to the columns near the extreme, or the fitted value at an end of them
+    (flat or sloping edges).  ``sign`` is +1 for a top edge (lowest value wanted), -1 for a
+    bottom edge; ``x`` ascends within a group."""
+    values = sign * edge
+    starts = _segment_starts(groups)
+    counts = np.diff(np.r_[starts, len(groups)])
+    lowest = np.minimum.reduceat(values, starts)
+    near = values <= np.repeat(lowest, counts) + _EDGE_COLUMNS_PX
+    x, values, groups = x[near], values[near], groups[near]
+    starts = _segment_starts(groups)
+    ends = np.r_[starts[1:], len(groups)]
+    n = (ends - starts).astype(float)
+    group_sign = sign[near][starts]
+    mean_value = np.add.reduceat(values, starts) / n
+    # Least-squares parabola c0 + c1 d + c2 d² (d = x - its mean) from its 3 × 3 normal
+    # equations, solved by Cramer's rule for all groups at once.
+    centre = np.add.reduceat(x, starts) / n
+    d = x - np.repeat(centre, ends - starts)
+    d2 = d * d
+    s1, s2, s3, s4 = (np.add.reduceat(t, starts) for t in (d, d2, d2 * d, d2 * d2))
+    r0, r1, r2 = (np.add.reduceat(t, starts) for t in (values, d * values, d2 * values))
+    s0 = n
+    det = s0 * (s2 * s4 - s3 * s3) - s1 * (s1 * s4 - s3 * s2) + s2 * (s1 * s3 - s2 * s2)
+    fit = (n >= 4) & (x[ends - 1] - x[starts] >= 3) & (np.abs(det) >= 1e-9)
+    det = np.where(fit, det, 1.0)
+    c0 = (r0 * (s2 * s4 - s3 * s3) - s1 * (r1 * s4 - s3 * r2) + s2 * (r1 * s3 - s2 * r2)) / det
+    c1 = (s0 * (r1 * s4 - s3 * r2) - r0 * (s1 * s4 - s3 * s2) + s2 * (s1 * r2 - r1 * s2)) / det
+    c2 = (s0 * (s2 * r2 - r1 * s3) - s1 * (s1 * r2 - r1 * s2) + r0 * (s1 * s3 - s2 * s2)) / det
+    lo, hi = x[starts] - centre, x[ends - 1] - centre
+    best = np.minimum(c0 + c1 * lo + c2 * lo * lo, c0 + c1 * hi + c2 * hi * hi)
+    curved = c2 > 1e-6
+    vertex = -c1 / (2 * np.where(curved, c2, 1.0))
+    inside = curved & (vertex >= lo) & (vertex <= hi)
+    best = np.where(inside, np.minimum(best, c0 - c1 * c1 / (4 * np.where(curved, c2, 1.0))), best)
+    # The fit smooths the columns' noise but must not overshoot the most extreme column (a
+    # flat edge that drops at one end bends the parabola out); a rounded edge's vertex lies
+    # at most a few hundredths of a pixel beyond its most extreme column.
+    low = np.minimum.reduceat(values, starts)
+    high = np.maximum.reduceat(values, starts)
+    best = np.minimum(np.maximum(best, low - 0.05), high)
+    return group_sign * np.where(fit, best, mean_value)
+
+
+# Index of the lowest set bit of a 16-bit value (0 for 0): the exponent of the value's
+# lowest set bit, which is a power of two.
+_LOWEST_BIT = (np.frexp(np.arange(1 << 16) & -np.arange(1 << 16))[1] - 1).clip(0).astype(np.uint8)
+
+
+def _first_true_row(flags: np.ndarray) -> np.ndarray:
+    """``flags.argmax(axis=0)`` of an ``(n, M)`` bool array, n <= 16 (numpy's argmax down
+    the columns of a wide array is slow: it walks each column with a stride)."""
+    packed = np.packbits(flags, axis=0, bitorder="little")
+    code = packed[0].astype(np.intp)
+    if len(packed) > 1:
+        code |= packed[1].astype(np.intp) << 8
+    return _LOWEST_BIT.take(code).astype(np.intp)
+
+
+def _edge_rows_from_bands(bands: np.ndarray, *, reach: int, step: int, widths: np.ndarray,
+                          t0: np.ndarray, b1: np.ndarray, left: np.ndarray):
+    """Whole-pixel edge rows of the head and the feet of several frames, from their bands.
+
+    ``bands`` is ``(n, sum 2 w)`` uint8: for each frame, the ``n = 2 reach + 1`` rows from
+    ``t0`` down (the head) beside the ``n`` rows from ``b1 - 1`` up (the feet, upside down,
+    so both are searched from the outside in), over its ``w`` columns from ``left``.
+
+    Returns ``(top_rows, bottom_rows, columns)``: per frame the first walker row at the head
+    and one past the last at the feet (NaN where no column qualifies), and the columns that
+    take part in the sub-pixel measurement as ``(rows, cols, bottom, groups)``, group
+    ``2 i`` (head) and ``2 i + 1`` (feet) of frame ``i``.
+    """
+    n = 2 * reach + 1
+    count = len(widths)
+    closed = cv2.morphologyEx(bands, cv2.MORPH_CLOSE, _GAP_KERNEL) > 0
+    first = _first_true_row(closed)            # first walker row from the outside
+    columns = np.arange(closed.shape[1])
+    # A column counts if the walker continues 2 rows inward (where the unmixing's walker
+    # reference lies: not a speck, not the tip of a one-pixel spike) and its edge is
+    # where the cleaned blob says it is (to a grid step).
+    ok = (first + 2 < n) & (first >= reach - step - 1) & (first <= reach + step + 2)
+    depth = np.minimum(first + 2, n - 1)
+    ok &= closed[first, columns] & closed[np.minimum(first + 1, n - 1), columns] & closed[depth, columns]
+    groups = np.repeat(np.arange(2 * count), np.repeat(widths, 2))
+    frame = groups >> 1
+    bottom = (groups & 1).astype(bool)
+    group_start = np.repeat(np.cumsum(np.repeat(widths, 2)) - np.repeat(widths, 2), np.repeat(widths, 2))
+    cols = left[frame] + (columns - group_start)
+    rows = np.where(bottom, b1[frame] - 1 - first, t0[frame] + first)
+    top_rows = np.full(count, np.nan)
+    bottom_rows = np.full(count, np.nan)
+    if not ok.any():
+        return top_rows, bottom_rows, (rows[:0], cols[:0], bottom[:0], groups[:0])
+    rows, cols, bottom, groups = rows[ok], cols[ok], bottom[ok], groups[ok]
+    # Only columns whose edge row is within 2 rows of the extreme one take part.
+    key = np.where(bottom, -rows, rows)
+    starts = _segment_starts(groups)
+    extreme = np.minimum.reduceat(key, starts)
+    near = key <= np.repeat(extreme, np.diff(np.r_[starts, len(groups)])) + 2
+    present = groups[starts]
+    head = (present & 1) == 0
+    top_rows[present[head] >> 1] = extreme[head]
+    bottom_rows[present[~head] >> 1] = 1 - extreme[~head]
+    return top_rows, bottom_rows, (rows[near], cols[near], bottom[near], groups[near])
+
+
 def _unmix_edges(image, first_rows, top_cols, last_rows, bottom_cols, *, linear_light):
     """Sub-pixel top and bottom edges from whole-pixel edge rows (frame coordinates).
 
@@ -541,43 +753,15 @@ def _unmix_edges(image, first_rows, top_cols, last_rows, bottom_cols, *, linear_
     of the head, ``last_rows[j]`` the last walker row of ``bottom_cols[j]`` near the feet.
     Returns ``(top, bottom)``, each None where no column could be unmixed.
     """
-    n_top = len(top_cols)
-    rows = np.concatenate([first_rows[:, None] + _TOP_OFFSETS, last_rows[:, None] - _TOP_OFFSETS])
-    cols = np.concatenate([top_cols, bottom_cols])
-    height = image.shape[0]
-    valid = (rows.min(axis=1) >= 0) & (rows.max(axis=1) < height)
-    rows = np.clip(rows, 0, height - 1)
-    lut = _SRGB_TO_LINEAR if linear_light else _IDENTITY_UNIT
-    values = lut[image[rows, cols[:, None]]]
-    if values.ndim == 2:
-        values = values[..., None]
-    background, foreground = values[:, 0], values[:, -1]
-    contrast = foreground - background
-    contrast2 = np.einsum("ij,ij->i", contrast, contrast)
-    valid &= contrast2 >= _MIN_EDGE_CONTRAST ** 2
-    # Columns at the side of the head or a foot are only partly covered, so is their walker
-    # reference: their unmixing is noisy (and a textured background does not cancel out).
-    # Keep the columns whose contrast is at least about half the typical one of their edge.
-    for part in (slice(0, n_top), slice(n_top, None)):
-        strong = contrast2[part][valid[part]]
-        if strong.size >= 3:
-            valid[part] &= contrast2[part] >= 0.25 * float(strong.mean())
-    alpha = np.einsum("nkc,nc->nk", values[:, 1:-1] - background[:, None], contrast)
-    coverage = np.clip(alpha / np.maximum(contrast2, 1e-12)[:, None], 0.0, 1.0).sum(axis=1)
-    # The window covers rows [r - half, r + half) around the top edge row r, and
-    # [r - half + 1, r + half] around the bottom one; the edge lies `coverage` pixels
-    # outward from the window's inner end.
-    half = _EDGE_HALF_WINDOW
-    edges = np.concatenate([first_rows + half - coverage[:n_top],
-                            last_rows + 1 - half + coverage[n_top:]])
-    top = bottom = None
-    use = valid[:n_top]
-    if use.any():
-        top = _extreme_of_profile(cols[:n_top][use], edges[:n_top][use], lowest=True)
-    use = valid[n_top:]
-    if use.any():
-        bottom = _extreme_of_profile(cols[n_top:][use], edges[n_top:][use], lowest=False)
-    return top, bottom
+    rows = np.concatenate([first_rows, last_rows]).astype(np.intp)
+    cols = np.concatenate([top_cols, bottom_cols]).astype(np.intp)
+    bottom = np.r_[np.zeros(len(first_rows), bool), np.ones(len(last_rows), bool)]
+    zeros = np.zeros(len(rows), np.intp)
+    top, bottom_edge = _unmix_edge_columns(
+        np.ascontiguousarray(image).reshape(-1), channels=1 if image.ndim == 2 else image.shape[2],
+        base=zeros, row_stride=zeros + image.shape[1], rows=rows, cols=cols, bottom=bottom,
+        groups=bottom.astype(np.intp), n_groups=2, height=image.shape[0], linear_light=linear_light)
+    return (None if np.isnan(top) else float(top)), (None if np.isnan(bottom_edge) else float(bottom_edge))
 
 
 def subpixel_top_bottom(image: np.ndarray, mask: np.ndarray, origin=(0, 0), *,
@@ -638,53 +822,21 @@ def subpixel_top_bottom(image: np.ndarray, mask: np.ndarray, origin=(0, 0), *,
             float(oy + bottom_whole + 1) if bottom is None else bottom)
 
 
-def _extreme_of_profile(x: np.ndarray, edge: np.ndarray, *, lowest: bool) -> float:
-    """Extreme of an edge profile ``edge(x)``: the vertex of a parabola fitted to the columns
-    near the extreme, or the fitted value at an end of them (flat or sloping edges).
+# --------------------------------------------------------------------------- the extractor
 
-    A few dozen points at most, so plain Python beats numpy's per-call overhead here.
-    """
-    sign = 1.0 if lowest else -1.0
-    values = [sign * v for v in edge.tolist()]
-    limit = min(values) + _EDGE_COLUMNS_PX
-    points = [(float(c), v) for c, v in zip(x.tolist(), values) if v <= limit]
-    n = len(points)
-    mean_value = sum(v for _, v in points) / n
-    if n < 4 or points[-1][0] - points[0][0] < 3:
-        return sign * mean_value
-    # Least-squares parabola c0 + c1 x + c2 x² (x centred) from its 3 × 3 normal equations,
-    # solved by Cramer's rule.
-    centre = sum(c for c, _ in points) / n
-    s1 = s2 = s3 = s4 = r0 = r1 = r2 = 0.0
-    for c, v in points:
-        d = c - centre
-        d2 = d * d
-        s1 += d
-        s2 += d2
-        s3 += d2 * d
-        s4 += d2 * d2
-        r0 += v
-        r1 += d * v
-        r2 += d2 * v
-    s0 = float(n)
-    det = s0 * (s2 * s4 - s3 * s3) - s1 * (s1 * s4 - s3 * s2) + s2 * (s1 * s3 - s2 * s2)
-    if abs(det) < 1e-9:
-        return sign * mean_value
-    c0 = (r0 * (s2 * s4 - s3 * s3) - s1 * (r1 * s4 - s3 * r2) + s2 * (r1 * s3 - s2 * r2)) / det
-    c1 = (s0 * (r1 * s4 - s3 * r2) - r0 * (s1 * s4 - s3 * s2) + s2 * (s1 * r2 - r1 * s2)) / det
-    c2 = (s0 * (s2 * r2 - r1 * s3) - s1 * (s1 * r2 - r1 * s2) + r0 * (s1 * s3 - s2 * s2)) / det
-    lo, hi = points[0][0] - centre, points[-1][0] - centre
-    candidates = [c0 + c1 * lo + c2 * lo * lo, c0 + c1 * hi + c2 * hi * hi]
-    if c2 > 1e-6:
-        vertex = -c1 / (2 * c2)
-        if lo <= vertex <= hi:
-            candidates.append(c0 - c1 * c1 / (4 * c2))
-    # The fit smooths the columns' noise but must not overshoot the most extreme column (a
-    # flat edge that drops at one end bends the parabola out); a rounded edge's vertex lies
-    # at most a few hundredths of a pixel beyond its most extreme column.
-    low = min(v for _, v in points)
-    high = max(v for _, v in points)
-    return sign * min(max(min(candidates), low - 0.05), high)
+class _Edges:
+    """A frame's bands of rows at the head and the feet, waiting for the sub-pixel
+    measurement: the ``n`` rows from ``t0`` down and the ``n`` rows above ``b1``, over the
+    columns from ``left``.  Their masks ``(n, w)`` uint8 run from the outside in (the feet
+    band upside down); their colours ``(n, w, C)`` uint8 are in frame order."""
+
+    __slots__ = ("mask_top", "mask_bottom", "pixels_top", "pixels_bottom", "t0", "b1", "left", "reach",
+                 "step")
+
+    def __init__(self, mask_top, mask_bottom, pixels_top, pixels_bottom, t0, b1, left, reach, step):
+        self.mask_top, self.mask_bottom = mask_top, mask_bottom
+        self.pixels_top, self.pixels_bottom = pixels_top, pixels_bottom
+        self.t0, self.b1, self.left, self.reach, self.step = t0, b1, left, reach, step
 
 
 class SilhouetteExtractor:
@@ -700,7 +852,14 @@ class SilhouetteExtractor:
        right edges are snapped to half coverage (:func:`snap_outline`), and the walker's
        blob and its pieces are kept as outer contours (which fills holes).
     3. Top and bottom are measured at full resolution in a thin band of rows at the head and
-       at the feet (:func:`subpixel_top_bottom`'s unmixing).
+       at the feet (:func:`subpixel_top_bottom`'s unmixing).  The bands are copied out of
+       the frame and measured for many frames at once (numpy's cost per call would
+       otherwise dominate: a band holds a few thousand pixels).
+
+    :meth:`push` takes frames and returns the silhouettes completed so far (in frame order;
+    none while a batch fills up); :meth:`finish` completes the rest.  Calling the extractor
+    on a frame does both for that one frame.  The frames themselves are not kept: a frame
+    may be overwritten as soon as :meth:`push` returns.
 
     Parameters
     ----------
@@ -719,13 +878,16 @@ class SilhouetteExtractor:
     snap_outline : bool
         Set the pixels along the left and right edges by their coverage
         (:func:`snap_outline`), so that widths do not depend on the clothes' colours.
+    batch_frames : int
+        Frames whose sub-pixel extent is measured together (each holds ~10 kB of bands).
     """
 
     # Work on a grid where the walker is at least this many rows tall (≥ the GSV's 128).
     _MIN_WORK_HEIGHT_PX = 170
 
     def __init__(self, segmenter, *, image_shape: tuple[int, int], min_height_fraction: float = 0.08,
-                 open_px: int | None = None, search_every: int = 12, snap_outline: bool = True):
+                 open_px: int | None = None, search_every: int = 12, snap_outline: bool = True,
+                 batch_frames: int = 64):
         self.segmenter = segmenter
         self.height, self.width = int(image_shape[0]), int(image_shape[1])
         # The coarse search works at ~160×120: enough to find a walker a tenth of the
@@ -740,9 +902,12 @@ class SilhouetteExtractor:
                         if open_px and open_px > 1 else None)
         self.search_every = int(search_every)
         self._snap_outline = bool(snap_outline)
+        self.batch_frames = max(1, int(batch_frames))
         self._previous: tuple[int, int, int, int] | None = None   # x, y, w, h of the last blob
         self._since_search = 0
         self._work = None
+        self._scratch = np.empty(0, np.uint8)   # the region's pixels, reused frame after frame
+        self._pending: list = []   # [silhouette fields, _Edges or None] or None, in frame order
 
     # -- regions -------------------------------------------------------------------------
     def _step_for(self, height_px: float) -> int:
@@ -778,20 +943,24 @@ class SilhouetteExtractor:
 
     def _segment_region(self, image, region, step):
         x0, y0, x1, y1 = region
-        # Subsample rows by slicing (whole rows copy fast), columns on the 1-channel mask
-        # (a strided copy of 3-channel pixels is slow in numpy).
-        crop = image[y0:y1:step, x0:x1]
-        if step > 1:
-            crop = np.ascontiguousarray(crop)
+        # Subsample rows while copying the region out (whole rows copy fast, and the copy is
+        # reused frame after frame), columns on the 1-channel mask (a strided copy of
+        # 3-channel pixels is slow in numpy).
+        rows = image[y0:y1:step, x0:x1]
+        size = rows.size
+        if self._scratch.size < size:
+            self._scratch = np.empty(2 * size, np.uint8)
+        crop = self._scratch[:size].reshape(rows.shape)
+        np.copyto(crop, rows)
         foreground = self.segmenter.foreground(crop, origin=(y0, x0), step=(step, 1))
         if step > 1:
             foreground = np.ascontiguousarray(foreground[:, ::step])
         if self._snap_outline:
-            foreground = snap_outline(image, foreground, origin=(y0, x0), step=step,
-                                      linear_light=self.segmenter.linear_light)
+            _snap_mask(foreground, crop.reshape(-1), channels=1 if crop.ndim == 2 else crop.shape[2],
+                       base=0, row_stride=crop.shape[1], step=step, linear_light=self.segmenter.linear_light)
         if self._kernel is not None:
             foreground = cv2.morphologyEx(foreground, cv2.MORPH_OPEN, self._kernel)
-        self._work = (foreground, region)
+        self._work = (foreground, region, crop)
         return _select_walker(foreground, min_height_px=self.min_height_px / step,
                               min_area_px=self.min_area_px / (step * step))
 
@@ -804,8 +973,31 @@ class SilhouetteExtractor:
                 and (bx + bw < width or x1 == self.width) and (by + bh < height or y1 == self.height))
 
     # -- per frame -----------------------------------------------------------------------
+    def push(self, image: np.ndarray) -> list:
+        """Take the next frame; returns the silhouettes (None: nobody) of the frames
+        completed meanwhile, in frame order."""
+        self._pending.append(self._segment(image))
+        if len(self._pending) >= self.batch_frames:
+            return self.finish()
+        return []
+
+    def finish(self) -> list:
+        """Complete the pending frames; returns their silhouettes (None: nobody), in frame
+        order."""
+        pending, self._pending = self._pending, []
+        jobs = [entry for entry in pending if entry is not None and entry[1] is not None]
+        if jobs:
+            _measure_edges(jobs, linear_light=self.segmenter.linear_light)
+        return [None if entry is None else Silhouette(*entry[0]) for entry in pending]
+
     def __call__(self, image: np.ndarray) -> Silhouette | None:
         """The walker's silhouette in ``image``, or None if nobody is found."""
+        done = self.push(image) + self.finish()
+        return done[-1]
+
+    def _segment(self, image):
+        """Everything but the sub-pixel extent: ``[fields of the Silhouette, _Edges or
+        None]``, or None if nobody is found."""
         found = None
         if self._previous is not None and self._since_search < self.search_every:
             region, step = self._tracked_region(), self._step_for(self._previous[3])
@@ -833,20 +1025,28 @@ class SilhouetteExtractor:
         margin = step
         touches = (left <= margin or top <= margin or right >= self.width - margin
                    or bottom >= self.height - margin)
-        top_px, bottom_px = float(top), float(bottom)
-        if not touches:
-            top_px, bottom_px = self._refine_top_bottom(image, left, right, top, bottom, step, self._work)
+        edges = None if touches else self._edge_bands(image, left, right, top, bottom, step)
+        fields = [contours, (y0, x0), step, float(top), float(bottom), float(left), float(right),
+                  float(centroid), bool(touches)]
+        height = bottom - top
+        if edges is not None and (step > 1 or self._step_for(height - 2) != self._step_for(height + 2)):
+            # The next frame's region depends on this frame's sub-pixel extent: on a coarse
+            # grid, which rows it samples; near a change of grid step, the step.  Measure it
+            # now rather than with the batch (such frames are rare, or cost little beside
+            # the decoding of the large frames that need a coarse grid).
+            _measure_edges([[fields, edges]], linear_light=self.segmenter.linear_light)
+            edges = None
+        # Tracking needs whole pixels only (the sub-pixel extent, when known, rounded out).
+        top_px, bottom_px = fields[3], fields[4]
         self._previous = (left, int(top_px), right - left, max(1, int(math.ceil(bottom_px - top_px))))
-        return Silhouette(contours=contours, origin=(y0, x0), step=step, top_px=top_px,
-                          bottom_px=bottom_px, left_px=float(left), right_px=float(right),
-                          centroid_x_px=float(centroid), touches_border=bool(touches))
+        return [fields, edges]
 
-    def _refine_top_bottom(self, image, left, right, top, bottom, step, work=None):
-        """Whole-pixel edge rows at full resolution in thin bands at the head and the feet,
-        then their sub-pixel positions (see :func:`subpixel_top_bottom`).
+    def _edge_bands(self, image, left, right, top, bottom, step) -> _Edges | None:
+        """The bands of rows around the walker's first and last row, copied out of the frame
+        for the sub-pixel measurement (None where they leave the image).
 
-        ``work`` is ``(mask, region)``: the region's mask when it is at full resolution
-        (``step == 1``), whose rows are reused instead of segmenting the bands again.
+        The region's mask is reused for the bands when it is at full resolution (``step ==
+        1``) and holds them; otherwise they are segmented afresh at full resolution.
         """
         reach = step + _EDGE_HALF_WINDOW + 2
         # The walker's first row lies in [top - step, top + step), its last in
@@ -854,56 +1054,67 @@ class SilhouetteExtractor:
         # band upside down, so that both are searched from the outside in.
         t0, b1 = top - reach, bottom + reach
         if t0 < 0 or b1 > self.height:
-            return float(top), float(bottom)
-        rows = np.r_[t0:top + reach + 1, b1 - 1:bottom - reach - 2:-1]
+            return None
         n = 2 * reach + 1
-        if work is not None and step == 1:
-            mask, (x0, y0, x1, y1) = work
-            inside = y0 <= t0 and b1 <= y1 and x0 <= left and right <= x1
+        mask, (x0, y0, x1, y1), crop = self._work
+        if step == 1 and y0 <= t0 and b1 <= y1 and x0 <= left and right <= x1:
+            # Views of this frame's mask (not written to again); copies of the colours (the
+            # region's copy is reused for the next frame).
+            top_rows, bottom_rows = slice(t0 - y0, t0 - y0 + n), slice(b1 - n - y0, b1 - y0)
+            cols = slice(left - x0, right - x0)
+            return _Edges(mask[top_rows, cols], mask[bottom_rows, cols][::-1], crop[top_rows, cols].copy(),
+                          crop[bottom_rows, cols].copy(), t0, b1, left, reach, step)
+        pixels = [image[t0:t0 + n, left:right].copy(), image[b1 - n:b1, left:right].copy()]
+        if isinstance(self.segmenter, BackgroundSubtractor):
+            masks = [self.segmenter.foreground_rows(p, rows=np.arange(r, r + n), x0=left)
+                     for p, r in zip(pixels, (t0, b1 - n))]
         else:
-            inside = False
-        if inside:
-            bands = mask[rows - y0, left - x0:right - x0]
-        else:
-            pixels = image[rows, left:right]
-            if isinstance(self.segmenter, BackgroundSubtractor):
-                bands = self.segmenter.foreground_rows(pixels, rows=rows, x0=left)
-            else:
-                bands = self.segmenter.foreground(pixels)
-        width = right - left
-        # Side by side: [top band | bottom band flipped], each n rows.
-        bands = np.hstack([bands[:n], bands[n:]])
-        bands = cv2.morphologyEx(bands, cv2.MORPH_CLOSE, _GAP_KERNEL) > 0
-        first = bands.argmax(axis=0)              # first walker row from the outside
-        columns = np.arange(bands.shape[1])
-        # A column counts if the walker continues 2 rows inward (where the unmixing's walker
-        # reference lies: not a speck, not the tip of a one-pixel spike) and its edge is
-        # where the cleaned blob says it is (to a grid step).
-        ok = (first + 2 < n) & (first >= reach - step - 1) & (first <= reach + step + 2)
-        depth = np.minimum(first + 2, n - 1)
-        ok &= bands[first, columns] & bands[np.minimum(first + 1, n - 1), columns] & bands[depth, columns]
-        ok_top, ok_bottom = ok[:width], ok[width:]
-        top_px, bottom_px = float(top), float(bottom)
-        if ok_top.any():
-            top_cols = np.flatnonzero(ok_top)
-            first_rows = first[top_cols] + t0
-            near = first_rows <= first_rows.min() + 2
-            top_cols, first_rows = top_cols[near], first_rows[near]
-            top_px = float(first_rows.min())
-        else:
-            top_cols = first_rows = np.zeros(0, np.intp)
-        if ok_bottom.any():
-            bottom_cols = np.flatnonzero(ok_bottom)
-            last_rows = (b1 - 1) - first[width + bottom_cols]
-            near = last_rows >= last_rows.max() - 2
-            bottom_cols, last_rows = bottom_cols[near], last_rows[near]
-            bottom_px = float(last_rows.max() + 1)
-        else:
-            bottom_cols = last_rows = np.zeros(0, np.intp)
-        fine_top, fine_bottom = _unmix_edges(image, first_rows, top_cols + left, last_rows,
-                                             bottom_cols + left, linear_light=self.segmenter.linear_light)
-        return (top_px if fine_top is None else fine_top,
-                bottom_px if fine_bottom is None else fine_bottom)
+            masks = [self.segmenter.foreground(p) for p in pixels]
+        return _Edges(masks[0], masks[1][::-1], pixels[0], pixels[1], t0, b1, left, reach, step)
+
+
+def _measure_edges(jobs: list, *, linear_light: bool) -> None:
+    """The sub-pixel top and bottom of many frames at once: ``jobs`` are ``[fields,
+    _Edges]`` entries whose ``fields[3]`` (top) and ``fields[4]`` (bottom) are updated.
+
+    Where no column of a band qualifies, the whole-pixel extent stays; where the columns
+    cannot be unmixed (weak contrast), the whole-pixel edge row found in the band is used.
+    """
+    by_reach: dict = {}
+    for entry in jobs:
+        by_reach.setdefault((entry[1].reach, entry[1].step), []).append(entry)
+    for (reach, step), group in by_reach.items():
+        n = 2 * reach + 1
+        edges = [entry[1] for entry in group]
+        bands = np.hstack([part for e in edges for part in (e.mask_top, e.mask_bottom)])
+        widths = np.array([e.mask_top.shape[1] for e in edges])
+        t0 = np.array([e.t0 for e in edges])
+        b1 = np.array([e.b1 for e in edges])
+        left = np.array([e.left for e in edges])
+        top_rows, bottom_rows, (rows, cols, bottom, groups) = _edge_rows_from_bands(
+            bands, reach=reach, step=step, widths=widths, t0=t0, b1=b1, left=left)
+        channels = 1 if edges[0].pixels_top.ndim == 2 else edges[0].pixels_top.shape[2]
+        pixels = np.concatenate([p.reshape(-1) for e in edges for p in (e.pixels_top, e.pixels_bottom)])
+        # Colour of frame row r, column c: row r - t0 of the head band, or r - (b1 - n) of
+        # the feet band, each row `width` pixels from column `left`.
+        block = n * widths
+        offsets = np.cumsum(2 * block) - 2 * block
+        top_base = offsets - t0 * widths - left
+        bottom_base = offsets + block - (b1 - n) * widths - left
+        frame = groups >> 1
+        base = np.where(bottom, bottom_base[frame], top_base[frame])
+        stride = widths[frame]
+        # (All sampled rows lie inside the bands: no image height to check against.)
+        fine = _unmix_edge_columns(pixels, channels=channels, base=base, row_stride=stride, rows=rows,
+                                   cols=cols, bottom=bottom, groups=groups, n_groups=2 * len(edges),
+                                   height=np.iinfo(np.int32).max, linear_light=linear_light)
+        for k, entry in enumerate(group):
+            fields = entry[0]
+            for value, whole, slot in ((fine[2 * k], top_rows[k], 3), (fine[2 * k + 1], bottom_rows[k], 4)):
+                if np.isfinite(value):
+                    fields[slot] = float(value)
+                elif np.isfinite(whole):
+                    fields[slot] = float(whole)
 
 
 def estimate_background(frames, *, max_pixels: int = 400_000) -> np.ndarray:
@@ -934,7 +1145,47 @@ def estimate_background(frames, *, max_pixels: int = 400_000) -> np.ndarray:
         stack.append(frame)
     if not stack:
         raise ValueError("no frames to estimate the background from")
-    median = np.median(np.stack(stack), axis=0).astype(np.uint8)
+    median = median_of_images(stack)
     if factor > 1:
         median = cv2.resize(median, (shape[1], shape[0]), interpolation=cv2.INTER_LINEAR)
     return median
+
+
+def median_of_images(images) -> np.ndarray:
+    """Pixel-wise median of equally sized uint8 images (as ``np.median(..., axis=0)``
+    truncated to uint8: the mean of the two middle values, rounded down, for an even count).
+
+    Sorts the images pixel by pixel with Batcher's odd-even merge sorting network (K. E.
+    Batcher, "Sorting networks and their applications", AFIPS 1968), whose compare-exchange
+    steps are element-wise minima and maxima of whole images: ~15 × faster than numpy's
+    median for 25 VGA frames.
+
+    Parameters
+    ----------
+    images : sequence of (H, W) or (H, W, C) uint8
+
+    Returns
+    -------
+    (H, W) or (H, W, C) uint8
+    """
+    shape = images[0].shape
+    planes = [np.ascontiguousarray(image, dtype=np.uint8).reshape(-1) for image in images]
+    count = len(planes)
+    span = 1
+    while span < count:
+        gap = span
+        while gap >= 1:
+            for start in range(gap % span, count - gap, 2 * gap):
+                for i in range(start, min(start + gap, count - gap)):
+                    # Compare-exchange only within the merge blocks of size 2 span.
+                    if i // (2 * span) == (i + gap) // (2 * span):
+                        low, high = planes[i], planes[i + gap]
+                        planes[i], planes[i + gap] = cv2.min(low, high), cv2.max(low, high)
+            gap //= 2
+        span *= 2
+    middle = count // 2
+    if count % 2:
+        median = planes[middle]
+    else:
+        median = ((planes[middle - 1].astype(np.uint16) + planes[middle]) // 2).astype(np.uint8)
+    return median.reshape(shape)

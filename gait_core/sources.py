@@ -4,8 +4,11 @@
 ``(frame_index, image)`` pairs, ``image`` being ``(H, W, 3) uint8`` BGR, or ``(H, W) uint8`` for
 grey or silhouette (mask) input, and describes itself in ``.info`` (:class:`FrameInfo`).
 Frames are decoded one at a time and handed on: a source holds at most ``read_ahead`` decoded
-frames besides the one being processed (default 2, decoded by a background thread so that
-decoding overlaps the caller's work), so a long video costs no more memory than a short one.
+frames besides the one being processed (by default 2 when the process may use more than one
+CPU core, decoded by a background thread so that decoding overlaps the caller's work; none on
+one core, where a thread cannot help), so a long video costs no more memory than a short
+one.  A consumer that is done with each frame before asking for the next can let a video be
+decoded into the same few buffers (``stream(reuse_buffers=True)``).
 
 Paths with spaces and non-ASCII characters work: images are read with ``np.fromfile`` +
 ``cv2.imdecode`` (``cv2.imread`` cannot open non-ASCII paths on Windows), and a video that
@@ -30,7 +33,8 @@ import numpy as np
 
 from .errors import CameraParameterError, InputFileError, VideoDecodeError
 
-__all__ = ["FrameInfo", "FrameSource", "open_frames", "IMAGE_EXTENSIONS", "natural_sort_key"]
+__all__ = ["FrameInfo", "FrameSource", "open_frames", "default_read_ahead", "IMAGE_EXTENSIONS",
+           "natural_sort_key"]
 
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 
@@ -125,11 +129,27 @@ class FrameSource:
     read_ahead: int = 0
 
     def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
-        if self.read_ahead > 0:
-            return _read_ahead(self._iter_frames, self.read_ahead)
-        return self._iter_frames()
+        return self.stream()
 
-    def _iter_frames(self) -> Iterator[tuple[int, np.ndarray]]:  # pragma: no cover - abstract
+    def stream(self, *, reuse_buffers: bool = False) -> Iterator[tuple[int, np.ndarray]]:
+        """Iterate over ``(frame_index, image)``.
+
+        Parameters
+        ----------
+        reuse_buffers : bool
+            Videos are decoded into a few buffers used over and over (saves allocating and
+            touching a new frame each time): an image is valid only until the next one is
+            asked for (``read_ahead + 3`` frames with the read-ahead thread).  Copy what
+            must be kept.
+        """
+        if self.read_ahead > 0:
+            ring = self.read_ahead + 3 if reuse_buffers else 0
+            return _read_ahead(lambda: self._iter_frames(ring), self.read_ahead)
+        return self._iter_frames(1 if reuse_buffers else 0)
+
+    def _iter_frames(self, buffers: int = 0) -> Iterator[tuple[int, np.ndarray]]:  # pragma: no cover
+        """The frames; a video may decode into a ring of ``buffers`` reused arrays (0: new
+        arrays)."""
         raise NotImplementedError
 
     def read_frames_at(self, indices) -> Iterator[tuple[int, np.ndarray]]:
@@ -222,7 +242,18 @@ def _read_ahead(make_iterator, depth: int):
         worker.join()
 
 
-def open_frames(source, *, fps: float | None = None, read_ahead: int = 2) -> FrameSource:
+def default_read_ahead() -> int:
+    """Frames to decode ahead by default: 2 when this process may run on more than one CPU
+    core (decoding then overlaps the caller's work), else 0 (the thread would only add its
+    hand-over cost)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):   # not on Linux
+        cores = os.cpu_count() or 1
+    return 2 if cores > 1 else 0
+
+
+def open_frames(source, *, fps: float | None = None, read_ahead: int | None = None) -> FrameSource:
     """Open a video file, a folder of frames or an array as a stream of frames.
 
     Parameters
@@ -234,9 +265,10 @@ def open_frames(source, *, fps: float | None = None, read_ahead: int = 2) -> Fra
         or ``(T, H, W, 3)`` (BGR) of uint8 (bool arrays are masks).
     fps : float, optional
         Frame rate.  Overrides a video's own; required for folders and arrays, which have none.
-    read_ahead : int
+    read_ahead : int, optional
         Frames decoded ahead by a background thread (files only); 0 decodes in the caller's
-        thread, holding a single frame.
+        thread, holding a single frame.  Default: :func:`default_read_ahead` (2, or 0 when
+        the process is confined to one CPU core).
 
     Returns
     -------
@@ -264,7 +296,7 @@ def open_frames(source, *, fps: float | None = None, read_ahead: int = 2) -> Fra
         fps = float(fps)
     if isinstance(source, np.ndarray):
         return ArraySource(source, fps=fps)
-    read_ahead = max(0, int(read_ahead))
+    read_ahead = default_read_ahead() if read_ahead is None else max(0, int(read_ahead))
     if not isinstance(source, (str, os.PathLike)):
         raise InputFileError(f"expected a video file, a folder of images or an array, got "
                              f"{type(source).__name__}.", source=repr(source)[:80])
@@ -325,7 +357,7 @@ class ArraySource(FrameSource):
             frame = frame[..., 0]
         return np.ascontiguousarray(frame)
 
-    def _iter_frames(self):
+    def _iter_frames(self, buffers: int = 0):
         for index in range(self._array.shape[0]):
             yield index, self._frame(index)
 
@@ -408,7 +440,7 @@ class ImageFolderSource(FrameSource):
             image = _to_grey_if_equal(image)
         return image
 
-    def _iter_frames(self):
+    def _iter_frames(self, buffers: int = 0):
         for index in range(len(self._files)):
             yield index, self._load(index)
 
@@ -508,13 +540,14 @@ class VideoSource(FrameSource):
         count = capture.get(cv2.CAP_PROP_FRAME_COUNT)
         own_fps = capture.get(cv2.CAP_PROP_FPS)
         ok, first = capture.read()
-        handle.release()
         if not ok or first is None:
+            handle.release()
             raise VideoDecodeError("contains no decodable frames.", source=name,
                                    hint="The file may be truncated or use a codec OpenCV lacks; "
                                         "re-encode it to H.264 MP4.")
         if fps is None:
             if not (math.isfinite(own_fps) and 0 < own_fps <= _MAX_FPS):
+                handle.release()
                 raise InputFileError(f"the video does not state a usable frame rate ({own_fps!r}).",
                                      source=name, hint="Give the frame rate, e.g. --fps 30 (fps=30 in Python).")
             fps = float(own_fps)
@@ -526,6 +559,27 @@ class VideoSource(FrameSource):
                               width_px=int(first.shape[1]), height_px=int(first.shape[0]),
                               kind="video", is_mask=self._is_mask)
         self.frames_decoded: int | None = None
+        # The decoder, one frame in, is kept for the first iteration (opening a video and
+        # decoding its first frame again would cost a few ms); close() releases it.
+        self._parked: tuple | None = (handle, self._first)
+
+    def first_frame(self) -> np.ndarray:
+        first = super().first_frame()
+        parked = self._parked
+        if parked is not None and parked[1] is first:
+            first = first.copy()   # the first iteration still hands out the original
+        return first
+
+    def close(self) -> None:
+        parked, self._parked = getattr(self, "_parked", None), None
+        if parked is not None:
+            parked[0].release()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:   # pragma: no cover - interpreter shutdown
+            pass
 
     def _open(self) -> _CaptureHandle:
         handle = _CaptureHandle(self._path)
@@ -534,14 +588,25 @@ class VideoSource(FrameSource):
             raise VideoDecodeError("could not be reopened.", source=self.info.name)
         return handle
 
-    def _iter_frames(self):
+    def _iter_frames(self, buffers: int = 0):
         # Each iteration owns its decoder (a read-ahead thread may be running it), released
         # when the iteration ends or is abandoned.
-        handle = self._open()
+        parked, self._parked = self._parked, None
+        handle = self._open() if parked is None else parked[0]
         index = 0
+        ring: list = []     # reused decode buffers: OpenCV decodes into an array of the right size
         try:
+            if parked is not None:
+                yield 0, parked[1]
+                index = 1
             while True:
-                ok, frame = handle.capture.read()
+                if buffers:
+                    slot = index % buffers
+                    ok, frame = handle.capture.read(ring[slot] if slot < len(ring) else None)
+                    if ok and frame is not None and slot >= len(ring):
+                        ring.append(frame)
+                else:
+                    ok, frame = handle.capture.read()
                 if not ok or frame is None:
                     break
                 frame = _normalise_video_frame(frame)

@@ -174,6 +174,31 @@ def test_gsv_frame_crops_wide_silhouettes_and_handles_empty_and_soft_masks():
     assert np.array_equal(frame_soft, frame_bool) and box_soft == box_bool
 
 
+def test_gsv_from_contours_keeps_every_column_at_any_sub_pixel_placement():
+    """The resampling covers the silhouette's whole footprint wherever its centroid falls
+    (the warp is limited to the columns the silhouette reaches), and writes into a given
+    frame exactly what it returns."""
+    from gait_core.gsv import gsv_from_contours
+    mask = np.zeros((320, 200), np.uint8)
+    mask[10:310, 60:150] = 255                         # 300 × 90 px: 38.4 GSV columns
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    areas = []
+    for shift in np.linspace(0, 1, 17):
+        centroid = 105.0 + shift
+        frame = gsv_from_contours(contours, top_px=10.0, bottom_px=310.0, centroid_x_px=centroid)
+        columns = np.flatnonzero(frame.any(axis=0))
+        assert frame[:, columns[0]:columns[-1] + 1].all(), "a gap inside the rectangle"
+        assert 38 <= len(columns) <= 39
+        areas.append(frame.sum())
+        into = np.ones((GSV_HEIGHT_PX, GSV_WIDTH_PX), bool)
+        assert gsv_from_contours(contours, top_px=10.0, bottom_px=310.0, centroid_x_px=centroid, out=into) is into
+        assert np.array_equal(into, frame)
+    assert max(areas) - min(areas) <= GSV_HEIGHT_PX      # at most one column more or less
+    # Cut at the GSV's sides when the silhouette is placed off-centre.
+    edge = gsv_from_contours(contours, top_px=10.0, bottom_px=310.0, centroid_x_px=40.0)
+    assert edge[:, -1].all() and not edge[:, :40].any()
+
+
 # ----------------------------------------------------------------------------- chroma key
 
 @pytest.mark.parametrize("fourcc, name", [("mp4v", "walk é.mp4"), ("XVID", "walk.avi")])
@@ -365,8 +390,8 @@ def test_speed_against_decoding(out_dir):
 
     The target is silhouette + GSV ≤ half the decode time.  On a shared, loaded machine the
     figures swing by 2×, so this only guards against gross regressions (a full-frame float
-    pipeline costs ~10 × decode; the current code 1.3–2.6 ×) and prints the figures for the
-    benchmark log.
+    pipeline costs ~10 × decode; the code before the batched sub-pixel stage 1.3–2.6 ×, the
+    current one ~1.0–1.1 × in CPU time) and prints the figures for the benchmark log.
     """
     synthetic = pytest.importorskip("gait_core.synthetic")
     walker = synthetic.SyntheticWalker(n_frames=150)
@@ -384,7 +409,7 @@ def test_speed_against_decoding(out_dir):
     stages_ms = full_ms - decode_ms
     print(f"\n640x480 mp4v, CPU time: decode {decode_ms:.2f} ms/frame, silhouette + GSV {stages_ms:.2f} "
           f"ms/frame ({stages_ms / decode_ms:.2f} x decode); whole stage {full_ms / decode_ms:.2f} x decode")
-    assert stages_ms < 4.0 * decode_ms
+    assert stages_ms < 2.5 * decode_ms
 
 
 # ----------------------------------------------------------------------------- real footage

@@ -336,3 +336,163 @@ def test_rounded_head_top_is_the_vertex_not_an_average():
         frame = render(shape, [(ellipse(100.3, top + 40, 30, 40), (40, 40, 50)),
                                (rect(70, top + 60, 130, 190), (40, 40, 50))], studio(shape))
         assert abs(_extract(frame).top_px - top) < 0.05
+
+
+# ----------------------------------------------------------------------------- outline snapping
+
+def _snap_by_hand(image, mask, *, origin=(0, 0), step=1):
+    """The snapping rule of snap_outline, edge by edge (float64, pure Python)."""
+    from gait_core.silhouette import srgb_to_linear
+    linear = srgb_to_linear(image).astype(np.float64)
+    y0, x0 = origin
+    out = mask.copy()
+    grows, shrinks = [], []
+    height, width = mask.shape
+    for r in range(height):
+        for c in range(2, width - 3):
+            if (mask[r, c] > 0) == (mask[r, c + 1] > 0):
+                continue
+            if mask[r, c] == 0:      # walker on the right
+                outer, inner, back, walker = c, c + 1, c - 2, c + 3
+            else:
+                outer, inner, back, walker = c + 1, c, c + 3, c - 2
+            if mask[r, back] != 0 or mask[r, walker] == 0:
+                continue
+
+            def colour(col):
+                return linear[y0 + step * r, x0 + step * col]
+
+            contrast = colour(walker) - colour(back)
+            contrast2 = contrast @ contrast
+            if contrast2 < 0.04 ** 2:
+                continue
+            if (colour(outer) - colour(back)) @ contrast >= 0.5 * contrast2:
+                grows.append((r, outer))
+            if (colour(inner) - colour(back)) @ contrast < 0.5 * contrast2:
+                shrinks.append((r, inner))
+    for r, c in grows:
+        out[r, c] = 255
+    for r, c in shrinks:
+        out[r, c] = 0
+    return out
+
+
+@pytest.mark.parametrize("step", [1, 2])
+def test_snap_outline_sets_each_edge_pixel_by_its_coverage(step):
+    from gait_core.silhouette import snap_outline
+    rng = np.random.default_rng(3)
+    shape = (160, 200)
+    layers = [(ellipse(70 + 5 * rng.random(), 60, 18.3, 25.7), (140, 170, 215)),   # skin
+              (rect(40.3, 80.6, 110.7, 150.2), (40, 40, 50)),                       # dark
+              (rect(120.5, 30.25, 131.8, 140.5), (200, 220, 230)),                  # light, thin
+              (ellipse(160.2, 90.4, 12.6, 40.1), (60, 90, 60))]                     # greenish
+    frame = render(shape, layers, studio(shape, floor_y=130))
+    # A deliberately poor mask (a loose threshold) so that many edges move.
+    key = ChromaKey(tolerance=0.8).calibrate(frame)
+    origin = (3, 5)
+    crop = np.ascontiguousarray(frame[origin[0]::step, origin[1]:])
+    mask = np.ascontiguousarray(key.foreground(crop)[:, ::step])
+    expected = _snap_by_hand(frame, mask, origin=origin, step=step)
+    snapped = snap_outline(frame, mask.copy(), origin=origin, step=step)
+    changed = (expected != mask).sum()
+    assert changed > 20, "the scene should exercise the rule"
+    assert np.array_equal(snapped, expected)
+
+
+# ----------------------------------------------------------------------------- batches
+
+def _moving_walker_frames(count=14):
+    shape = (240, 320)
+    frames = []
+    for i in range(count):
+        x = 30 + 13 * i + 0.37 * i
+        top = 30.2 + 0.3 * np.sin(i)
+        body = _head_and_body(top, 220.6 - 0.2 * (i % 3), cx=x)
+        frames.append(render(shape, [(s, (40, 40, 50)) for s in body], studio(shape, floor_y=200)))
+    frames.append(studio(shape, floor_y=200))     # nobody
+    return frames
+
+
+def test_batched_frames_give_the_silhouettes_of_frame_by_frame_extraction():
+    frames = _moving_walker_frames()
+    key = ChromaKey().calibrate(frames[0])
+    one = SilhouetteExtractor(key, image_shape=frames[0].shape[:2])
+    singly = [one(frame) for frame in frames]
+    batched = SilhouetteExtractor(key, image_shape=frames[0].shape[:2], batch_frames=4)
+    results = []
+    for frame in frames:
+        results += batched.push(frame)
+        assert len(results) % 4 == 0           # completed a batch at a time, in order
+    results += batched.finish()
+    assert len(results) == len(frames) and results[-1] is None and singly[-1] is None
+    for a, b in zip(singly[:-1], results[:-1]):
+        assert (a.top_px, a.bottom_px, a.left_px, a.right_px, a.centroid_x_px, a.touches_border) == \
+               (b.top_px, b.bottom_px, b.left_px, b.right_px, b.centroid_x_px, b.touches_border)
+        assert all(np.array_equal(p, q) for p, q in zip(a.contours, b.contours))
+    # Sub-pixel, as on single frames.
+    assert all(abs(s.top_px - (30.2 + 0.3 * np.sin(i))) < 0.05 for i, s in enumerate(results[:-1]))
+
+
+def test_a_pushed_frame_may_be_overwritten_at_once():
+    frames = _moving_walker_frames(6)
+    key = ChromaKey().calibrate(frames[0])
+    reference = SilhouetteExtractor(key, image_shape=frames[0].shape[:2], batch_frames=10)
+    expected = [s for frame in frames for s in reference.push(frame)] + reference.finish()
+    extractor = SilhouetteExtractor(key, image_shape=frames[0].shape[:2], batch_frames=10)
+    buffer = np.empty_like(frames[0])
+    results = []
+    for frame in frames:
+        buffer[:] = frame
+        results += extractor.push(buffer)
+        buffer[:] = KEY                          # as a decoder reusing its buffer would
+    results += extractor.finish()
+    assert [(s.top_px, s.bottom_px, s.centroid_x_px) for s in results[:-1]] == \
+           [(s.top_px, s.bottom_px, s.centroid_x_px) for s in expected[:-1]]
+
+
+def test_edge_groups_measured_together_equal_each_measured_alone():
+    """Several frames' head and feet edges go through the unmixing in one call."""
+    from gait_core.silhouette import _unmix_edge_columns, _unmix_edges
+    rng = np.random.default_rng(8)
+    shape = (300, 200)
+    frames, columns = [], []
+    for _ in range(5):
+        top, bottom = 30 + 4 * rng.random(), 260 + 4 * rng.random()
+        frame = render(shape, [(s, (40, 40, 50)) for s in _head_and_body(top, bottom, 100 + rng.random())],
+                       studio(shape))
+        frames.append(frame)
+        mask = ChromaKey().calibrate(frame).foreground(frame) > 0
+        rows = np.flatnonzero(mask.any(axis=1))
+        top_cols = np.flatnonzero(mask[rows[0]:rows[0] + 3].any(axis=0))
+        first = rows[0] + mask[rows[0]:rows[0] + 3, top_cols].argmax(axis=0)
+        bottom_cols = np.flatnonzero(mask[rows[-1] - 2:rows[-1] + 1].any(axis=0))
+        last = rows[-1] - mask[rows[-1] - 2:rows[-1] + 1][::-1][:, bottom_cols].argmax(axis=0)
+        columns.append((first, top_cols, last, bottom_cols))
+    alone = [_unmix_edges(f, *c, linear_light=True) for f, c in zip(frames, columns)]
+    # All frames' columns in one call: the frames stacked into one tall image, one group
+    # per edge (head of frame i: 2 i, feet: 2 i + 1).
+    stacked = np.vstack(frames)
+    rows, cols, bottom, groups = [], [], [], []
+    for i, (first, top_cols, last, bottom_cols) in enumerate(columns):
+        for part, (edge_rows, edge_cols) in enumerate(((first, top_cols), (last, bottom_cols))):
+            rows.append(edge_rows + i * shape[0])
+            cols.append(edge_cols)
+            bottom.append(np.full(len(edge_cols), bool(part)))
+            groups.append(np.full(len(edge_cols), 2 * i + part))
+    rows, cols, bottom, groups = (np.concatenate(a) for a in (rows, cols, bottom, groups))
+    zeros = np.zeros(len(rows), np.intp)
+    together = _unmix_edge_columns(stacked.reshape(-1), channels=3, base=zeros, row_stride=zeros + shape[1],
+                                   rows=rows, cols=cols, bottom=bottom, groups=groups,
+                                   n_groups=2 * len(frames), height=stacked.shape[0], linear_light=True)
+    for i, (top, bottom_px) in enumerate(alone):
+        assert top is not None and bottom_px is not None
+        assert together[2 * i] - i * shape[0] == pytest.approx(top, abs=1e-9)
+        assert together[2 * i + 1] - i * shape[0] == pytest.approx(bottom_px, abs=1e-9)
+
+
+def test_first_true_row_is_argmax_down_the_columns():
+    from gait_core.silhouette import _first_true_row
+    rng = np.random.default_rng(2)
+    for rows in (3, 8, 11, 16):
+        flags = rng.random((rows, 500)) < 0.2
+        assert np.array_equal(_first_true_row(flags), flags.argmax(axis=0))

@@ -80,6 +80,45 @@ def test_stopping_early_releases_the_reader_and_the_source_can_be_read_again(out
     assert again == list(range(20))
 
 
+@pytest.mark.parametrize("read_ahead", [0, 2])
+def test_reused_buffers_give_the_same_frames(out_dir, read_ahead):
+    path = _write_video(out_dir / "v.avi", 14, "MJPG")
+    plain = [im for _, im in open_frames(path, read_ahead=read_ahead)]
+    seen, arrays = [], []
+    for index, image in open_frames(path, read_ahead=read_ahead).stream(reuse_buffers=True):
+        seen.append((index, image.copy()))   # valid until the next frame is asked for
+        arrays.append(image)
+    assert [i for i, _ in seen] == list(range(14))
+    assert all(np.array_equal(a, b) for a, (_, b) in zip(plain, seen))
+    # The decoder wrote into a few buffers, over and over (frame 0 is the opening decode).
+    distinct = {id(a) for a in arrays[1:]}
+    assert len(distinct) <= (1 if read_ahead == 0 else read_ahead + 3)
+
+
+def test_default_read_ahead_is_off_on_one_core(out_dir, monkeypatch):
+    import gait_core.sources as sources
+    path = _write_video(out_dir / "v.avi", 3, "MJPG")
+    monkeypatch.setattr(sources.os, "sched_getaffinity", lambda pid: {0}, raising=False)
+    assert sources.default_read_ahead() == 0 and open_frames(path).read_ahead == 0
+    monkeypatch.setattr(sources.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    assert sources.default_read_ahead() == 2 and open_frames(path).read_ahead == 2
+    assert open_frames(path, read_ahead=0).read_ahead == 0
+
+
+def test_first_frame_then_iteration_decode_the_opening_frame_once(out_dir):
+    path = _write_video(out_dir / "v.avi", 6, "MJPG")
+    source = open_frames(path, read_ahead=0)
+    first = source.first_frame()
+    first[:] = 0                                  # the caller's copy: scribbling on it is harmless
+    frames = [im for _, im in source]
+    assert len(frames) == 6 and _bar_column(frames[0]) == 4 and frames[0].any()
+    assert [_bar_column(im) for im in frames] == [4 + 4 * i for i in range(6)]
+    # A source closed before it was iterated releases its decoder and still reads.
+    other = open_frames(path)
+    other.close()
+    assert sum(1 for _ in other) == 6
+
+
 def test_read_frames_at_returns_the_requested_frames(out_dir):
     path = _write_video(out_dir / "v.avi", 30, "MJPG")
     got = list(open_frames(path).read_frames_at([0, 13, 29, 40]))
