@@ -16,12 +16,13 @@ import numpy as np
 
 from .camera import ViewCamera
 from .dynamic_features import (ArmSwing, NearLeg, Stoop, arm_swing, canonical_frames, foot_moments,
-                               front_direction, leg_phase_asymmetry, near_leg, stoop, walking_velocity)
+                               front_direction, front_leg_moment, front_reach_times, leg_phase_asymmetry,
+                               near_leg, stoop, walking_velocity)
 from .errors import NoPersonError
 from .keyframes import (ARM_BAND, LEG_BAND, KeyPhaseFrames, head_bob, key_phase_frames,
                         second_moment_about_vertical)
-from .period import GaitPeriod, estimate_gait_period
-from .static_features import estimate_height, estimate_thickness, estimate_width
+from .period import GaitPeriod, estimate_gait_period, period_from_steps
+from .static_features import estimate_height, estimate_thickness, estimate_width, walking_line_floor
 from .volume import SilhouetteVolume
 
 __all__ = ["SideAnalysis", "FrontAnalysis", "analyse_side", "analyse_front"]
@@ -38,11 +39,18 @@ class SideAnalysis:
     right swing), ``arm_swing_front_left`` / ``_front_right`` / ``_back_left`` / ``_back_right``
     (GSV pixels), ``stoop_back_slope_deg``, ``stoop_back_curvature`` (radians).
 
-    Diagnostics: ``period`` (autocorrelation curve), ``leg_moment`` / ``arm_moment`` (T,),
+    Diagnostics: ``period`` (autocorrelation curve), ``period_source`` ("steps": the period
+    refined from the front-leg reaches, :func:`~gait_core.period.period_from_steps`, else
+    "autocorrelation"), ``leg_moment`` / ``arm_moment`` (T,),
     ``leg_keys`` / ``arm_keys`` (indices into the run), ``*_source`` frame numbers,
+    ``leg_front_moment`` (T,) and ``leg_reach_time`` (the sub-frame DSP times the leg swings
+    are timed on: the leg in front reaching farthest forward, indices into the run),
     ``near_leg`` (per-interval front leg), ``foot_moment_front`` / ``_back``, ``arm_swing``
     (per half cycle, with the swept masks), ``stoop`` (back and front lines of the SSP frame),
-    ``canonical_frames`` (the run's GSV mirrored so the walker walks left), ``height_px``,
+    ``canonical_frames`` (the run's GSV mirrored so the walker walks left), ``height_px``
+    (walking height in image pixels: head top to the walking line's floor), ``walking_height_m``
+    (the same in metres, before the walking-to-standing posture ratio), ``height_floor`` (what
+    the floor row came from: "camera height", "feet" or "silhouette bottom"),
     ``thickness_px``, ``speed_px_per_frame``.
     """
 
@@ -70,13 +78,18 @@ class SideAnalysis:
     stoop_back_curvature: float | None = None
     # diagnostics
     height_px: float | None = None
+    walking_height_m: float | None = None
+    height_floor: str | None = None
     thickness_px: float | None = None
     speed_px_per_frame: float | None = None
     period: GaitPeriod | None = None
+    period_source: str | None = None
     leg_moment: np.ndarray | None = None
     arm_moment: np.ndarray | None = None
     leg_keys: KeyPhaseFrames | None = None
     arm_keys: KeyPhaseFrames | None = None
+    leg_front_moment: np.ndarray | None = None
+    leg_reach_time: np.ndarray | None = None
     near_leg: NearLeg | None = None
     foot_moment_front: np.ndarray | None = None
     foot_moment_back: np.ndarray | None = None
@@ -212,10 +225,6 @@ def analyse_side(volume: SilhouetteVolume, camera: ViewCamera) -> SideAnalysis:
 
     period = estimate_gait_period(sub.frames, fps=fps, source=volume.source_name)
     result.period = period
-    result.gait_period_frames = _finite(period.frames, "gait_period_frames", warnings, positive=True)
-    result.gait_period_s = _finite(period.seconds, "gait_period_s", warnings, positive=True)
-    if result.gait_period_s:
-        result.cadence_steps_per_min = 120.0 / result.gait_period_s
     if period.peak_value < 0.3:
         warnings.append(f"side view: weak periodicity (autocorrelation peak {period.peak_value:.2f}); "
                         "the period and key frames may be unreliable.")
@@ -228,9 +237,6 @@ def analyse_side(volume: SilhouetteVolume, camera: ViewCamera) -> SideAnalysis:
     if velocity.direction is None:
         warnings.append("side view: the walker hardly moves across the picture; speed, step length, "
                         "walking direction, leg asymmetry, arm swing sides and stoop are not measured.")
-    elif result.gait_period_s is not None and result.speed_m_per_s is not None:
-        result.step_length_m = result.speed_m_per_s * result.gait_period_s / 2
-        result.stride_length_m = result.speed_m_per_s * result.gait_period_s
 
     direction = velocity.direction or "left"
     frames = canonical_frames(sub.frames, direction=direction)
@@ -239,10 +245,41 @@ def analyse_side(volume: SilhouetteVolume, camera: ViewCamera) -> SideAnalysis:
     result.arm_moment = second_moment_about_vertical(frames, band_top=ARM_BAND[0], band_bottom=ARM_BAND[1])
     result.leg_keys = key_phase_frames(result.leg_moment, period_frames=period.frames)
     result.arm_keys = key_phase_frames(result.arm_moment, period_frames=period.frames)
+    # Leg swings are timed on the front leg's reach, not on the DSPs' moment maxima: those
+    # alternate with the near/far leg in a pinhole view (see front_reach_times).
+    result.leg_front_moment = front_leg_moment(frames)
+    reach = front_reach_times(result.leg_front_moment, dsp_time=result.leg_keys.dsp_time,
+                              ssp_time=result.leg_keys.ssp_time, period_frames=period.frames)
+    result.leg_reach_time = reach[np.isfinite(reach)]
+    # The period again, from the reaches (one a step), when the walk was too short for the
+    # autocorrelation's whole-cycle refinement: there a limp biases its peak (gait_core.period).
+    refined = None if period.whole_cycles else period_from_steps(reach, period_frames=period.frames)
+    period_frames = period.frames if refined is None else refined
+    result.period_source = "autocorrelation" if refined is None else "steps"
+    result.gait_period_frames = _finite(period_frames, "gait_period_frames", warnings, positive=True)
+    result.gait_period_s = _finite(period_frames / fps, "gait_period_s", warnings, positive=True)
+    if result.gait_period_s:
+        result.cadence_steps_per_min = 120.0 / result.gait_period_s
+        if velocity.direction is not None and result.speed_m_per_s is not None:
+            result.step_length_m = result.speed_m_per_s * result.gait_period_s / 2
+            result.stride_length_m = result.speed_m_per_s * result.gait_period_s
     if len(result.leg_keys.ssp) == 0:
         warnings.append("side view: no single-support frame found; height and leg asymmetry not measured.")
 
-    height = estimate_height(sub, ssp_frames=result.leg_keys.ssp, camera=camera)
+    # The back line first: its lean enters the walking-to-standing height ratio.
+    back = stoop(frames, ssp_frames=result.arm_keys.ssp)
+    result.stoop = back
+    known_direction = velocity.direction is not None
+    floor_px, floor_source, floor_warning = walking_line_floor(
+        sub, camera=camera, ssp_frames=result.leg_keys.ssp, canonical=frames if known_direction else None,
+        dsp_frames=result.leg_keys.dsp, period_frames=period.frames)
+    if floor_warning:
+        warnings.append(floor_warning)
+    height = estimate_height(sub, ssp_frames=result.leg_keys.ssp, camera=camera, floor_px=floor_px,
+                             floor_source=floor_source,
+                             stoop_slope_deg=back.slope_deg if known_direction else None)
+    result.height_floor = height.floor
+    result.walking_height_m = _finite(height.walking_m, "walking_height_m", warnings, positive=True)
     result.height_m = _finite(height.value, "height_m", warnings, positive=True)
     result.height_px = _finite(height.pixels, "height_px", warnings, positive=True)
     thickness = estimate_thickness(sub, ssp_frames=result.arm_keys.ssp, camera=camera)
@@ -254,7 +291,6 @@ def analyse_side(volume: SilhouetteVolume, camera: ViewCamera) -> SideAnalysis:
     result.foot_moment_front, result.foot_moment_back = foot_moments(frames)
     legs = near_leg(frames, leg_ssp=result.leg_keys.ssp, direction=direction)
     result.near_leg = legs
-    known_direction = velocity.direction is not None
     if legs.even_leg_is_near is None or not known_direction or len(result.leg_keys.ssp) < 2:
         if known_direction:
             warnings.append("side view: the near leg could not be told apart; leg asymmetry and arm sides "
@@ -265,7 +301,7 @@ def analyse_side(volume: SilhouetteVolume, camera: ViewCamera) -> SideAnalysis:
         if legs.confidence < 0.02:
             warnings.append(f"side view: the near leg is barely distinguishable (confidence "
                             f"{legs.confidence:.3f}); left/right assignment may be wrong.")
-        asym = leg_phase_asymmetry(result.leg_keys, legs)
+        asym = leg_phase_asymmetry(result.leg_keys, legs, dsp_time=reach)
         result.leg_phase_asymmetry_frames = _finite(asym.frames, "leg_phase_asymmetry_frames", warnings)
         if asym.frames is None:
             warnings.append("side view: fewer than one swing of each leg between double-support frames; "
@@ -278,8 +314,6 @@ def analyse_side(volume: SilhouetteVolume, camera: ViewCamera) -> SideAnalysis:
     if legs_for_sides is not None and not swing.half_cycles:
         warnings.append("side view: no arm half cycle (SSP to DSP) inside the walk; arm swing not measured.")
 
-    back = stoop(frames, ssp_frames=result.arm_keys.ssp)
-    result.stoop = back
     if known_direction:
         result.stoop_back_slope_deg = _finite(back.slope_deg, "stoop_back_slope_deg", warnings)
         result.stoop_back_curvature = _finite(back.curvature_rad, "stoop_back_curvature", warnings)
@@ -310,7 +344,11 @@ def analyse_front(volume: SilhouetteVolume, *, height_m: float | None, period_fr
     volume : SilhouetteVolume
         Front view GSV.
     height_m : float or None
-        Body height from the side view, metres; None: the width is not measured.
+        Body height from the side view, metres; None: the width is not measured.  The front
+        silhouette is a walking one, so the side view's ``walking_height_m`` (head top above
+        the floor while walking) is the height its width-to-height ratio belongs to; the
+        standing ``height_m`` reads the width 0.6 % wider for an upright walker, 3-4 % for a
+        strong stoop.
     period_frames : float, optional
         Gait period in front-view frames (e.g. from the side view when both run at the same
         frame rate); estimated from the front view itself when not given.

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["KeyPhaseFrames", "second_moment_about_vertical", "key_phase_frames", "head_bob",
-           "LEG_BAND", "ARM_BAND"]
+           "refine_extremum", "smooth3", "LEG_BAND", "ARM_BAND"]
 
 LEG_BAND = (0.55, 1.0)
 ARM_BAND = (0.156, 0.5)
@@ -129,10 +129,7 @@ def key_phase_frames(moment, *, period_frames: float, smooth: bool = True) -> Ke
     empty = KeyPhaseFrames(np.zeros(0, int), np.zeros(0, int))
     if count < 4 or not np.isfinite(period_frames) or period_frames <= 4 or not np.all(np.isfinite(moment)):
         return empty
-    curve = moment.copy()
-    if smooth:
-        padded = np.concatenate([moment[:1], moment, moment[-1:]])
-        curve = 0.25 * padded[:-2] + 0.5 * padded[1:-1] + 0.25 * padded[2:]
+    curve = smooth3(moment) if smooth else moment.copy()
     eighth = max(1, int(round(period_frames / 8.0)))
 
     # Phase of the step-frequency component: curve ~ a + b t + c cos(w t) + d sin(w t).
@@ -170,7 +167,7 @@ def key_phase_frames(moment, *, period_frames: float, smooth: bool = True) -> Ke
         events.append((kind, n))
     times = {"ssp": [], "dsp": []}
     for kind, n in events:
-        times[kind].append(_refine(moment, n, eighth, kind))
+        times[kind].append(refine_extremum(moment, n, eighth, kind))
     ssp_time = np.array(times["ssp"], dtype=float)
     dsp_time = np.array(times["dsp"], dtype=float)
     return KeyPhaseFrames(ssp=np.round(ssp_time).astype(int), dsp=np.round(dsp_time).astype(int),
@@ -186,12 +183,36 @@ def _interior_extremum(curve: np.ndarray, n: int, half_width: int, kind: str) ->
     return curve[n] == (window.min() if kind == "ssp" else window.max())
 
 
-def _refine(curve: np.ndarray, n: int, half_width: int, kind: str) -> float:
-    """Vertex of a parabola fitted to ``curve[n - half_width : n + half_width + 1]``.
+def smooth3(curve) -> np.ndarray:
+    """``curve`` smoothed with the binomial kernel (1, 2, 1) / 4, ends repeated: (T,) float."""
+    curve = np.asarray(curve, dtype=float)
+    if len(curve) == 0:
+        return curve.copy()
+    padded = np.concatenate([curve[:1], curve, curve[-1:]])
+    return 0.25 * padded[:-2] + 0.5 * padded[1:-1] + 0.25 * padded[2:]
 
-    Falls back to ``n`` when the fit does not open the right way or its vertex leaves the
-    window.
+
+def refine_extremum(curve, n: int, half_width: int, kind: str) -> float:
+    """Sub-frame position of the extremum at frame ``n``: vertex of a least-squares parabola.
+
+    Parameters
+    ----------
+    curve : (T,) float
+    n : int
+        Frame of the extremum (e.g. the argmax within a window).
+    half_width : int
+        The parabola is fitted to ``curve[n - half_width : n + half_width + 1]`` (clipped
+        to the curve).
+    kind : {"dsp", "ssp"}
+        A maximum ("dsp") or a minimum ("ssp").
+
+    Returns
+    -------
+    float
+        The vertex, frames; ``n`` itself when the fit does not open the right way or its
+        vertex leaves the window.
     """
+    curve = np.asarray(curve, dtype=float)
     low, high = max(0, n - half_width), min(len(curve) - 1, n + half_width)
     if high - low < 2:
         return float(n)

@@ -345,7 +345,9 @@ def measure_walk(side=None, front=None, *, camera: CameraSetup | None = None, si
         warnings += notes + list(side_result.warnings)
     if front_volume is not None:
         started = time.perf_counter()
-        height_m = side_result.height_m if side_result else None
+        # The front silhouettes are of a walking person: scale their width/height ratio by the
+        # walking height, not the standing height (which would inflate the width).
+        height_m = (getattr(side_result, "walking_height_m", None) or side_result.height_m) if side_result else None
         period = side_result.gait_period_frames if side_result else None
         front_result = analyse_front(front_volume, height_m=height_m, period_frames=period, fps=fps)
         timings["front_analysis"] = time.perf_counter() - started

@@ -3,20 +3,61 @@
 All three are measured in SSP frames: the legs are straightest there (height) and the arms
 closest to the body (width, thickness).
 
-- Height: ``H = H_p * l / f`` (Eq. 8) with ``H_p`` the silhouette height in the original side
-  image (sub-pixel ``bottom_px - top_px`` of the volume).  In a pinhole side view the foot
-  nearer the camera reaches lower in the image than the far one, so SSPs with the near foot
-  on the floor read taller than SSPs with the far foot on the floor (about ±0.5 % at 3.5 m).
-  Stance alternates, so the estimate averages the median of the even-numbered and the median
-  of the odd-numbered SSPs, which cancels that to first order.
-- Thickness: ``D_ave`` (Eq. 6) = mean over the abdomen band ``w_t = 0.33 h_g`` ...
-  ``w_b = 0.55 h_g`` of the number of silhouette pixels in each GSV row of the side view,
-  scaled back to the image by ``p = H_s / h_g`` (Eq. 7) and to metres by ``l / f`` (Eq. 8).
+- Height (side view, :func:`estimate_height`): ``H = H_p * l / f`` (Eq. 8), with ``H_p`` the
+  head top's height above the floor *on the walking line*, in image pixels, at the SSPs.  The
+  method takes ``H_p`` = the silhouette's height, but through a pinhole the silhouette's
+  bottom is the near foot's sole, ``delta`` ≈ 0.1 m nearer the camera than the walking line,
+  which a camera ``h_c`` above the floor sees ``f * h_c * delta / (l * (l - delta))`` pixels
+  lower (at 3.5 m, 1.0 m high: ≈ +2.6 cm of height; at 2.4 m: +4 cm; nothing from a camera at
+  foot level).  So the floor row of the walking line is used instead of the bottom:
+
+  1. camera height known (``camera.camera_height_m``; level optical axis, principal point at
+     the image centre, as in the studio): ``y_floor = H_img / 2 + f * h_c / l``.  An error in
+     ``h_c`` goes one to one into the height, so it is checked against the feet (2.): it must
+     agree within 2 cm (:data:`FLOOR_AGREEMENT_M`), otherwise (a tilted camera, a wrong
+     height) 2. is used with a warning;
+  2. otherwise, from the feet (:func:`floor_from_feet`): midway between the soles of the
+     near and the far stance foot, each the lowest row of the front half of the silhouette
+     early in its stance (the walking line lies midway between the feet; the two soles'
+     nearest edges are not symmetric about it: +0.6 cm on the studio's renders, at most
+     +1.2 cm);
+  3. when neither is available, the silhouette bottom (the method as published).
+
+  The head top sways toward and away from the camera with the stance leg (±0.5 cm at 3.5 m),
+  so the SSP values are aggregated as the mean of the median of the even- and of the
+  odd-numbered SSPs.  The result is the walking height ``H_walk``.  A walker's head at
+  mid-stance is lower than when standing (stance knee and hip not fully straight, trunk
+  lean), so the standing height is ``H = H_walk / r`` with the posture ratio
+  ``r = WALKING_HEIGHT_RATIO - STOOP_HEIGHT_LOSS_PER_DEG2 * slope^2`` (``slope``: the back
+  line's lean from vertical in degrees, section 2.5.3), calibrated on the virtual studio's
+  character walking its seven standard motions and their blends (see the constants);
+  ``posture=False`` reports ``H_walk``.
+- Thickness (side view, :func:`estimate_thickness`): ``D_ave`` (Eq. 6) = mean number of
+  silhouette pixels per GSV row, scaled back to the image by ``p = H_s / h_g`` (Eq. 7) and to
+  metres by ``l / f`` (Eq. 8), with two departures from the method, both for the standing
+  body's thickness (the trunk's, the hanging arms lying within its outline):
+
+  1. rows ``0.33 h_g`` to ``0.45 h_g`` only (:data:`THICKNESS_BAND`), not to ``0.55 h_g``:
+     while walking, the band's lower rows always hold the forearms (the elbows stay flexed,
+     the hands come in front of the belly) and the tops of the thighs (never together in a
+     side view).  On the studio's character the posed mesh's side sections equal the rest
+     pose's down to 0.45 h_g and are 10-60 % thicker below, at every phase; the full band
+     read 15-30 % above the rest thickness;
+  2. obliquity: off the camera's axis, at ``x_0`` metres along the walking line, the side
+     camera sees the trunk a little from the front or back, so its silhouette is about
+     ``sqrt(D^2 + (W x_0 / l)^2)`` wide for a trunk ``W`` wide (up to +20 % at the edges of
+     a 4 m section at 3.5 m).  Each SSP frame's value is divided by
+     ``sqrt(1 + (c x_0 / l)^2)`` with ``c`` = :data:`TRUNK_WIDTH_TO_THICKNESS` = 1.6 (the
+     trunk's width over its thickness; fitted across the SSP frames of the studio's walks:
+     1.5-1.7), ``x_0`` from the silhouette centroid's image column (principal point at the
+     image centre).
 - Width: ``W_ave`` (Eq. 5) likewise from the front view.  The front camera's distance to the
   walker changes as the walker approaches, so ``l / f`` is not known per frame; instead the
   ratio ``W_ave / h_g`` (= image width / image height of the silhouette in that frame, both
   at the same distance) is measured in each front SSP frame and multiplied by the side view's
-  metric height.  As in the method, the width includes the arms hanging at the sides.
+  metric height (best its walking height, the height the front silhouette has; see
+  ``analysis.analyse_front``).  As in the method, the width includes the arms hanging at the
+  sides.
 
 Per-frame thickness and width are aggregated with a trimmed mean (values more than 3 MADs or
 10 % from the median dropped): robust to a bad silhouette, and unlike the median it averages
@@ -33,10 +74,33 @@ from .camera import ViewCamera
 from .keyframes import band_rows
 from .volume import GSV_HEIGHT_PX, SilhouetteVolume
 
-__all__ = ["ABDOMEN_BAND", "StaticMeasure", "band_mean_row_count", "estimate_height",
-           "estimate_thickness", "estimate_width", "robust_mean"]
+__all__ = ["ABDOMEN_BAND", "THICKNESS_BAND", "TRUNK_WIDTH_TO_THICKNESS", "WALKING_HEIGHT_RATIO",
+           "STOOP_HEIGHT_LOSS_PER_DEG2", "FLOOR_AGREEMENT_M", "StaticMeasure", "band_mean_row_count",
+           "estimate_height", "estimate_thickness", "estimate_width", "robust_mean", "floor_from_camera",
+           "floor_from_feet", "walking_line_floor", "standing_height_ratio"]
 
 ABDOMEN_BAND = (0.33, 0.55)  # w_t, w_b as fractions of h_g from the top
+THICKNESS_BAND = (0.33, 0.45)  # side view: the band's rows free of forearms and thighs
+TRUNK_WIDTH_TO_THICKNESS = 1.6  # lateral width / front-to-back thickness of the trunk
+
+# Posture: head top above the walking line's floor at the side view's SSPs (mid-stance) over
+# the standing height, r = WALKING_HEIGHT_RATIO - STOOP_HEIGHT_LOSS_PER_DEG2 * slope^2 (slope:
+# the measured back-line lean, degrees).  Least squares over 13 studio renders of the virtual
+# studio's character (1.5-1.9 m bodies, the standard motions and blends with stoop_large 0-1,
+# 2.4-12 m, 25-30 fps), end to end, so it includes the silhouette top's own ~+0.25 %
+# (camera below the head, anti-aliased edge): r = 0.994 for the upright walks (slope 3-4
+# deg), 0.966 / 0.955 for stoop_large 0.8 / 1.0 (slope 12-13 deg); residuals within 0.26 %.
+WALKING_HEIGHT_RATIO = 0.9975
+STOOP_HEIGHT_LOSS_PER_DEG2 = 2.2e-4
+_MIN_STANDING_RATIO = 0.90       # never more than 10 % for posture (a back line gone wrong)
+# The camera height's floor row must agree with the feet's within this (the feet's is within
+# ~1 cm on the studio's renders); without the feet's, the silhouette bottom at the SSPs must
+# lie between these fractions of the silhouette height below it (the near foot is lower).
+FLOOR_AGREEMENT_M = 0.02
+_FLOOR_CHECK = (-0.02, 0.06)
+# Early stance: the stance foot is flat on the floor ~0.08 cycle after its heel strike and
+# the other foot has left the front half; the window after each DSP searched for its sole.
+_EARLY_STANCE_CYCLES = 0.15
 
 
 @dataclass(frozen=True)
@@ -52,9 +116,17 @@ class StaticMeasure:
     frames : (N,) int
         Indices (into the analysed volume) of the frames used.
     ratio : float or None
-        Width only: silhouette width / silhouette height in the front SSP frames.
+        Width only: silhouette width / silhouette height in the front SSP frames.  Height:
+        the posture ratio ``r`` used (walking height / standing height).
     pixels : float or None
-        The feature in original-image pixels (height, thickness), when meaningful.
+        The feature in original-image pixels (height: the walking height ``H_p``;
+        thickness), when meaningful.
+    walking_m : float or None
+        Height only: the head top's height above the walking line's floor while walking
+        (before the posture ratio).
+    floor : str or None
+        Height only: what the floor row came from ("camera height", "feet", "silhouette
+        bottom", see :func:`walking_line_floor`).
     """
 
     value: float | None
@@ -62,6 +134,8 @@ class StaticMeasure:
     frames: np.ndarray
     ratio: float | None = None
     pixels: float | None = None
+    walking_m: float | None = None
+    floor: str | None = None
 
 
 def band_mean_row_count(frames, *, band_top: float = ABDOMEN_BAND[0],
@@ -110,8 +184,149 @@ def _alternating_median(values: np.ndarray) -> float:
     return 0.5 * (float(np.median(even)) + float(np.median(odd)))
 
 
-def estimate_height(volume: SilhouetteVolume, *, ssp_frames, camera: ViewCamera) -> StaticMeasure:
-    """Body height from the side view's SSP frames (Eq. 7–8).
+def floor_from_camera(camera: ViewCamera, *, image_height_px: int | None = None) -> float | None:
+    """Image row of the floor under the walking line, from the side camera's height.
+
+    ``y_floor = H_img / 2 + f * h_c / l`` for a level optical axis through the image centre.
+
+    Parameters
+    ----------
+    camera : ViewCamera
+        Side camera (``camera_height_m``, ``focal_px``, ``distance_m``; ``height_px`` unless
+        ``image_height_px`` is given).
+    image_height_px : int, optional
+
+    Returns
+    -------
+    float or None
+        Image row (edge coordinates, y down); None when the camera height or the image
+        height is unknown.
+    """
+    image_height = image_height_px or camera.height_px
+    if camera.camera_height_m is None or not image_height:
+        return None
+    return image_height / 2.0 + camera.focal_px * float(camera.camera_height_m) / camera.distance_m
+
+
+def floor_from_feet(volume: SilhouetteVolume, *, canonical, dsp_frames, period_frames: float) -> float | None:
+    """Image row of the floor under the walking line, midway between the two stance feet.
+
+    After each DSP the leg in front is the new stance leg: within the first
+    ``0.15 * period_frames`` its foot lies flat on the floor and is the only foot in the
+    front half of the (canonical) silhouette, so the lowest silhouette row there is its sole.
+    Stance alternates between the near foot (lower in the image) and the far one; the
+    walking line's floor is midway between the mean sole rows of the even- and of the
+    odd-numbered DSPs.
+
+    Parameters
+    ----------
+    volume : SilhouetteVolume
+        Side view (the frames ``canonical`` was made from: ``top_px``, ``height_px``).
+    canonical : (T, H, W) bool
+        The same GSV frames mirrored so that the walker walks left.
+    dsp_frames : (N,) int
+        Leg DSP frames, in time order.
+    period_frames : float
+
+    Returns
+    -------
+    float or None
+        Image row (edge coordinates); None with fewer than two usable DSPs.
+    """
+    canonical = np.asarray(canonical, dtype=bool)
+    count, rows, width = canonical.shape
+    if not np.isfinite(period_frames) or period_frames <= 0:
+        return None
+    front = canonical[:, :, : width // 2].any(axis=2)                 # (T, rows)
+    lowest = np.where(front.any(axis=1), rows - 1 - np.argmax(front[:, ::-1], axis=1), -1)
+    # Bottom edge of that GSV row in the image.
+    sole = volume.top_px + (lowest + 1) * volume.height_px / rows
+    span = max(1, int(round(_EARLY_STANCE_CYCLES * period_frames)))
+    soles = []
+    for n in np.asarray(dsp_frames, dtype=int):
+        window = np.arange(n, min(n + span + 1, count))
+        window = window[(window >= 0) & volume.usable[window] & (lowest[window] >= 0)]
+        soles.append(float(np.max(sole[window])) if len(window) else np.nan)
+    soles = np.array(soles)
+    even, odd = soles[0::2], soles[1::2]
+    even, odd = even[np.isfinite(even)], odd[np.isfinite(odd)]
+    if len(even) == 0 or len(odd) == 0:
+        return None
+    return 0.5 * (float(even.mean()) + float(odd.mean()))
+
+
+def walking_line_floor(volume: SilhouetteVolume, *, camera: ViewCamera, ssp_frames, canonical=None,
+                       dsp_frames=(), period_frames: float | None = None) -> tuple[float | None, str, str | None]:
+    """The floor row under the walking line for :func:`estimate_height`, and where it came from.
+
+    The camera height's floor row (:func:`floor_from_camera`) when known and consistent with
+    the feet, else the feet's (:func:`floor_from_feet`), else None (the silhouette bottom).
+    Consistent: within :data:`FLOOR_AGREEMENT_M` of the feet's floor row when that is known
+    (the camera height's error goes one to one into the height), else the silhouette bottom
+    at the SSPs between 2 % above and 6 % below it (of the silhouette's height).
+
+    Parameters
+    ----------
+    volume : SilhouetteVolume
+        Side view.
+    camera : ViewCamera
+        Side camera.
+    ssp_frames : (N,) int
+        Leg SSP frames (to check the camera's floor row against the silhouette bottom).
+    canonical : (T, H, W) bool, optional
+        ``volume.frames`` mirrored so the walker walks left (None: no floor from the feet).
+    dsp_frames : (M,) int, optional
+        Leg DSP frames.
+    period_frames : float, optional
+
+    Returns
+    -------
+    floor_px : float or None
+    source : {"camera height", "feet", "silhouette bottom"}
+    warning : str or None
+        Why the camera height was not used, when it was given but disagrees with the feet.
+    """
+    feet = None
+    if canonical is not None and period_frames:
+        feet = floor_from_feet(volume, canonical=canonical, dsp_frames=dsp_frames, period_frames=period_frames)
+    floor = floor_from_camera(camera, image_height_px=volume.image_height_px)
+    warning = None
+    if floor is not None:
+        if feet is not None:
+            apart_m = (floor - feet) * camera.metres_per_px
+            if abs(apart_m) <= FLOOR_AGREEMENT_M:
+                return floor, "camera height", None
+            disagreement = f"{100 * apart_m:+.1f} cm from the feet's floor"
+        else:
+            used = _valid(ssp_frames, volume)
+            if len(used) == 0:
+                return floor, "camera height", None
+            below = (float(np.median(volume.bottom_px[used])) - floor) / float(np.median(volume.height_px[used]))
+            if _FLOOR_CHECK[0] <= below <= _FLOOR_CHECK[1]:
+                return floor, "camera height", None
+            disagreement = f"{-100 * below:+.1f} % of the body height from the feet"
+        warning = (f"side view: the floor row from the camera height ({floor:.0f} px) is {disagreement}; "
+                   "the camera is probably not level or its height is wrong, so the floor was taken from "
+                   "the feet" + (" (the silhouette bottom)." if feet is None else "."))
+    if feet is not None:
+        return feet, "feet", warning
+    return None, "silhouette bottom", warning
+
+
+def standing_height_ratio(stoop_slope_deg: float | None = None) -> float:
+    """Walking height at mid-stance over standing height, from the back line's lean.
+
+    ``WALKING_HEIGHT_RATIO - STOOP_HEIGHT_LOSS_PER_DEG2 * slope^2``, at least 0.90; the
+    lean's sign does not matter (leaning back lowers the head too); unknown lean: 0.
+    """
+    slope = 0.0 if stoop_slope_deg is None or not np.isfinite(stoop_slope_deg) else float(stoop_slope_deg)
+    return max(_MIN_STANDING_RATIO, WALKING_HEIGHT_RATIO - STOOP_HEIGHT_LOSS_PER_DEG2 * slope ** 2)
+
+
+def estimate_height(volume: SilhouetteVolume, *, ssp_frames, camera: ViewCamera, floor_px: float | None = None,
+                    floor_source: str = "floor row", stoop_slope_deg: float | None = None,
+                    posture: bool = True) -> StaticMeasure:
+    """Body height from the side view's SSP frames (Eq. 7–8; the model in the module docstring).
 
     Parameters
     ----------
@@ -121,24 +336,43 @@ def estimate_height(volume: SilhouetteVolume, *, ssp_frames, camera: ViewCamera)
         Leg SSP frames, indices into ``volume``, in time order.
     camera : ViewCamera
         Side camera: ``distance_m`` to the walking line and ``focal_px``.
+    floor_px : float, optional
+        Image row of the floor under the walking line (:func:`floor_from_camera`,
+        :func:`floor_from_feet`, :func:`walking_line_floor`); None: the silhouette bottom
+        (the method as published).
+    floor_source : str, optional
+        What ``floor_px`` came from (recorded in the result's ``floor``).
+    stoop_slope_deg : float, optional
+        Back-line lean (:func:`gait_core.dynamic_features.stoop`), for the posture ratio.
+    posture : bool, optional
+        Convert the walking height to the standing height (:func:`standing_height_ratio`);
+        False: report the walking height.
 
     Returns
     -------
     StaticMeasure
-        ``value`` = height in metres, ``pixels`` = silhouette height in image pixels,
-        ``per_frame`` = height in metres per SSP frame.
+        ``value`` = standing height in metres, ``walking_m`` = the head top's height above
+        the floor while walking, ``ratio`` = the posture ratio, ``pixels`` = walking height
+        in image pixels, ``per_frame`` = standing height in metres per SSP frame, ``floor``.
     """
     used = _valid(ssp_frames, volume)
     if len(used) == 0:
         return StaticMeasure(None, np.zeros(0), used)
-    height_px = volume.height_px[used].astype(float)
+    if floor_px is not None and np.isfinite(floor_px):
+        height_px, floor = (float(floor_px) - volume.top_px[used]).astype(float), floor_source
+    else:
+        height_px, floor = volume.height_px[used].astype(float), "silhouette bottom"
     pixels = _alternating_median(height_px)
     scale = camera.metres_per_px
-    return StaticMeasure(pixels * scale, height_px * scale, used, pixels=pixels)
+    ratio = standing_height_ratio(stoop_slope_deg) if posture else 1.0
+    return StaticMeasure(pixels * scale / ratio, height_px * scale / ratio, used, ratio=ratio, pixels=pixels,
+                         walking_m=pixels * scale, floor=floor)
 
 
-def estimate_thickness(volume: SilhouetteVolume, *, ssp_frames, camera: ViewCamera) -> StaticMeasure:
-    """Body thickness (front to back) from the side view's SSP frames (Eq. 6–8).
+def estimate_thickness(volume: SilhouetteVolume, *, ssp_frames, camera: ViewCamera,
+                       band: tuple[float, float] = THICKNESS_BAND,
+                       width_to_thickness: float | None = TRUNK_WIDTH_TO_THICKNESS) -> StaticMeasure:
+    """Body thickness (front to back) from the side view's SSP frames (Eq. 6–8, module docstring).
 
     Parameters
     ----------
@@ -148,17 +382,26 @@ def estimate_thickness(volume: SilhouetteVolume, *, ssp_frames, camera: ViewCame
         Arm SSP frames (arms closest to the body), indices into ``volume``.
     camera : ViewCamera
         Side camera.
+    band : (float, float), optional
+        Rows, fractions of ``h_g`` from the top (``ABDOMEN_BAND``: the method's).
+    width_to_thickness : float or None, optional
+        ``c`` of the obliquity correction; None: no correction (the method as published).
 
     Returns
     -------
     StaticMeasure
-        ``value`` = thickness in metres, ``pixels`` = in image pixels, ``per_frame`` in metres.
+        ``value`` = thickness in metres, ``pixels`` = in image pixels (obliquity removed),
+        ``per_frame`` in metres.
     """
     used = _valid(ssp_frames, volume)
     if len(used) == 0:
         return StaticMeasure(None, np.zeros(0), used)
-    d_ave = band_mean_row_count(volume.frames[used])
+    d_ave = band_mean_row_count(volume.frames[used], band_top=band[0], band_bottom=band[1])
     d_px = d_ave * volume.height_px[used] / GSV_HEIGHT_PX      # Eq. 7: p = H_s / h_g
+    if width_to_thickness:
+        # x_0 / l = (column - image centre) / f for a point on the walking line.
+        offset = (volume.centroid_x_px[used] - volume.image_width_px / 2.0) / camera.focal_px
+        d_px = d_px / np.sqrt(1.0 + (float(width_to_thickness) * offset) ** 2)
     pixels = robust_mean(d_px)
     scale = camera.metres_per_px
     return StaticMeasure(pixels * scale, d_px * scale, used, pixels=pixels)

@@ -79,6 +79,14 @@ def test_side_diagnostics_for_the_measurement_sheet(walk):
     assert half.front_mask.shape == (128, 88) and half.front_mask.sum() > 0 and half.back_mask.sum() > 0
     assert len(result.stoop.rows) == len(result.stoop.back_line) == len(result.stoop.front_line) > 20
     assert len(result.foot_moment_front) == count
+    # The swings' timing: one front-leg reach per DSP, just before it.
+    assert len(result.leg_front_moment) == count
+    assert len(result.leg_reach_time) == len(result.leg_keys.dsp_time)
+    assert np.all(np.abs(result.leg_reach_time - result.leg_keys.dsp_time) < result.gait_period_frames / 8 + 1)
+    assert result.period_source in ("steps", "autocorrelation")
+    # Height: head top above the walking line's floor (camera height known), then the posture.
+    assert result.height_floor == "camera height"
+    assert result.walking_height_m < result.height_m
 
 
 def test_feature_values_build_a_valid_features_file(walk):

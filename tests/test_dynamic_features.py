@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from gait_core.camera import ViewCamera
-from gait_core.dynamic_features import (arm_swing, canonical_frames, foot_moments, front_back_lines,
-                                        front_direction, k_curvature, leg_phase_asymmetry, near_leg,
+from gait_core.dynamic_features import (REACH_BAND, arm_swing, canonical_frames, foot_moments,
+                                        front_back_lines, front_direction, front_leg_moment,
+                                        front_reach_times, k_curvature, leg_phase_asymmetry, near_leg,
                                         stoop, walking_velocity)
 from gait_core.keyframes import ARM_BAND, LEG_BAND, key_phase_frames, second_moment_about_vertical
 from gait_core.synthetic import SyntheticWalker
@@ -78,6 +79,65 @@ def test_leg_phase_asymmetry(direction, asymmetry):
     if asymmetry:
         assert np.sign(result.frames) == np.sign(asymmetry)
     assert result.frames == pytest.approx(asymmetry, abs=1.5)
+
+
+@pytest.mark.parametrize("direction", ["left", "right"])
+@pytest.mark.parametrize("asymmetry", [-4.0, 0.0, 4.0])
+def test_leg_phase_asymmetry_timed_on_the_front_leg_reach(direction, asymmetry):
+    walker = SyntheticWalker(direction=direction, asymmetry_frames=asymmetry, period_s=1.2, speed_m_per_s=1.1,
+                             side_camera=SMALL, front_camera=SMALL_FRONT)
+    frames, keys, offset = _side(walker)
+    legs = near_leg(frames, leg_ssp=keys["legs"].ssp, direction=direction)
+    reach = front_reach_times(front_leg_moment(frames), dsp_time=keys["legs"].dsp_time,
+                              ssp_time=keys["legs"].ssp_time, period_frames=walker.period_frames)
+    assert np.all(np.isfinite(reach))
+    # The reach is the end of the swing: within a frame of the drawn heel strikes.
+    strikes = np.sort(walker.truth()["left_heel_strike_frames"] + walker.truth()["right_heel_strike_frames"])
+    for time in reach + offset:
+        assert np.min(np.abs(strikes - time)) < 1.0
+    result = leg_phase_asymmetry(keys["legs"], legs, dsp_time=reach)
+    assert np.array_equal(result.times, reach)
+    if asymmetry:
+        assert np.sign(result.frames) == np.sign(asymmetry)
+    assert result.frames == pytest.approx(asymmetry, abs=1.5)
+
+
+def test_front_leg_moment_sees_the_front_half_below_the_knee_only():
+    frames = np.zeros((1, 128, 88), bool)
+    frames[0, 120, 10] = True      # front half, in the band: (10.5 - 44)^2
+    frames[0, 120, 60] = True      # back half: not counted
+    frames[0, 60, 10] = True       # front half, above the knee: not counted
+    assert REACH_BAND == (0.7, 1.0)
+    assert front_leg_moment(frames)[0] == pytest.approx((10.5 - 44) ** 2)
+
+
+def test_front_reach_times_peak_and_edges():
+    t = np.arange(60, dtype=float)
+    curve = np.maximum(0.0, 100.0 - (t - 20.4) ** 2) + np.maximum(0.0, 100.0 - (t - 36.2) ** 2)
+    reach = front_reach_times(curve, dsp_time=[21.5, 37.0, 58.0, np.nan], period_frames=32.0)
+    assert reach[:2] == pytest.approx([20.4, 36.2], abs=0.05)
+    assert np.isnan(reach[2]) and np.isnan(reach[3])     # rising into the walk's end; no DSP
+    assert np.all(np.isnan(front_reach_times(curve[:3], dsp_time=[1.0], period_frames=32.0)))
+    # A long double support (a slow walk) puts the legs' maximum well after the reach: the
+    # search then spans the half cycle between the SSPs around the DSP.
+    late = [26.0, 42.0]
+    assert np.isnan(front_reach_times(curve, dsp_time=late, period_frames=32.0)[0])
+    reach = front_reach_times(curve, dsp_time=late, ssp_time=[12.0, 28.5, 44.0], period_frames=32.0)
+    assert reach == pytest.approx([20.4, 36.2], abs=0.05)
+
+
+def test_leg_phase_asymmetry_skips_untimed_double_supports():
+    frames = np.zeros((60, 128, 88), bool)
+    frames[:, 124, 0:30] = True    # the front foot low: even intervals' leg in front is near
+    frames[10:25, 124, :] = False
+    frames[10:25, 124, 58:88] = True
+    legs = near_leg(frames, leg_ssp=[10, 25, 40], direction="left")
+    keys = key_phase_frames(np.cos(np.arange(60) * 4 * np.pi / 30.0), period_frames=30.0)
+    times = np.array([3.0, 18.0, 34.0, 47.0])
+    full = leg_phase_asymmetry(keys, legs, dsp_time=times)
+    assert len(full.left_swings) + len(full.right_swings) == 3
+    gap = leg_phase_asymmetry(keys, legs, dsp_time=np.array([3.0, np.nan, 34.0, 47.0]))
+    assert len(gap.left_swings) + len(gap.right_swings) == 1
 
 
 def _arm_areas(**options):

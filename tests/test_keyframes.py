@@ -7,7 +7,7 @@ import pytest
 from gait_core.analysis import analyse_front
 from gait_core.camera import ViewCamera
 from gait_core.keyframes import (ARM_BAND, LEG_BAND, band_rows, head_bob, key_phase_frames,
-                                 second_moment_about_vertical)
+                                 refine_extremum, second_moment_about_vertical, smooth3)
 from gait_core.synthetic import SyntheticWalker
 
 SMALL = ViewCamera(distance_m=3.5, focal_px=280.0, width_px=320, height_px=240, camera_height_m=1.0)
@@ -25,6 +25,18 @@ def test_second_moment_is_eq_2():
     assert legs[0] == pytest.approx(1122.25 + 42.25)
     assert arms[0] == pytest.approx(43.5 ** 2)
     assert legs[1] == pytest.approx(0.25 * (128 - band_rows(128, *LEG_BAND).start))
+
+
+def test_smooth3_and_refine_extremum():
+    assert np.allclose(smooth3([0.0, 4.0, 0.0, 0.0]), [1.0, 2.0, 1.0, 0.0])
+    assert len(smooth3([])) == 0
+    t = np.arange(20, dtype=float)
+    peak = -(t - 10.3) ** 2
+    assert refine_extremum(peak, 10, 3, "dsp") == pytest.approx(10.3)
+    assert refine_extremum(-peak, 10, 3, "ssp") == pytest.approx(10.3)
+    # A minimum asked for as a maximum, or a vertex outside the window: the frame itself.
+    assert refine_extremum(-peak, 10, 3, "dsp") == 10.0
+    assert refine_extremum(-(t - 16.0) ** 2, 10, 2, "dsp") == 10.0
 
 
 def test_band_rows():

@@ -1,5 +1,5 @@
 """Gait period: within half a frame of the drawn cycle, never the half or the double cycle,
-and a clear error for a walk that is too short."""
+a clear error for a walk that is too short, and the refinement from one event per step."""
 from __future__ import annotations
 
 import re
@@ -9,7 +9,7 @@ import pytest
 
 from gait_core.camera import ViewCamera
 from gait_core.errors import GaitInputError, WalkTooShortError
-from gait_core.period import estimate_gait_period, normalized_autocorrelation
+from gait_core.period import estimate_gait_period, normalized_autocorrelation, period_from_steps
 from gait_core.synthetic import SyntheticWalker
 
 SMALL = ViewCamera(distance_m=3.5, focal_px=280.0, width_px=320, height_px=240, camera_height_m=1.0)
@@ -43,6 +43,37 @@ def test_shortest_measurable_walk_within_25_ms(fps, period_s, phase0):
                              side_camera=SMALL, front_camera=SMALL_FRONT)
     result = estimate_gait_period(_usable_frames(walker), fps=fps)
     assert abs(result.seconds - period_s) < 0.025
+    assert not result.whole_cycles          # too short to refine over two whole cycles
+
+
+def test_long_walks_are_refined_over_whole_cycles():
+    walker = SyntheticWalker(period_s=1.0, fps=30.0, n_frames=100, start_x_m=1.7, speed_m_per_s=1.2,
+                             side_camera=SMALL, front_camera=SMALL_FRONT)
+    assert estimate_gait_period(_usable_frames(walker), fps=30.0).whole_cycles
+
+
+def test_period_from_steps_ignores_a_limp_and_gaps():
+    # Steps of 14 and 18 frames (a 32-frame cycle), one event missing, one NaN.
+    times = np.array([3.0, 17.0, 35.0, 49.0, 67.0, 81.0, 99.0])
+    assert period_from_steps(times, period_frames=31.0) == pytest.approx(32.0)
+    assert period_from_steps(np.delete(times, 3), period_frames=31.0) == pytest.approx(32.0)
+    with_nan = times.copy()
+    with_nan[2] = np.nan
+    assert period_from_steps(with_nan, period_frames=33.0) == pytest.approx(32.0)
+    # Three events: the first to the third is one cycle.
+    assert period_from_steps(times[:3], period_frames=31.0) == pytest.approx(32.0)
+    # The plain mean step of an odd number of steps would be biased by the limp.
+    assert 2 * np.mean(np.diff(times[:4])) != pytest.approx(32.0)
+
+
+def test_period_from_steps_refuses_what_does_not_fit():
+    times = np.array([3.0, 17.0, 35.0, 49.0, 67.0])
+    assert period_from_steps(times[:2], period_frames=32.0) is None                    # too few
+    assert period_from_steps(times, period_frames=20.0) is None                        # 60 % off
+    assert period_from_steps(np.array([3.0, 4.0, 35.0, 49.0]), period_frames=32.0) is None  # two on one step
+    noisy = times + np.array([0.0, 4.0, 4.0, -4.0, 0.0])
+    assert period_from_steps(noisy, period_frames=32.0) is None                        # residual 10 %
+    assert period_from_steps(np.full(5, np.nan), period_frames=32.0) is None
 
 
 @pytest.mark.parametrize("asymmetry", [-4.0, 4.0])

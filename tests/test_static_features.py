@@ -1,5 +1,7 @@
 """Static features (Eq. 5–8) against the synthetic walker's known body: height within 1 %,
-thickness and width within 5 %, from exact masks and end to end from written videos."""
+thickness and width within 5 %, from exact masks and end to end from written videos; the
+floor row of the walking line, the posture ratio and the thickness's band and obliquity
+on drawn masks with known answers."""
 from __future__ import annotations
 
 import numpy as np
@@ -9,12 +11,14 @@ from gait_core.camera import CameraSetup, ViewCamera
 from gait_core.keyframes import (ARM_BAND, LEG_BAND, head_bob, key_phase_frames,
                                  second_moment_about_vertical)
 from gait_core.period import estimate_gait_period
-from gait_core.static_features import (band_mean_row_count, estimate_height, estimate_thickness,
-                                       estimate_width, robust_mean)
-from gait_core.synthetic import SyntheticWalker
+from gait_core.static_features import (THICKNESS_BAND, TRUNK_WIDTH_TO_THICKNESS, WALKING_HEIGHT_RATIO,
+                                       band_mean_row_count, estimate_height, estimate_thickness,
+                                       estimate_width, floor_from_camera, floor_from_feet, robust_mean,
+                                       standing_height_ratio, walking_line_floor)
+from gait_core.synthetic import SyntheticWalker, volume_from_masks
 
 
-def _side_keys(volume, direction):
+def _side_keys(volume, direction, *, with_frames=False):
     run = volume.longest_usable_run()
     sub = volume.subset(run)
     frames = sub.frames if direction == "left" else sub.frames[:, :, ::-1]
@@ -23,6 +27,8 @@ def _side_keys(volume, direction):
     for name, band in (("legs", LEG_BAND), ("arms", ARM_BAND)):
         moment = second_moment_about_vertical(frames, band_top=band[0], band_bottom=band[1])
         keys[name] = key_phase_frames(moment, period_frames=period)
+    if with_frames:
+        return sub, keys, period, frames
     return sub, keys, period
 
 
@@ -39,12 +45,23 @@ def _front_ssp(volume, period):
                     n_frames=100, start_x_m=1.4, speed_m_per_s=1.0),
 ], ids=["studio", "short-right", "tall-far-camera"])
 def test_height_and_thickness_from_the_side_view(walker):
-    sub, keys, _ = _side_keys(walker.volume("side"), walker.direction)
-    height = estimate_height(sub, ssp_frames=keys["legs"].ssp, camera=walker.side_camera)
-    assert len(height.frames) >= 3
+    sub, keys, period, frames = _side_keys(walker.volume("side"), walker.direction, with_frames=True)
+    floor, source, warning = walking_line_floor(sub, camera=walker.side_camera, ssp_frames=keys["legs"].ssp,
+                                                canonical=frames, dsp_frames=keys["legs"].dsp,
+                                                period_frames=period)
+    assert source == "camera height" and warning is None
+    height = estimate_height(sub, ssp_frames=keys["legs"].ssp, camera=walker.side_camera, floor_px=floor,
+                             floor_source=source)
+    assert len(height.frames) >= 3 and height.floor == "camera height"
     assert height.value == pytest.approx(walker.height_m, rel=0.01)
-    assert height.pixels == pytest.approx(height.value / walker.side_camera.metres_per_px)
-    thickness = estimate_thickness(sub, ssp_frames=keys["arms"].ssp, camera=walker.side_camera)
+    # pixels: the walking height above the floor row; value: standing = walking / ratio.
+    assert height.walking_m == pytest.approx(height.pixels * walker.side_camera.metres_per_px)
+    assert height.value == pytest.approx(height.walking_m / height.ratio)
+    assert height.ratio == WALKING_HEIGHT_RATIO
+    # The synthetic walker draws its trunk as a flat outline on the walking line: nothing of
+    # its width shows off the camera's axis, so no obliquity to undo (a 3-D trunk has it).
+    thickness = estimate_thickness(sub, ssp_frames=keys["arms"].ssp, camera=walker.side_camera,
+                                   width_to_thickness=None)
     assert thickness.value == pytest.approx(walker.thickness_m, rel=0.05)
     assert np.all(np.isfinite(thickness.per_frame))
 
@@ -104,15 +121,120 @@ def test_band_mean_row_count_is_eq_5():
 
 def test_height_averages_near_and_far_stance():
     # SSP heights alternate with the stance foot (near foot lower in the image).
-    from gait_core.synthetic import volume_from_masks
     alpha = np.zeros((5, 60, 40), np.float32)
     for n, bottom in enumerate([52, 48, 52, 48, 52]):
         alpha[n, 10:bottom, 15:25] = 1.0
     volume = volume_from_masks(alpha, fps=25.0)
     camera = ViewCamera(distance_m=2.0, focal_px=100.0)
-    height = estimate_height(volume, ssp_frames=[0, 1, 2, 3, 4], camera=camera)
+    height = estimate_height(volume, ssp_frames=[0, 1, 2, 3, 4], camera=camera, posture=False)
     assert height.pixels == pytest.approx(40.0)            # (42 + 38) / 2, not the median 42
-    assert height.value == pytest.approx(0.8)
+    assert height.value == pytest.approx(0.8) and height.ratio == 1.0
+    assert height.floor == "silhouette bottom"
+    # With the walking line's floor row, the feet do not matter: head top at row 10.
+    on_floor = estimate_height(volume, ssp_frames=[0, 1, 2, 3, 4], camera=camera, floor_px=50.0, posture=False)
+    assert on_floor.pixels == pytest.approx(40.0) and on_floor.value == pytest.approx(0.8)
+    # The head swaying toward the camera every other SSP is averaged out the same way.
+    alpha[1::2] = 0.0
+    for n in (1, 3):
+        alpha[n, 8:48, 15:25] = 1.0
+    swaying = estimate_height(volume_from_masks(alpha, fps=25.0), ssp_frames=[0, 1, 2, 3, 4], camera=camera,
+                              floor_px=50.0, posture=False)
+    assert swaying.pixels == pytest.approx(41.0)          # (40 + 42) / 2
+
+
+def test_floor_row_from_the_camera_height():
+    camera = ViewCamera(distance_m=3.5, focal_px=560.0, width_px=640, height_px=480, camera_height_m=1.0)
+    assert floor_from_camera(camera) == pytest.approx(240 + 560 * 1.0 / 3.5)
+    assert floor_from_camera(ViewCamera(distance_m=3.5, focal_px=560.0)) is None      # height unknown
+    assert floor_from_camera(ViewCamera(distance_m=3.5, focal_px=560.0, camera_height_m=1.0)) is None
+    assert floor_from_camera(ViewCamera(distance_m=3.5, focal_px=560.0, camera_height_m=1.0),
+                             image_height_px=480) == pytest.approx(400.0)
+
+
+def test_the_stance_foot_no_longer_changes_the_height():
+    # A camera 1.0 m high at 2.4 m: the near foot's sole projects centimetres lower than the
+    # far one, so the silhouette's height jumps with the stance foot; the head top above the
+    # walking line's floor does not.
+    camera = ViewCamera(distance_m=2.4, focal_px=500.0, width_px=640, height_px=480, camera_height_m=1.0)
+    walker = SyntheticWalker(height_m=1.60, side_camera=camera, n_frames=80, start_x_m=1.0, speed_m_per_s=1.0)
+    sub, keys, period, frames = _side_keys(walker.volume("side"), walker.direction, with_frames=True)
+    bottom = estimate_height(sub, ssp_frames=keys["legs"].ssp, camera=camera, posture=False)
+    floor, source, _ = walking_line_floor(sub, camera=camera, ssp_frames=keys["legs"].ssp, canonical=frames,
+                                          dsp_frames=keys["legs"].dsp, period_frames=period)
+    on_floor = estimate_height(sub, ssp_frames=keys["legs"].ssp, camera=camera, floor_px=floor, posture=False)
+    assert source == "camera height"
+    assert np.ptp(bottom.per_frame) > 0.03
+    assert np.ptp(on_floor.per_frame) < 0.015
+    assert on_floor.value == pytest.approx(walker.height_m, abs=0.01)
+
+
+def test_floor_from_the_feet_without_the_camera_height():
+    camera = ViewCamera(distance_m=3.0, focal_px=560.0, width_px=640, height_px=480, camera_height_m=1.0)
+    walker = SyntheticWalker(height_m=1.70, side_camera=camera, n_frames=90, start_x_m=1.2, speed_m_per_s=1.1)
+    sub, keys, period, frames = _side_keys(walker.volume("side"), walker.direction, with_frames=True)
+    unknown = ViewCamera(distance_m=3.0, focal_px=560.0, width_px=640, height_px=480)
+    floor, source, warning = walking_line_floor(sub, camera=unknown, ssp_frames=keys["legs"].ssp,
+                                                canonical=frames, dsp_frames=keys["legs"].dsp,
+                                                period_frames=period)
+    assert source == "feet" and warning is None
+    # Midway between the near and the far sole: within a centimetre of the true floor row.
+    assert floor == pytest.approx(floor_from_camera(camera), abs=0.01 / camera.metres_per_px)
+    direct = floor_from_feet(sub, canonical=frames, dsp_frames=keys["legs"].dsp, period_frames=period)
+    assert direct == floor
+    # A camera height that disagrees with the feet (wrong, or a tilted camera) is not used.
+    wrong = ViewCamera(distance_m=3.0, focal_px=560.0, width_px=640, height_px=480, camera_height_m=1.6)
+    floor, source, warning = walking_line_floor(sub, camera=wrong, ssp_frames=keys["legs"].ssp,
+                                                canonical=frames, dsp_frames=keys["legs"].dsp,
+                                                period_frames=period)
+    assert source == "feet" and "camera height" in warning
+    # Even 5 cm off would be 5 cm of height: checked against the feet's floor, not just plausible.
+    slightly = ViewCamera(distance_m=3.0, focal_px=560.0, width_px=640, height_px=480, camera_height_m=1.05)
+    assert walking_line_floor(sub, camera=slightly, ssp_frames=keys["legs"].ssp, canonical=frames,
+                              dsp_frames=keys["legs"].dsp, period_frames=period)[1] == "feet"
+    # Nothing to go on: the silhouette bottom.
+    assert walking_line_floor(sub, camera=unknown, ssp_frames=keys["legs"].ssp)[:2] == (None, "silhouette bottom")
+    assert floor_from_feet(sub, canonical=frames, dsp_frames=keys["legs"].dsp[:1], period_frames=period) is None
+
+
+def test_posture_ratio_lowers_with_the_lean():
+    assert standing_height_ratio(None) == standing_height_ratio(0.0) == WALKING_HEIGHT_RATIO
+    ratios = [standing_height_ratio(s) for s in (0.0, 4.0, 8.0, 13.0)]
+    assert all(a > b for a, b in zip(ratios, ratios[1:]))
+    assert standing_height_ratio(-8.0) == standing_height_ratio(8.0)
+    assert 0.95 < standing_height_ratio(13.0) < 0.97          # stoop_large: head ~4.5 % lower
+    assert standing_height_ratio(90.0) == 0.90                 # a wild back line is capped
+    assert standing_height_ratio(float("nan")) == WALKING_HEIGHT_RATIO
+
+
+def _trunk_masks(columns, *, hand=False):
+    """Side masks (T, 200, 640) of a 30-px-thick trunk whose box spans rows 20..180, centred at ``columns``."""
+    alpha = np.zeros((len(columns), 200, 640), np.float32)
+    for n, c in enumerate(columns):
+        alpha[n, 20:180, c - 15:c + 15] = 1.0
+        if hand:
+            # Forearm and hand in front of the belly, 0.47..0.55 of the height down.
+            alpha[n, 20 + int(0.47 * 160):20 + int(0.55 * 160), c - 30:c - 15] = 1.0
+    return alpha
+
+
+def test_thickness_uses_the_trunk_rows_and_undoes_the_obliquity():
+    camera = ViewCamera(distance_m=3.5, focal_px=560.0, width_px=640, height_px=200)
+    scale = camera.metres_per_px
+    # On the axis: 30 px whatever sticks out below 0.45 h_g.
+    centred = volume_from_masks(_trunk_masks([320, 320], hand=True), fps=30.0)
+    thickness = estimate_thickness(centred, ssp_frames=[0, 1], camera=camera)
+    assert thickness.pixels == pytest.approx(30.0, rel=0.03)
+    method = estimate_thickness(centred, ssp_frames=[0, 1], camera=camera, band=(0.33, 0.55),
+                                width_to_thickness=None)
+    assert method.pixels > 1.15 * thickness.pixels            # the published band counts the hand
+    # Off the axis the silhouette is divided by sqrt(1 + (c x0 / l)^2).
+    off = volume_from_masks(_trunk_masks([520, 520]), fps=30.0)
+    plain = estimate_thickness(off, ssp_frames=[0, 1], camera=camera, width_to_thickness=None)
+    corrected = estimate_thickness(off, ssp_frames=[0, 1], camera=camera)
+    x0_over_l = (off.centroid_x_px[0] - 320.0) / camera.focal_px
+    assert corrected.pixels == pytest.approx(plain.pixels / np.sqrt(1 + (TRUNK_WIDTH_TO_THICKNESS * x0_over_l) ** 2))
+    assert corrected.value == pytest.approx(corrected.pixels * scale)
+    assert THICKNESS_BAND == (0.33, 0.45)
 
 
 def test_no_usable_frame_gives_none():
