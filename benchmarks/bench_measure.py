@@ -1,7 +1,12 @@
 """Measurement speed and memory: one person (side + front, 640×480) against decode-only, on one core.
 
+Two clip pairs: the virtual studio's default walk (H.264, the 4 m section plus its margins,
+:data:`benchmarks.bench_accuracy.DEFAULT_CASE`) and a synthetic MPEG-4 Part 2 (mp4v) pair
+from ``gait_core.synthetic``.  Every ratio is measured side by side in one run, on the same
+files.  Throughput: the studio pair measured 100 times by a process pool of 2 (one person
+per core, as a kiosk with two cores would run), against the one-core time.
+
 Run through ``python3 build.py bench``; standalone: ``python -m benchmarks.bench_measure``.
-Every ratio is measured side by side in one run, on the same files.
 """
 from __future__ import annotations
 
@@ -14,6 +19,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 WORK = ROOT / "build_tmp" / "bench" / "measure"
+PER_PERSON_TARGET_S = 0.3
+DECODE_RATIO_TARGET = 1.5
+# The cores this process may use before it pins itself to one (the pool gets them back).
+_ALL_CPUS = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
 
 
 def _pin_to_one_core():
@@ -112,33 +121,109 @@ def peak_memory(folder: Path) -> dict:
             "max_rss_mb": untraced["max_rss_mb"]}
 
 
-def run(*, quick: bool = False) -> dict:
+def _pool_init():
+    import cv2
+
+    if _ALL_CPUS is not None:
+        os.sched_setaffinity(0, set(_ALL_CPUS))
+    cv2.setNumThreads(1)
+
+
+def _pool_task(folder: str) -> float:
+    from gait_core import CameraSetup
+    from gait_core.pipeline import measure_walk
+
+    started = time.perf_counter()
+    measure_walk(side=f"{folder}/side.mp4", front=f"{folder}/front.mp4",
+                 camera=CameraSetup.load(f"{folder}/camera.json"))
+    return time.perf_counter() - started
+
+
+def throughput(folder: Path, *, people: int = 100, workers: int = 2) -> dict:
+    """Wall time for ``people`` measurements of one clip pair by a pool of ``workers`` processes."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_pool_init) as pool:
+        list(pool.map(_pool_task, [str(folder)] * workers))   # warm up: imports, first calls
+        started = time.perf_counter()
+        latencies = list(pool.map(_pool_task, [str(folder)] * people))
+        wall = time.perf_counter() - started
+    return {"people": people, "workers": workers, "wall_s": wall, "per_person_wall_s": wall / people,
+            "people_per_min": 60.0 * people / wall, "latency_mean_s": float(sum(latencies) / people),
+            "latency_max_s": float(max(latencies)),
+            "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None}
+
+
+def run(*, quick: bool = False, log=print) -> dict:
+    from . import bench_accuracy as acc
+
+    studio = acc.ensure_renders([acc.DEFAULT_CASE], log=log).get(acc.DEFAULT_CASE.name)
+    out = {"load_average_start": list(os.getloadavg()) if hasattr(os, "getloadavg") else None}
+    if studio is not None:
+        # Before pinning: the pool's workers must not inherit a one-core mask.
+        out["throughput"] = throughput(studio, people=10 if quick else 100)
     _pin_to_one_core()
     short = make_videos(WORK / "150", frames=150)
-    timing = time_one_person(short, repeats=2 if quick else 5)
+    repeats = 2 if quick else 5
+    out["one_person"] = time_one_person(short, repeats=repeats)
+    if studio is not None:
+        out["one_person_studio"] = time_one_person(studio, repeats=repeats)
+        out["one_person_studio"]["source"] = str(studio.relative_to(ROOT))
     memory = {"150": peak_memory(short)}
     if not quick:
         memory["1500"] = peak_memory(make_videos(WORK / "1500", frames=150, repeat=10))
-    return {"one_person": timing, "memory": memory}
+    out["memory"] = memory
+    if _ALL_CPUS is not None:   # later sections (and their child processes) get all cores back
+        os.sched_setaffinity(0, set(_ALL_CPUS))
+    return out
+
+
+def _verdict(ok: bool) -> str:
+    return "**PASS**" if ok else "**FAIL**"
 
 
 def markdown(results: dict) -> str:
-    t = results["one_person"]
+    pairs = [("studio default walk, H.264", results.get("one_person_studio")),
+             ("synthetic, mp4v", results["one_person"])]
+    pairs = [(name, t) for name, t in pairs if t is not None]
     lines = ["## Measurement speed (one person, side + front, 640×480, one core)", "",
-             f"{t['frames']} frames in all (two synthetic 150-frame MPEG-4 videos), best of the runs.", "",
-             "| stage | seconds | share |", "|---|---:|---:|"]
-    for stage, seconds in t["stages_s"].items():
-        lines.append(f"| {stage.replace('_', ' ')} | {seconds:.3f} | {100 * seconds / t['measure_s']:.0f} % |")
-    lines += [f"| **whole measurement** | **{t['measure_s']:.3f}** | 100 % |", "",
-              "| | value | target |", "|---|---:|---:|",
-              f"| decode only (same files) | {t['decode_only_s']:.3f} s | |",
-              f"| measurement / decode-only | {t['ratio_to_decode']:.2f} × | ≤ 1.5 × |",
-              f"| measurement per person | {t['measure_s']:.3f} s | ≤ 0.3 s |",
-              f"| frames per second (measurement) | {t['frames_per_s']:.0f} | |",
-              f"| frames per second (decode only) | {t['decode_frames_per_s']:.0f} | |",
-              f"| original work (Pentium 4, 3.2 GHz) | 2.84 s | |", "",
-              "Silhouette stages include decoding; analysis is period, key frames and features.", "",
-              "### Peak memory of one measurement (fresh process)", "",
+             "Best of the runs; decode-only is timed on the same files in the same run. "
+             + "; ".join(f"{name}: {t['frames']} frames in all" for name, t in pairs) + ".", "",
+             "| stage | " + " | ".join(name for name, _ in pairs) + " |", "|---|" + "---:|" * len(pairs)]
+    stages = list(dict.fromkeys(k for _, t in pairs for k in t["stages_s"]))
+    for stage in stages:
+        cells = [f"{t['stages_s'][stage]:.3f} s ({100 * t['stages_s'][stage] / t['measure_s']:.0f} %)"
+                 if stage in t["stages_s"] else "—" for _, t in pairs]
+        lines.append(f"| {stage.replace('_', ' ')} | " + " | ".join(cells) + " |")
+    lines.append("| **whole measurement** | " + " | ".join(f"**{t['measure_s']:.3f} s**" for _, t in pairs) + " |")
+    lines.append("| decode only (same files) | " + " | ".join(f"{t['decode_only_s']:.3f} s" for _, t in pairs) + " |")
+    lines.append(f"| measurement / decode-only (target ≤ {DECODE_RATIO_TARGET:g} ×) | " + " | ".join(
+        f"{t['ratio_to_decode']:.2f} × {_verdict(t['ratio_to_decode'] <= DECODE_RATIO_TARGET)}" for _, t in pairs) + " |")
+    lines.append(f"| per person (target ≤ {PER_PERSON_TARGET_S:g} s) | " + " | ".join(
+        f"{t['measure_s']:.3f} s {_verdict(t['measure_s'] <= PER_PERSON_TARGET_S)}" for _, t in pairs) + " |")
+    lines.append("| frames per second, measurement | " + " | ".join(f"{t['frames_per_s']:.0f}" for _, t in pairs) + " |")
+    lines.append("| frames per second, decode only | " + " | ".join(f"{t['decode_frames_per_s']:.0f}"
+                                                                    for _, t in pairs) + " |")
+    lines += ["", "Silhouette stages include decoding; analysis is period, key frames and features. "
+              "Original work: 2.84 s per person (Pentium 4, 3.2 GHz).", ""]
+    if results.get("throughput"):
+        tp = results["throughput"]
+        one = results.get("one_person_studio") or results["one_person"]
+        load = tp.get("load_average")
+        lines += [f"### Throughput: the studio pair measured {tp['people']} times, process pool of {tp['workers']}", "",
+                  "| | value |", "|---|---:|",
+                  f"| wall time | {tp['wall_s']:.2f} s |",
+                  f"| people per minute | {tp['people_per_min']:.0f} |",
+                  f"| wall time per person | {tp['per_person_wall_s']:.3f} s |",
+                  f"| mean / max time of one measurement in the pool | {tp['latency_mean_s']:.3f} / {tp['latency_max_s']:.3f} s |",
+                  f"| speed-up over one core ({one['measure_s']:.3f} s each) | "
+                  f"{one['measure_s'] / tp['per_person_wall_s']:.2f} × |"]
+        if load:
+            lines.append(f"| machine load average (1/5/15 min) at the end | {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} |")
+        lines.append("")
+    lines += ["### Peak memory of one measurement (fresh process, synthetic pair)", "",
               "| frames (side + front) | Python peak (tracemalloc) | max RSS |", "|---:|---:|---:|"]
     for _, m in sorted(results["memory"].items(), key=lambda kv: int(kv[0])):
         lines.append(f"| {m['frames']} | {m['python_peak_mb']:.1f} MB | {m['max_rss_mb']:.0f} MB |")

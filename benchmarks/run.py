@@ -13,10 +13,13 @@ import os
 import platform
 import sys
 import time
+import traceback
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SECTIONS = ("benchmarks.bench_measure", "benchmarks.bench_blend")
+# Accuracy first: it renders (and caches) the studio walks that later sections reuse.
+SECTIONS = ("benchmarks.bench_accuracy", "benchmarks.bench_real", "benchmarks.bench_closed_loop",
+            "benchmarks.bench_measure", "benchmarks.bench_blend", "benchmarks.bench_blender")
 
 
 def machine() -> dict:
@@ -54,13 +57,20 @@ def main(argv=None) -> int:
     for name in SECTIONS:
         if args.only and not any(part in name for part in args.only):
             continue
-        module = importlib.import_module(name)
         started = time.perf_counter()
         print(f"bench: {name} ...", flush=True)
-        section = module.run(quick=args.quick)
+        try:
+            module = importlib.import_module(name)
+            section = module.run(quick=args.quick)
+            text = module.markdown(section)
+        except Exception:  # one broken section must not hide the others' numbers
+            error = traceback.format_exc()
+            print(error, file=sys.stderr, flush=True)
+            section = {"error": error}
+            last = error.strip().splitlines()[-1]
+            text = f"## {name}\n\n**Section failed** ({time.perf_counter() - started:.0f} s): `{last}`\n"
         section["bench_seconds"] = time.perf_counter() - started
         results[name.rsplit(".", 1)[-1]] = section
-        text = module.markdown(section)
         texts.append(text)
         print(text, flush=True)
     m = results["machine"]

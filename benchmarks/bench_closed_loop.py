@@ -1,0 +1,266 @@
+"""Closed loop: measure a subject -> solve blend rates -> build the character -> render -> measure.
+
+The subject is a studio render with known truth (:mod:`benchmarks.bench_accuracy`), inside
+or outside the standard models' range.  Its measurement goes through the add-on's pipeline
+exactly as a user's would (``addon.pipeline.solve`` and ``addon.pipeline.build``: the bundled
+``gait_character.blend``, the walk mixed and time-scaled to the measured period, stride
+matched, asymmetry on), the character is rendered in the *same* studio camera, and measured
+again.  Per feature the difference subject vs re-measured character shows what the whole
+chain keeps.
+
+Targets (inside the range): every feature within 3 % (height within 1.5 cm).  Stoop (a small
+angle) is judged against 3 % of the standard motion models' spread in it; the leg-phase
+asymmetry (frames, near 0) is shown but not judged.
+
+Renders are cached under ``build_tmp/bench/closed_loop/`` by a hash of the subject's
+measured features, the add-on and generator sources and the bundled assets.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from . import bench_accuracy as acc
+
+ROOT = Path(__file__).resolve().parents[1]
+WORK = ROOT / "build_tmp" / "bench" / "closed_loop"
+RENDER_VERSION = 1
+SUBJECTS = ("default", "mix_a", "arms_left_big", "bandai_normal", "child_1.30", "tall_2.00")
+QUICK_SUBJECTS = ("default",)
+ADDON_SOURCES = ("addon/pipeline.py", "addon/services/character.py", "addon/services/walk.py",
+                 "addon/services/assets.py", "addon/services/blend.py", "blend_assets/gait_character.blend",
+                 "blend_assets/standard_models.json")
+RELATIVE_TARGET = 0.03
+HEIGHT_TARGET_M = 0.015
+FEATURES = (  # key, label, how compared
+    ("height_m", "height", "abs_cm"),
+    ("width_m", "width", "rel"),
+    ("thickness_m", "thickness", "rel"),
+    ("speed_m_per_s", "speed", "rel"),
+    ("step_length_m", "step length", "rel"),
+    ("gait_period_s", "period", "rel"),
+    ("cadence_steps_per_min", "cadence", "rel"),
+    ("arm_swing_left", "arm swing left", "rel"),
+    ("arm_swing_right", "arm swing right", "rel"),
+    ("stoop_back_slope_deg", "stoop (back slope)", "stoop"),
+    ("leg_phase_asymmetry_frames", "leg-phase asymmetry", "shown"),
+)
+
+
+def _key(subject_features: dict, config: dict) -> str:
+    digest = hashlib.sha256(json.dumps({"features": subject_features, "config": config,
+                                        "version": RENDER_VERSION}, sort_keys=True).encode())
+    for name in ADDON_SOURCES + tuple(f"blend_assets/{n}" for n in acc.GENERATOR_SOURCES):
+        digest.update(name.encode() + acc.source_digest(ROOT / name))
+    return digest.hexdigest()[:12]
+
+
+_WORKER = ("import sys; sys.path.insert(0, sys.argv[1]); "
+           "from benchmarks.bench_closed_loop import _worker; sys.exit(_worker(sys.argv[2]))")
+
+
+def _worker(params_path) -> int:
+    """Solve, build with the add-on's pipeline, render in the studio (own process, bpy)."""
+    params = json.loads(Path(params_path).read_text())
+    out = Path(params["out_dir"])
+    import bpy
+
+    from addon import pipeline
+    from blend_assets import studio
+    from blend_assets.studio_config import StudioConfig
+
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    overrides = dict(params["studio"])
+    fps = float(overrides.get("fps", 30.0))
+    config = StudioConfig(**{**overrides, "fps": fps, "animation_fps": fps})
+    whole = max(1, int(math.ceil(fps - 1e-9)))
+    scene.render.fps, scene.render.fps_base = whole, whole / fps   # the walk is keyed at this rate
+    pipeline.ensure_registered()
+    features_path = out / "subject_features.json"
+    started = time.perf_counter()
+    rates = pipeline.solve(features_path)
+    solve_s = time.perf_counter() - started
+    started = time.perf_counter()
+    built = pipeline.build(features_path, rates, name="Subject", cycles=14)
+    build_s = time.perf_counter() - started
+    speed = float(built.walk["speed_m_per_s"])
+    frames = None if params["full_crossing"] else acc.frames_in_view(config, speed)
+    result = studio.render_walk(out, character=built.rig, config=config, frames=frames)
+    (out / "build.json").write_text(json.dumps({"rates": rates, "walk": built.walk, "solve_s": solve_s,
+                                                "build_s": build_s, "render_timing": result["timing"],
+                                                "frames_requested": frames}, indent=1, default=str) + "\n")
+    return 0
+
+
+def _is_built(folder: Path) -> bool:
+    return all((folder / n).is_file() for n in ("side.mp4", "front.mp4", "camera.json", "truth.json", "build.json"))
+
+
+def _compare(subject: dict, character: dict, stoop_spread: float | None) -> dict:
+    out = {}
+    for key, _label, how in FEATURES:
+        s, c = subject.get(key), character.get(key)
+        if s is None or c is None:
+            out[key] = {"subject": s, "character": c, "diff": None, "ok": None}
+            continue
+        if how == "abs_cm":
+            diff, ok = 100.0 * (c - s), abs(c - s) <= HEIGHT_TARGET_M
+        elif how == "rel":
+            diff = 100.0 * (c / s - 1.0) if s else None
+            ok = diff is not None and abs(diff) <= 100 * RELATIVE_TARGET
+        elif how == "stoop":
+            diff = c - s
+            ok = None if not stoop_spread else abs(diff) <= RELATIVE_TARGET * stoop_spread
+        else:
+            diff, ok = c - s, None
+        out[key] = {"subject": s, "character": c, "diff": diff, "ok": ok}
+    return out
+
+
+def _stoop_spread() -> float | None:
+    try:
+        table = json.loads((ROOT / "blend_assets" / "standard_models.json").read_text())
+        values = [m["stoop_back_slope_deg"] for m in table["motion"].values() if m.get("stoop_back_slope_deg") is not None]
+        return float(max(values) - min(values)) if values else None
+    except (OSError, KeyError, ValueError, TypeError):
+        return None
+
+
+def run(*, quick: bool = False, log=print) -> dict:
+    names = QUICK_SUBJECTS if quick else SUBJECTS
+    cases, _skipped = acc.available([c for c in acc.CASES if c.name in names])
+    subject_folders = acc.ensure_renders(cases, log=log)
+    stoop_spread = _stoop_spread()
+    jobs, rows = [], []
+    for case in cases:
+        row = {"subject": case.name, "describe": case.describe()}
+        rows.append(row)
+        folder = subject_folders.get(case.name)
+        if folder is None:
+            row["error"] = "subject not rendered"
+            continue
+        try:
+            measured = acc.measure_folder(folder).features
+        except Exception as error:
+            row["error"] = f"subject measurement failed: {type(error).__name__}: {error}"
+            continue
+        row["truth"] = acc.load_truth(folder)
+        features = measured.to_dict()
+        key = _key(features, case.studio)
+        out = WORK / f"{case.name}-{key}"
+        row["folder"], row["subject_measured"] = str(out), acc.measured_values(measured)
+        if not _is_built(out):
+            out.mkdir(parents=True, exist_ok=True)
+            measured.save(out / "subject_features.json", force=True)
+            jobs.append((case, out))
+    if jobs:
+        log(f"  building and rendering {len(jobs)} character(s): " + ", ".join(c.name for c, _ in jobs))
+
+    def render(job):
+        case, out = job
+        started = time.perf_counter()
+        try:
+            acc._run_worker(_WORKER, {"out_dir": str(out), "studio": case.studio,
+                                      "full_crossing": case.full_crossing}, out)
+            log(f"  {case.name}: built and rendered in {time.perf_counter() - started:.0f} s")
+        except RuntimeError as error:
+            (out / "failed.txt").write_text(str(error))
+            log(f"  {case.name}: {error}")
+
+    with ThreadPoolExecutor(max_workers=acc.jobs()) as pool:
+        list(pool.map(render, jobs))
+    for row in rows:
+        if "folder" not in row:
+            continue
+        out = Path(row.pop("folder"))
+        if not _is_built(out):
+            failed = out / "failed.txt"
+            row["error"] = failed.read_text() if failed.exists() else "character not rendered"
+            continue
+        build = json.loads((out / "build.json").read_text())
+        row["rates"] = {k: build["rates"][k]["rates"] for k in ("body", "motion")}
+        row["outside_range"] = build["rates"]["body"]["outside_range"] + build["rates"]["motion"]["outside_range"]
+        row["inside"] = not row["outside_range"]
+        row["walk"] = {k: build["walk"].get(k) for k in ("period_s", "stride_m", "speed_m_per_s", "speed_scale",
+                                                         "measured_speed_m_per_s", "notes")}
+        row["build_s"] = build["build_s"]
+        try:
+            remeasured = acc.measure_folder(out, sheet=acc.SHEETS / "closed_loop" / f"{row['subject']}.png")
+        except Exception as error:
+            row["error"] = f"character measurement failed: {type(error).__name__}: {error}"
+            continue
+        row["character_measured"] = acc.measured_values(remeasured.features)
+        row["compare"] = _compare(row["subject_measured"], row["character_measured"], stoop_spread)
+        judged = [v["ok"] for v in row["compare"].values() if v["ok"] is not None]
+        row["all_within"] = bool(judged) and all(judged)
+    inside = [r for r in rows if r.get("inside")]
+    return {"rows": rows, "stoop_spread_deg": stoop_spread,
+            "inside_pass": bool(inside) and all(r.get("all_within") for r in inside),
+            "inside_count": len(inside)}
+
+
+def _f(value, digits=2):
+    return "—" if value is None else f"{value:.{digits}f}"
+
+
+def markdown(results: dict) -> str:
+    rows = results["rows"]
+    lines = ["## Closed loop: subject → measure → solve → build (add-on pipeline) → render → measure", "",
+             "The character is built by `addon.pipeline.solve` + `addon.pipeline.build` (bundled assets, walk "
+             "time-scaled to the measured period, stride matched, asymmetry on) and rendered in the subject's own "
+             "studio camera. Difference = character − subject (height in cm, stoop in degrees, others in %). "
+             f"Target inside the standard models' range: every feature within {100 * RELATIVE_TARGET:.0f} % "
+             f"(height {100 * HEIGHT_TARGET_M:.1f} cm; stoop {100 * RELATIVE_TARGET:.0f} % of the motion models' "
+             f"spread = {_f(None if results['stoop_spread_deg'] is None else RELATIVE_TARGET * results['stoop_spread_deg'])}°). "
+             "Inside/outside = the solver's `outside_range` (features outside the models' min–max).", ""]
+    header = "| feature | " + " | ".join(f"{r['subject']}" for r in rows) + " |"
+    lines += [header, "|---|" + "---:|" * len(rows)]
+    status = []
+    for r in rows:
+        if "error" in r:
+            status.append("error")
+        else:
+            where = "inside" if r["inside"] else "outside: " + ", ".join(r["outside_range"])
+            status.append(f"{where}; **{'PASS' if r['all_within'] else 'FAIL'}**")
+    lines.append("| range; result | " + " | ".join(status) + " |")
+    for key, label, how in FEATURES:
+        cells = []
+        for r in rows:
+            if "compare" not in r:
+                cells.append("—")
+                continue
+            c = r["compare"][key]
+            if c["diff"] is None:
+                cells.append("not measured")
+                continue
+            unit = {"abs_cm": " cm", "rel": " %", "stoop": "°", "shown": " fr"}[how]
+            mark = "" if c["ok"] is None else (" ✓" if c["ok"] else " ✗")
+            cells.append(f"{_f(c['subject'], 3)} → {_f(c['character'], 3)} ({c['diff']:+.2f}{unit}){mark}")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines += ["", "| subject | setting | body rates | motion rates | build s | walk speed scale | notes |",
+              "|---|---|---|---|---:|---:|---|"]
+    for r in rows:
+        if "rates" not in r:
+            lines.append(f"| {r['subject']} | {r['describe']} | {r.get('error', '')[:200]} | | | | |")
+            continue
+        body = ", ".join(f"{k} {v:.2f}" for k, v in r["rates"]["body"].items() if v > 0.005)
+        motion = ", ".join(f"{k} {v:.2f}" for k, v in r["rates"]["motion"].items() if v > 0.005)
+        notes = "; ".join(r["walk"].get("notes") or []) or ""
+        lines.append(f"| {r['subject']} | {r['describe']} | {body} | {motion} | {_f(r['build_s'])} | "
+                     f"{_f(r['walk']['speed_scale'])} | {notes} |")
+    lines += ["", f"Inside the range: {results['inside_count']} subject(s); "
+              f"**{'PASS' if results['inside_pass'] else 'FAIL'}** (every judged feature within target).", ""]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(ROOT))
+    print(markdown(run(quick="--quick" in sys.argv)))
