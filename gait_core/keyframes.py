@@ -165,9 +165,27 @@ def key_phase_frames(moment, *, period_frames: float, smooth: bool = True) -> Ke
         if (low < 0 or high > count - 1) and not _interior_extremum(curve, n, eighth, kind):
             continue  # window cut by the walk's start or end: no reliable key frame there
         events.append((kind, n))
+    # Overlapping search windows (short periods, non-sinusoidal curves) can pick one frame
+    # twice or two key frames of a kind in a row: keep them strictly alternating.
+    cleaned = []
+    for kind, n in sorted(events, key=lambda event: event[1]):
+        if cleaned and n == cleaned[-1][1]:
+            continue
+        if cleaned and kind == cleaned[-1][0]:  # two of a kind: keep the more extreme one
+            previous = cleaned[-1][1]
+            if (curve[n] > curve[previous]) if kind == "dsp" else (curve[n] < curve[previous]):
+                cleaned[-1] = (kind, n)
+            continue
+        cleaned.append((kind, n))
     times = {"ssp": [], "dsp": []}
-    for kind, n in events:
-        times[kind].append(refine_extremum(moment, n, eighth, kind))
+    before = -np.inf
+    for i, (kind, n) in enumerate(cleaned):
+        refined = refine_extremum(moment, n, eighth, kind)
+        after = cleaned[i + 1][1] if i + 1 < len(cleaned) else np.inf
+        if not before < round(refined) < after:  # the refined vertex stays between its neighbours
+            refined = float(n)
+        before = round(refined)
+        times[kind].append(refined)
     ssp_time = np.array(times["ssp"], dtype=float)
     dsp_time = np.array(times["dsp"], dtype=float)
     return KeyPhaseFrames(ssp=np.round(ssp_time).astype(int), dsp=np.round(dsp_time).astype(int),

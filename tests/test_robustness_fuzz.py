@@ -202,8 +202,6 @@ def test_second_moment_and_key_phase_frames(params, top, span, period_frames, cu
         assert_finite(getattr(keys, f"{name}_time"), f"{name}_time")
 
 
-@pytest.mark.xfail(strict=True, reason="gait_core/keyframes.py (h11): overlapping search windows pick one frame "
-                                       "twice or two key frames of a kind in a row (docs/robustness.md, Fuzzing)")
 @fuzz(60, shrink=False)
 @given(mask_parameters, st.floats(5.0, 60.0))
 def test_key_phase_frames_alternate_and_increase(params, period_frames):
