@@ -147,18 +147,8 @@ def skeleton_of(data: bvh_module.Bvh) -> str:
 # ---------------------------------------------------------------------------------------
 # Small rotation helpers (matrices (..., 3, 3) and quaternions (..., 4) = (w, x, y, z)).
 # ---------------------------------------------------------------------------------------
-def _axis_rotation(axis: str, degrees: np.ndarray) -> np.ndarray:
-    a = np.radians(degrees)
-    c, s = np.cos(a), np.sin(a)
-    out = np.zeros(a.shape + (3, 3))
-    i = "XYZ".index(axis)
-    j, k = (i + 1) % 3, (i + 2) % 3
-    out[..., i, i] = 1.0
-    out[..., j, j] = c
-    out[..., k, k] = c
-    out[..., k, j] = s
-    out[..., j, k] = -s
-    return out
+# Rotations about one axis: the BVH reader's own (same convention as its channel order).
+_axis_rotation = bvh_module._axis_rotations
 
 
 def _unit(v, axis=-1):
