@@ -276,6 +276,25 @@ def jobs() -> int:
     return max(1, int(os.environ.get("GAIT_BENCH_JOBS", "2")))
 
 
+def prune(work: Path, keep) -> list[str]:
+    """Delete cached ``<name>-<key>`` folders under ``work`` of the kept names whose key is stale.
+
+    ``keep``: the current folders.  Folders of other names are left alone.
+    """
+    import re
+    import shutil
+
+    keep = {Path(k) for k in keep}
+    names = {k.name.rsplit("-", 1)[0] for k in keep}
+    removed = []
+    for folder in work.iterdir() if work.is_dir() else ():
+        name, _, key = folder.name.rpartition("-")
+        if folder.is_dir() and name in names and re.fullmatch(r"[0-9a-f]{12}", key) and folder not in keep:
+            shutil.rmtree(folder)
+            removed.append(folder.name)
+    return removed
+
+
 def ensure_renders(cases, *, log=print) -> dict[str, Path]:
     """Render the cases that are not in the cache yet; ``{case name: folder}``.
 
@@ -300,6 +319,7 @@ def ensure_renders(cases, *, log=print) -> dict[str, Path]:
 
     with ThreadPoolExecutor(max_workers=jobs()) as pool:
         list(pool.map(render, missing))
+    prune(WORK, folders.values())   # renders of an older generator are never used again
     return {name: folder for name, folder in folders.items() if is_rendered(folder)}
 
 

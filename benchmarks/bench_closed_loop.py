@@ -177,6 +177,7 @@ def run(*, quick: bool = False, log=print) -> dict:
 
     with ThreadPoolExecutor(max_workers=acc.jobs()) as pool:
         list(pool.map(render, jobs))
+    acc.prune(WORK, [Path(r["folder"]) for r in rows if "folder" in r])
     for row in rows:
         if "folder" not in row:
             continue
