@@ -113,19 +113,10 @@ def _camera_for_make(args):
 
 
 def _parse_key(text: str):
+    """The same ``--key`` rules as ``python -m gait_core measure``."""
     from .services import core
 
-    text = text.strip().lower()
-    if text in ("auto", "green", "blue", "none"):
-        return text
-    try:
-        parts = tuple(int(p) for p in text.split(","))
-    except ValueError:
-        parts = ()
-    if len(parts) != 3 or not all(0 <= p <= 255 for p in parts):
-        raise core.gait_core().errors.GaitInputError(f"--key {text!r} is not a colour.", source="command line",
-                                                     hint="Use green, blue, none, auto or B,G,R with values 0-255.")
-    return parts
+    return core.import_backend("gait_core.cli", feature="Measuring").parse_key(text)
 
 
 def run_make(args) -> int:

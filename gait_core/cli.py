@@ -112,7 +112,8 @@ def _camera_from_args(args, side_width_px=None):
     return CameraSetup(side=side, front=front)
 
 
-def _parse_key(text: str):
+def parse_key(text: str):
+    """``--key`` text → 'auto' | 'green' | 'blue' | 'none' or a (B, G, R) tuple; GaitInputError otherwise."""
     text = text.strip().lower()
     if text in ("auto", "green", "blue", "none"):
         return text
@@ -200,7 +201,7 @@ def run_measure(args) -> int:
 
     result = measure_walk(side=args.side, front=args.front, camera=camera,
                           side_background=args.side_background, front_background=args.front_background,
-                          key=_parse_key(args.key), key_tolerance=args.key_tolerance, fps=args.fps,
+                          key=parse_key(args.key), key_tolerance=args.key_tolerance, fps=args.fps,
                           progress=progress)
     if interactive:
         print(file=sys.stderr)
