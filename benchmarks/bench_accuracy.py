@@ -19,7 +19,8 @@ from the scene, never from the images:
   strikes of the posed heel points): the studio's ``truth.json``;
 - trunk lean (pelvis -> base of the neck, from vertical, forward +), arm swing of each arm
   (98th - 2nd percentile of the shoulder -> wrist angle in the sagittal plane, relative to
-  the trunk) and the left/right leg-phase difference (heel strikes): from the posed bones.
+  the trunk) and the left/right leg-phase difference: from the posed bones (heel strikes)
+  for the mocap walks; for the mixes the one set by construction, ``2 * leg_phase * period``.
 
 Rendering happens in fresh ``python -c`` processes (``GAIT_BENCH_JOBS``, default 2, at a
 time) and is cached under ``build_tmp/bench/studio/<case>-<key>/``; the key hashes the case
@@ -629,6 +630,13 @@ def evaluate(cases, folders, *, log=print) -> list[dict]:
             continue
         row["measure_s"] = time.perf_counter() - started
         truth = row["truth"] = load_truth(folder, result)
+        if not case.bvh and truth["gait_period_frames"]:
+            # A mix's leg phase is known exactly (gait_kinematics.ASYMMETRY_KEYS: the left foot
+            # takes 0.5 + leg_phase of the cycle from DSP to DSP, the right 0.5 - leg_phase);
+            # heel strikes found on whole frames would quantize it to a frame or two.
+            truth["leg_phase_from_strikes_frames"] = truth["leg_phase_asymmetry_frames"]
+            truth["leg_phase_asymmetry_frames"] = 2.0 * case.asymmetry.get("leg_phase", 0.0) * \
+                truth["gait_period_frames"]
         row["measured"] = measured_values(result.features)
         row["errors"] = errors_of(row["measured"], truth)
         rows.append(row)
@@ -813,7 +821,8 @@ def markdown(results: dict) -> str:
              "rest, and of the posed mesh in exactly the video frames the measurement used (its front SSPs for "
              "width, side arm SSPs for thickness); the studio's truth.json (speed over the 4 m section, period "
              "from same-foot heel strikes); posed bones (trunk lean, arm swing = 98th − 2nd percentile of the "
-             "shoulder→wrist angle relative to the trunk, leg-phase difference from heel strikes). "
+             "shoulder→wrist angle relative to the trunk; leg-phase difference from heel strikes for mocap, "
+             "`2 × leg_phase × period` as constructed for the mixes). "
              f"Renders cached in `build_tmp/bench/studio/` (this run: {results['render_s']:.0f} s rendering); "
              "measurement sheets in `build_tmp/bench/sheets/accuracy/`.", "",
              "### All cases", ""]
