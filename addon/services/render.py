@@ -299,22 +299,8 @@ def preview_render(scene, *, width_px: int, height_px: int, path: Path | None = 
         render.image_settings.file_format = 'PNG'
         render.image_settings.color_mode = 'RGBA'
         render.filepath = str(temporary)
-        try:
-            try:
-                bpy.ops.render.render(write_still=True, scene=scene.name)
-            except RuntimeError as error:
-                raise _render_failed(error, target) from None
-            if not temporary.is_file():
-                raise errors.OutputFileError("the render wrote no file.", source=str(target),
-                                             hint="Check that the output folder is writable.")
-            if not png_is_complete(temporary):
-                raise errors.OutputFileError(f"the render wrote an incomplete PNG{_disk_note(target.parent)}; "
-                                             "nothing was left behind.", source=str(target),
-                                             hint="Free some disk space or choose another output folder.")
-            os.replace(temporary, target)
-        finally:
-            with contextlib.suppress(OSError):
-                temporary.unlink()
+        _render_into(temporary, target, errors, lambda: bpy.ops.render.render(write_still=True, scene=scene.name),
+                     is_complete=png_is_complete, empty="no file", incomplete="an incomplete PNG")
     return target
 
 
@@ -375,20 +361,30 @@ def preview_video(scene, *, width_px: int, height_px: int, path: Path | None = N
         scene.display.render_aa = anti_aliasing
         scene.frame_start, scene.frame_end, scene.frame_step = int(first), int(last), 1
         render.filepath = str(temporary)
-        try:
-            try:
-                bpy.ops.render.render(animation=True, scene=scene.name)
-            except RuntimeError as error:
-                raise _render_failed(error, target) from None
-            if not temporary.is_file() or temporary.stat().st_size == 0:
-                raise errors.OutputFileError("the render wrote no video.", source=str(target),
-                                             hint="Check that the output folder is writable.")
-            if not mp4_is_complete(temporary):
-                raise errors.OutputFileError(f"the render wrote an incomplete video{_disk_note(target.parent)}; "
-                                             "nothing was left behind.", source=str(target),
-                                             hint="Free some disk space or choose another output folder.")
-            os.replace(temporary, target)
-        finally:
-            with contextlib.suppress(OSError):
-                temporary.unlink()
+        _render_into(temporary, target, errors, lambda: bpy.ops.render.render(animation=True, scene=scene.name),
+                     is_complete=mp4_is_complete, empty="no video", incomplete="an incomplete video",
+                     zero_is_empty=True)
     return target
+
+
+def _render_into(temporary, target, errors, render, *, is_complete, empty, incomplete, zero_is_empty=False):
+    """Run ``render`` (which writes ``temporary``), check the file, and move it to ``target``.
+
+    Nothing is left at either path when the render fails or writes a broken file.
+    """
+    try:
+        try:
+            render()
+        except RuntimeError as error:
+            raise _render_failed(error, target) from None
+        if not temporary.is_file() or (zero_is_empty and temporary.stat().st_size == 0):
+            raise errors.OutputFileError(f"the render wrote {empty}.", source=str(target),
+                                         hint="Check that the output folder is writable.")
+        if not is_complete(temporary):
+            raise errors.OutputFileError(f"the render wrote {incomplete}{_disk_note(target.parent)}; "
+                                         "nothing was left behind.", source=str(target),
+                                         hint="Free some disk space or choose another output folder.")
+        os.replace(temporary, target)
+    finally:
+        with contextlib.suppress(OSError):
+            temporary.unlink()
