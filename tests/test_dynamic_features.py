@@ -167,11 +167,23 @@ def test_arm_swing_is_assigned_to_the_right_arm(direction):
     assert forward.front_right > 1.5 * forward.front_left
     backward = _arm_areas(direction=direction, arm_backward_left_deg=32, arm_backward_right_deg=5)
     assert backward.back_left > 1.5 * backward.back_right
-    # Every half cycle knows its forward arm, and the masks match the areas.
+    # Every half cycle knows its forward arm, and the sheet's whole-pixel masks show the
+    # sub-pixel areas to within a pixel per band row.
     assert all(h.forward_arm in ("left", "right") for h in backward.half_cycles)
-    assert all(h.front_mask.sum() == h.front_area and h.back_mask.sum() == h.back_area
+    rows = 0.5 * 128 - 0.156 * 128
+    assert all(abs(h.front_mask.sum() - h.front_area) <= rows and abs(h.back_mask.sum() - h.back_area) <= rows
                for h in backward.half_cycles)
     assert backward.representative() in backward.half_cycles
+
+
+def test_arm_swing_does_not_count_trunk_drift_as_sweep():
+    # Arms held still: the centroid-centred GSV still moves the trunk by a pixel or two as the
+    # legs swing; registered on the head, little is swept forward compared with swinging arms.
+    still = _arm_areas(arm_forward_left_deg=0, arm_forward_right_deg=0, arm_backward_left_deg=0,
+                       arm_backward_right_deg=0)
+    swinging = _arm_areas()
+    for name in ("front_left", "front_right"):
+        assert getattr(still, name) < 0.3 * getattr(swinging, name), name
 
 
 def test_arm_swing_without_leg_labels_has_no_sides():
