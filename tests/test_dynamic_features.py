@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from gait_core.camera import ViewCamera
-from gait_core.dynamic_features import (REACH_BAND, arm_swing, canonical_frames, foot_moments,
+from gait_core.dynamic_features import (REACH_BAND, arm_passing_frames, arm_swing, canonical_frames, foot_moments,
                                         front_back_lines, front_direction, front_leg_moment,
                                         front_reach_times, k_curvature, leg_phase_asymmetry, near_leg,
                                         stoop, walking_velocity)
@@ -248,3 +248,21 @@ def test_canonical_frames_mirror_a_walk_to_the_right():
     assert canonical_frames(frames, direction="right")[0, 0, 5]
     with pytest.raises(ValueError):
         canonical_frames(frames, direction="up")
+
+
+@pytest.mark.parametrize("direction", ["left", "right"])
+def test_stoop_from_the_arms_passing_frames_follows_the_lean(direction):
+    # The analysis' reading: frames midway between arm DSPs, innermost back edge over three.
+    slopes = []
+    for lean in (0.0, 8.0, 16.0):
+        walker = SyntheticWalker(direction=direction, lean_deg=lean, side_camera=SMALL, front_camera=SMALL_FRONT)
+        frames, keys, _ = _side(walker)
+        passing = arm_passing_frames(keys["arms"].dsp, period_frames=walker.period_frames, n_frames=len(frames))
+        assert len(passing) >= 2
+        # Each a quarter period before the next arm DSP (midway between two DSPs).
+        dsp = np.asarray(keys["arms"].dsp)
+        assert all(abs(dsp[dsp > p][0] - p - walker.period_frames / 4) <= 1.5 for p in passing)
+        result = stoop(frames, ssp_frames=passing, line_window_frames=1)
+        assert result.slope_deg == pytest.approx(lean, abs=2.0)
+        slopes.append(result.slope_deg)
+    assert slopes[0] < slopes[1] < slopes[2]
