@@ -764,8 +764,10 @@ def feature_table(summary: dict) -> list[str]:
              TARGETS["width_pct"]),
             ("width vs the body at rest", "width_pct", " %", w, TARGETS["width_pct"]),
             ("width vs posed mesh, arms at their mean position", "width_posed_pct", " %", "(diagnostic)", None),
-            ("thickness vs posed mesh at the measurement's arm SSP frames", "thickness_frames_pct", " %", t,
-             TARGETS["thickness_pct"]),
+            # The measurement counts the trunk only (longest run per row, thinnest tenth of a
+            # period); this truth is every pixel at the arm SSPs, arms included.
+            ("thickness vs posed mesh at the arm SSP frames, arms included", "thickness_frames_pct", " %",
+             "(diagnostic)", None),
             ("thickness vs the body at rest", "thickness_pct", " %", t, TARGETS["thickness_pct"]),
             ("thickness vs posed mesh, arms at their mean position", "thickness_posed_pct", " %", "(diagnostic)",
              None)]

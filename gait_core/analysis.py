@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .camera import ViewCamera
-from .dynamic_features import (ArmSwing, NearLeg, Stoop, arm_swing, canonical_frames, foot_moments,
-                               front_direction, front_leg_moment, front_reach_times, leg_phase_asymmetry,
+from .dynamic_features import (ArmSwing, NearLeg, Stoop, arm_passing_frames, arm_swing, canonical_frames,
+                               foot_moments, front_direction, front_leg_moment, front_reach_times, leg_phase_asymmetry,
                                near_leg, stoop, walking_velocity)
 from .errors import NoPersonError
 from .keyframes import (ARM_BAND, LEG_BAND, KeyPhaseFrames, head_bob, key_phase_frames,
@@ -267,7 +267,14 @@ def analyse_side(volume: SilhouetteVolume, camera: ViewCamera) -> SideAnalysis:
         warnings.append("side view: no single-support frame found; height and leg asymmetry not measured.")
 
     # The back line first: its lean enters the walking-to-standing height ratio.
-    back = stoop(frames, ssp_frames=result.arm_keys.ssp)
+    # Two readings of the back line: the stoop feature from the frames where the arms pass the
+    # trunk, innermost edge over three frames (ranks the trunk's lean best); the posture ratio's
+    # input from the arm SSP frames alone, the estimator STOOP_HEIGHT_LOSS_PER_DEG2 was fitted to.
+    posture_back = stoop(frames, ssp_frames=result.arm_keys.ssp)
+    passing = arm_passing_frames(result.arm_keys.dsp, period_frames=period.frames, n_frames=len(frames))
+    back = stoop(frames, ssp_frames=passing, line_window_frames=1) if len(passing) else posture_back
+    if back.slope_deg is None:
+        back = posture_back
     result.stoop = back
     known_direction = velocity.direction is not None
     floor_px, floor_source, floor_warning = walking_line_floor(
@@ -277,16 +284,17 @@ def analyse_side(volume: SilhouetteVolume, camera: ViewCamera) -> SideAnalysis:
         warnings.append(floor_warning)
     height = estimate_height(sub, ssp_frames=result.leg_keys.ssp, camera=camera, floor_px=floor_px,
                              floor_source=floor_source,
-                             stoop_slope_deg=back.slope_deg if known_direction else None)
+                             stoop_slope_deg=posture_back.slope_deg if known_direction else None)
     result.height_floor = height.floor
     result.walking_height_m = _finite(height.walking_m, "walking_height_m", warnings, positive=True)
     result.height_m = _finite(height.value, "height_m", warnings, positive=True)
     result.height_px = _finite(height.pixels, "height_px", warnings, positive=True)
-    thickness = estimate_thickness(sub, ssp_frames=result.arm_keys.ssp, camera=camera)
+    # One gait period nearest the camera's axis, each band row's thinnest trunk (arms only add).
+    thickness = estimate_thickness(sub, camera=camera, period_frames=period_frames)
     result.thickness_m = _finite(thickness.value, "thickness_m", warnings, positive=True)
     result.thickness_px = _finite(thickness.pixels, "thickness_px", warnings, positive=True)
     if thickness.value is None:
-        warnings.append("side view: no arm single-support frame found; thickness not measured.")
+        warnings.append("side view: no usable frame shows the trunk's band; thickness not measured.")
 
     result.foot_moment_front, result.foot_moment_back = foot_moments(frames)
     legs = near_leg(frames, leg_ssp=result.leg_keys.ssp, direction=direction)

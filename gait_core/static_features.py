@@ -1,7 +1,8 @@
 """Static features: body height, thickness (side view) and width (front view), Eq. 5–8.
 
-All three are measured in SSP frames: the legs are straightest there (height) and the arms
-closest to the body (width, thickness).
+Height and width are measured in SSP frames: the legs are straightest there (height) and
+the arms closest to the body (width).  Thickness uses every phase of one gait period, per row
+the thinnest the trunk shows (below).
 
 - Height (side view, :func:`estimate_height`): ``H = H_p * l / f`` (Eq. 8), with ``H_p`` the
   head top's height above the floor *on the walking line*, in image pixels, at the SSPs.  The
@@ -32,25 +33,55 @@ closest to the body (width, thickness).
   line's lean from vertical in degrees, section 2.5.3), calibrated on the virtual studio's
   character walking its seven standard motions and their blends (see the constants);
   ``posture=False`` reports ``H_walk``.
-- Thickness (side view, :func:`estimate_thickness`): ``D_ave`` (Eq. 6) = mean number of
-  silhouette pixels per GSV row, scaled back to the image by ``p = H_s / h_g`` (Eq. 7) and to
-  metres by ``l / f`` (Eq. 8), with two departures from the method, both for the standing
-  body's thickness (the trunk's, the hanging arms lying within its outline):
+- Thickness (side view, :func:`estimate_thickness`): ``D_ave`` (Eq. 6), the silhouette's
+  mean width over a band of GSV rows, scaled back to the image by ``p = H_s / h_g`` (Eq. 7)
+  and to metres by ``l / f`` (Eq. 8).  What is wanted is the standing body's thickness, i.e.
+  the trunk's (at rest the arms hang at the sides, within the trunk's side outline); while
+  walking, the arms and legs only ever *add* to a side silhouette's rows, so each band row
+  is measured as the thinnest the trunk shows over a gait cycle:
 
   1. rows ``0.33 h_g`` to ``0.45 h_g`` only (:data:`THICKNESS_BAND`), not to ``0.55 h_g``:
-     while walking, the band's lower rows always hold the forearms (the elbows stay flexed,
-     the hands come in front of the belly) and the tops of the thighs (never together in a
-     side view).  On the studio's character the posed mesh's side sections equal the rest
-     pose's down to 0.45 h_g and are 10-60 % thicker below, at every phase; the full band
-     read 15-30 % above the rest thickness;
-  2. obliquity: off the camera's axis, at ``x_0`` metres along the walking line, the side
+     below 0.45 h_g the tops of the thighs are in the band at every phase of the walk (on
+     the studio's character the posed mesh's side sections, even their minimum over a
+     cycle, are 10-60 % thicker there than at rest), so no frame shows the trunk alone;
+     above it the posed mesh's per-row minimum over a cycle equals the rest pose's within
+     0.5 %;
+  2. per row, the longest run of silhouette pixels (:func:`trunk_run_length`): the trunk;
+     an arm in front of or behind it with background between is not counted (a stooping
+     walker's hanging arms, forearms held in front of the chest);
+  3. per row, the mean of the lowest :data:`THICKNESS_LOW_FRACTION` (10 %) of the values
+     over one gait period (each phase once): the phases where the arms pass within the
+     trunk's outline (twice a cycle, around the arm SSPs, but not the same instant for every
+     row when the elbows are bent); a mean of several frames rather than the minimum, to
+     average the GSV's one-pixel quantization (about 5 % of a trunk) and a bad frame;
+  4. the period is the one centred on the camera's axis (the frames whose silhouette is
+     nearest the image centre): there the obliquity (5.) is smallest, so the low statistic,
+     which would otherwise pick the frames where the correction overshoots, hardly depends
+     on ``c`` (studio MAE 1.05-1.24 % for ``c`` from 1.2 to 2.0; the mean error moves by
+     0.4-0.8 % per 0.4 of ``c``, against 2-4 % over all the frames of the walk);
+  5. obliquity: off the camera's axis, at ``x_0`` metres along the walking line, the side
      camera sees the trunk a little from the front or back, so its silhouette is about
      ``sqrt(D^2 + (W x_0 / l)^2)`` wide for a trunk ``W`` wide (up to +20 % at the edges of
-     a 4 m section at 3.5 m).  Each SSP frame's value is divided by
-     ``sqrt(1 + (c x_0 / l)^2)`` with ``c`` = :data:`TRUNK_WIDTH_TO_THICKNESS` = 1.6 (the
-     trunk's width over its thickness; fitted across the SSP frames of the studio's walks:
-     1.5-1.7), ``x_0`` from the silhouette centroid's image column (principal point at the
-     image centre).
+     a 4 m section at 3.5 m).  Each frame's rows are divided by ``sqrt(1 + (c x_0 / l)^2)``
+     with ``c`` = :data:`TRUNK_WIDTH_TO_THICKNESS` = 1.6 (the trunk's width over its
+     thickness; fitted across the SSP frames of the studio's walks: 1.5-1.7), ``x_0`` from
+     the silhouette centroid's image column (principal point at the image centre).
+
+  Rows 0.33-0.45 of the rest pose are 2-3 % thicker than its whole band 0.33-0.55 (the
+  waist at 0.50-0.55 is thinner), and the mean of the lowest 10 % sits 1.5-2 % below
+  a row's true trunk width (quantization noise spreads the low tail); the two nearly cancel.
+  The horizontal rows cut a leaning trunk obliquely, but no lean correction is applied: a
+  ``cos(back-line slope)`` factor brought no net gain on the studio's walks (MAE 1.05 ->
+  1.06 %: the motion-capture walk leaning 30 degrees from +2.6 % to -1.6 %, the upright
+  ones 0.5 % lower), so the measurement stays independent of the back line.
+
+  On 23 studio renders (the seven standard motions, their blends, arm and leg asymmetry,
+  retargeted motion capture, 1.3-2.0 m bodies, 2.4-4 m cameras, 25-60 fps) the result is
+  within 3.5 % of the rest pose's side width over the method's whole band (0.33-0.55 of the
+  height; MAE 1.0 %; standard motions 0.7 %, motion capture 2.2 %); the previous estimate
+  (all of the band's pixels at the arm SSPs) read +6 % on the standard motions, +19 %
+  stooping (arms hanging in front) and up to +65 % with the forearms held in front of the
+  trunk.  On the six CASIA-B walks of one person the spread is 1.6 % (CV; 2.6 % before).
 - Width: ``W_ave`` (Eq. 5) likewise from the front view.  The front camera's distance to the
   walker changes as the walker approaches, so ``l / f`` is not known per frame; instead the
   ratio ``W_ave / h_g`` (= image width / image height of the silhouette in that frame, both
@@ -59,10 +90,10 @@ closest to the body (width, thickness).
   ``analysis.analyse_front``).  As in the method, the width includes the arms hanging at the
   sides.
 
-Per-frame thickness and width are aggregated with a trimmed mean (values more than 3 MADs or
-10 % from the median dropped): robust to a bad silhouette, and unlike the median it averages
-out the GSV's one-pixel quantization (an 18-pixel-thick trunk reads 18 or 19 depending on
-where its edges fall on the grid).
+Per-frame width is aggregated with a trimmed mean (values more than 3 MADs or 10 % from the
+median dropped): robust to a bad silhouette, and unlike the median it averages out the GSV's
+one-pixel quantization (an 18-pixel-thick trunk reads 18 or 19 depending on where its edges
+fall on the grid).
 """
 from __future__ import annotations
 
@@ -74,7 +105,8 @@ from .camera import ViewCamera
 from .keyframes import band_rows
 from .volume import GSV_HEIGHT_PX, SilhouetteVolume
 
-__all__ = ["ABDOMEN_BAND", "THICKNESS_BAND", "TRUNK_WIDTH_TO_THICKNESS", "WALKING_HEIGHT_RATIO",
+__all__ = ["ABDOMEN_BAND", "THICKNESS_BAND", "TRUNK_WIDTH_TO_THICKNESS", "THICKNESS_LOW_FRACTION",
+           "WALKING_HEIGHT_RATIO", "trunk_run_length", "thickness_window",
            "STOOP_HEIGHT_LOSS_PER_DEG2", "FLOOR_AGREEMENT_M", "StaticMeasure", "band_mean_row_count",
            "estimate_height", "estimate_thickness", "estimate_width", "robust_mean", "floor_from_camera",
            "floor_from_feet", "walking_line_floor", "standing_height_ratio"]
@@ -82,6 +114,11 @@ __all__ = ["ABDOMEN_BAND", "THICKNESS_BAND", "TRUNK_WIDTH_TO_THICKNESS", "WALKIN
 ABDOMEN_BAND = (0.33, 0.55)  # w_t, w_b as fractions of h_g from the top
 THICKNESS_BAND = (0.33, 0.45)  # side view: the band's rows free of forearms and thighs
 TRUNK_WIDTH_TO_THICKNESS = 1.6  # lateral width / front-to-back thickness of the trunk
+# Share of a gait period's frames, per band row, whose trunk widths are averaged (the lowest):
+# the phases where the arms lie within the trunk's side outline.  Studio renders: 0.10 gave
+# MAE 1.0 % against the rest pose; 0.15 +1.4 % mean, 0.20 +2.2 % (arms creep in); the minimum
+# alone is one-pixel quantization (-1.2 % mean, worst -4.5 %).
+THICKNESS_LOW_FRACTION = 0.10
 
 # Posture: head top above the walking line's floor at the side view's SSPs (mid-stance) over
 # the standing height, r = WALKING_HEIGHT_RATIO - STOOP_HEIGHT_LOSS_PER_DEG2 * slope^2 (slope:
@@ -369,42 +406,130 @@ def estimate_height(volume: SilhouetteVolume, *, ssp_frames, camera: ViewCamera,
                          walking_m=pixels * scale, floor=floor)
 
 
-def estimate_thickness(volume: SilhouetteVolume, *, ssp_frames, camera: ViewCamera,
-                       band: tuple[float, float] = THICKNESS_BAND,
-                       width_to_thickness: float | None = TRUNK_WIDTH_TO_THICKNESS) -> StaticMeasure:
-    """Body thickness (front to back) from the side view's SSP frames (Eq. 6–8, module docstring).
+def trunk_run_length(frames) -> np.ndarray:
+    """Length of the longest run of silhouette pixels in each row: the trunk's width there.
+
+    An arm beside the trunk with background between is a separate, shorter run (an arm is
+    less than half as thick as the trunk), so it is not counted; an arm overlapping the
+    trunk's outline merges with it and is (the low statistic of :func:`estimate_thickness`
+    drops those phases).
+
+    Parameters
+    ----------
+    frames : (..., W) bool
+        Rows of silhouettes, e.g. ``(T, R, 88)`` GSV band rows.
+
+    Returns
+    -------
+    (...) int
+        Pixels in each row's longest run; 0 for an empty row.
+    """
+    frames = np.asarray(frames, dtype=bool)
+    if frames.shape[-1] == 0:
+        return np.zeros(frames.shape[:-1], dtype=int)
+    column = np.arange(frames.shape[-1])
+    # Distance to the last background pixel at or before each pixel = the run length so far.
+    last_gap = np.maximum.accumulate(np.where(frames, -1, column), axis=-1)
+    return np.where(frames, column - last_gap, 0).max(axis=-1)
+
+
+def thickness_window(volume: SilhouetteVolume, *, period_frames: float | None, frames=None) -> np.ndarray:
+    """The usable frames of one gait period nearest the side camera's axis.
+
+    The walker crosses the picture, so the frames whose silhouette centroid is nearest the
+    image centre (the principal point) form one stretch of the walk; taking
+    ``round(period_frames)`` of them samples every phase of the cycle once where the view is
+    least oblique.
 
     Parameters
     ----------
     volume : SilhouetteVolume
         Side view.
-    ssp_frames : (N,) int
-        Arm SSP frames (arms closest to the body), indices into ``volume``.
+    period_frames : float or None
+        Gait period in frames; None, non-finite or not positive: all the candidate frames.
+    frames : (N,) int, optional
+        Candidate frames (indices into ``volume``); default all.
+
+    Returns
+    -------
+    (M,) int
+        Frame indices in time order (all usable candidates when there are fewer than a period).
+    """
+    candidates = _valid(np.arange(len(volume)) if frames is None else frames, volume)
+    if period_frames is None or not np.isfinite(period_frames) or period_frames <= 0:
+        return candidates
+    count = max(3, int(round(float(period_frames))))
+    if len(candidates) <= count:
+        return candidates
+    distance = np.abs(volume.centroid_x_px[candidates] - volume.image_width_px / 2.0)
+    return np.sort(candidates[np.argsort(distance, kind="stable")[:count]])
+
+
+def _low_mean(values: np.ndarray, fraction: float) -> np.ndarray:
+    """Per column of ``values (N, R)`` (NaN = missing): the mean of its lowest ``fraction``."""
+    ordered = np.sort(values, axis=0)                          # NaNs last
+    present = np.isfinite(values).sum(axis=0)
+    take = np.maximum(1, np.round(fraction * present)).astype(int)
+    keep = np.arange(len(values))[:, None] < take[None, :]
+    total = np.where(keep & np.isfinite(ordered), ordered, 0.0).sum(axis=0)
+    return np.where(present > 0, total / take, np.nan)
+
+
+def estimate_thickness(volume: SilhouetteVolume, *, camera: ViewCamera, period_frames: float | None = None,
+                       frames=None, band: tuple[float, float] = THICKNESS_BAND,
+                       width_to_thickness: float | None = TRUNK_WIDTH_TO_THICKNESS,
+                       low_fraction: float = THICKNESS_LOW_FRACTION) -> StaticMeasure:
+    """Body thickness (front to back), the trunk's, from the side view (Eq. 6–8; module docstring).
+
+    Per band row: the trunk's run of pixels (:func:`trunk_run_length`) in each frame of the
+    gait period nearest the camera's axis (:func:`thickness_window`), scaled to the image
+    (Eq. 7) with the obliquity removed; the mean of the row's lowest ``low_fraction`` of
+    those; the thickness is the mean over the rows, times ``l / f`` (Eq. 8).
+
+    Parameters
+    ----------
+    volume : SilhouetteVolume
+        Side view.
     camera : ViewCamera
         Side camera.
+    period_frames : float, optional
+        Gait period in frames; None: all the (usable) frames are used.
+    frames : (N,) int, optional
+        Candidate frames, indices into ``volume``; default all.
     band : (float, float), optional
         Rows, fractions of ``h_g`` from the top (``ABDOMEN_BAND``: the method's).
     width_to_thickness : float or None, optional
         ``c`` of the obliquity correction; None: no correction (the method as published).
+    low_fraction : float, optional
+        Share of the frames averaged per row, the lowest (in (0, 1]; 1: the plain mean).
 
     Returns
     -------
     StaticMeasure
         ``value`` = thickness in metres, ``pixels`` = in image pixels (obliquity removed),
-        ``per_frame`` in metres.
+        ``frames`` = the frames used, ``per_frame`` = each frame's mean trunk width over the
+        band in metres (obliquity removed; the value is at the low end of these).
     """
-    used = _valid(ssp_frames, volume)
+    if not 0.0 < low_fraction <= 1.0:
+        raise ValueError(f"low_fraction must be in (0, 1], got {low_fraction}")
+    used = thickness_window(volume, period_frames=period_frames, frames=frames)
     if len(used) == 0:
         return StaticMeasure(None, np.zeros(0), used)
-    d_ave = band_mean_row_count(volume.frames[used], band_top=band[0], band_bottom=band[1])
-    d_px = d_ave * volume.height_px[used] / GSV_HEIGHT_PX      # Eq. 7: p = H_s / h_g
+    rows = band_rows(volume.frames.shape[1], band[0], band[1])
+    widths = trunk_run_length(volume.frames[used, rows, :]).astype(float)       # (N, R) GSV px
+    widths *= (volume.height_px[used] / GSV_HEIGHT_PX)[:, None]               # Eq. 7: p = H_s / h_g
     if width_to_thickness:
         # x_0 / l = (column - image centre) / f for a point on the walking line.
         offset = (volume.centroid_x_px[used] - volume.image_width_px / 2.0) / camera.focal_px
-        d_px = d_px / np.sqrt(1.0 + (float(width_to_thickness) * offset) ** 2)
-    pixels = robust_mean(d_px)
+        widths /= np.sqrt(1.0 + (float(width_to_thickness) * offset) ** 2)[:, None]
+    widths[widths <= 0] = np.nan                                              # a row the silhouette missed
+    per_row = _low_mean(widths, float(low_fraction))
+    if not np.isfinite(per_row).any():
+        return StaticMeasure(None, np.zeros(0), used[:0])
+    pixels = float(np.nanmean(per_row))
+    per_frame = np.where(np.isfinite(widths), widths, 0.0).sum(axis=1) / np.maximum(np.isfinite(widths).sum(axis=1), 1)
     scale = camera.metres_per_px
-    return StaticMeasure(pixels * scale, d_px * scale, used, pixels=pixels)
+    return StaticMeasure(pixels * scale, per_frame * scale, used, pixels=pixels)
 
 
 def estimate_width(volume: SilhouetteVolume, *, ssp_frames, height_m: float) -> StaticMeasure:

@@ -1,7 +1,8 @@
 """Static features (Eq. 5–8) against the synthetic walker's known body: height within 1 %,
 thickness and width within 5 %, from exact masks and end to end from written videos; the
-floor row of the walking line, the posture ratio and the thickness's band and obliquity
-on drawn masks with known answers."""
+floor row of the walking line, the posture ratio, and the thickness's band, trunk runs, low
+statistic over the period nearest the axis and obliquity on drawn masks with known answers
+(arms held in front of, swinging past and hanging before the trunk)."""
 from __future__ import annotations
 
 import numpy as np
@@ -14,7 +15,8 @@ from gait_core.period import estimate_gait_period
 from gait_core.static_features import (THICKNESS_BAND, TRUNK_WIDTH_TO_THICKNESS, WALKING_HEIGHT_RATIO,
                                        band_mean_row_count, estimate_height, estimate_thickness,
                                        estimate_width, floor_from_camera, floor_from_feet, robust_mean,
-                                       standing_height_ratio, walking_line_floor)
+                                       standing_height_ratio, thickness_window, trunk_run_length,
+                                       walking_line_floor)
 from gait_core.synthetic import SyntheticWalker, volume_from_masks
 
 
@@ -60,8 +62,7 @@ def test_height_and_thickness_from_the_side_view(walker):
     assert height.ratio == WALKING_HEIGHT_RATIO
     # The synthetic walker draws its trunk as a flat outline on the walking line: nothing of
     # its width shows off the camera's axis, so no obliquity to undo (a 3-D trunk has it).
-    thickness = estimate_thickness(sub, ssp_frames=keys["arms"].ssp, camera=walker.side_camera,
-                                   width_to_thickness=None)
+    thickness = estimate_thickness(sub, camera=walker.side_camera, period_frames=period, width_to_thickness=None)
     assert thickness.value == pytest.approx(walker.thickness_m, rel=0.05)
     assert np.all(np.isfinite(thickness.per_frame))
 
@@ -87,7 +88,7 @@ def test_wider_body_measures_wider_and_thicker_measures_thicker():
     for name, walker in (("base", base), ("big", big)):
         sub, keys, period = _side_keys(walker.volume("side"), "left")
         front, ssp = _front_ssp(walker.volume("front"), period)
-        values[name] = (estimate_thickness(sub, ssp_frames=keys["arms"].ssp, camera=walker.side_camera).value,
+        values[name] = (estimate_thickness(sub, camera=walker.side_camera, period_frames=period).value,
                         estimate_width(front, ssp_frames=ssp, height_m=1.7).value)
     assert values["big"][0] / values["base"][0] == pytest.approx(0.30 / 0.24, rel=0.05)
     assert values["big"][1] / values["base"][1] == pytest.approx(0.54 / 0.46, rel=0.05)
@@ -105,7 +106,7 @@ def test_end_to_end_from_written_videos(out_dir):
     assert height.value == pytest.approx(walker.height_m, rel=0.01)
     # gsv.gsv_from_contours currently widens each GSV row by about one pixel (OpenCV's fill
     # includes the outline), +3..7 % on 18..34-pixel spans; exact masks give <= 2.5 %.
-    thickness = estimate_thickness(sub, ssp_frames=keys["arms"].ssp, camera=camera.side)
+    thickness = estimate_thickness(sub, camera=camera.side, period_frames=period)
     assert thickness.value == pytest.approx(walker.thickness_m, rel=0.08)
     front_sub, ssp = _front_ssp(front, period)
     width = estimate_width(front_sub, ssp_frames=ssp, height_m=height.value)
@@ -222,26 +223,117 @@ def test_thickness_uses_the_trunk_rows_and_undoes_the_obliquity():
     scale = camera.metres_per_px
     # On the axis: 30 px whatever sticks out below 0.45 h_g.
     centred = volume_from_masks(_trunk_masks([320, 320], hand=True), fps=30.0)
-    thickness = estimate_thickness(centred, ssp_frames=[0, 1], camera=camera)
+    thickness = estimate_thickness(centred, camera=camera)
     assert thickness.pixels == pytest.approx(30.0, rel=0.03)
-    method = estimate_thickness(centred, ssp_frames=[0, 1], camera=camera, band=(0.33, 0.55),
-                                width_to_thickness=None)
+    assert list(thickness.frames) == [0, 1]
+    method = estimate_thickness(centred, camera=camera, band=(0.33, 0.55), width_to_thickness=None)
     assert method.pixels > 1.15 * thickness.pixels            # the published band counts the hand
     # Off the axis the silhouette is divided by sqrt(1 + (c x0 / l)^2).
     off = volume_from_masks(_trunk_masks([520, 520]), fps=30.0)
-    plain = estimate_thickness(off, ssp_frames=[0, 1], camera=camera, width_to_thickness=None)
-    corrected = estimate_thickness(off, ssp_frames=[0, 1], camera=camera)
+    plain = estimate_thickness(off, camera=camera, width_to_thickness=None)
+    corrected = estimate_thickness(off, camera=camera)
     x0_over_l = (off.centroid_x_px[0] - 320.0) / camera.focal_px
     assert corrected.pixels == pytest.approx(plain.pixels / np.sqrt(1 + (TRUNK_WIDTH_TO_THICKNESS * x0_over_l) ** 2))
     assert corrected.value == pytest.approx(corrected.pixels * scale)
     assert THICKNESS_BAND == (0.33, 0.45)
 
 
+def test_trunk_run_length_ignores_an_arm_beside_the_trunk():
+    rows = np.zeros((3, 88), bool)
+    rows[0, 30:50] = True                      # trunk alone
+    rows[1, 30:50] = rows[1, 20:27] = True     # forearm in front, background between
+    rows[2, 30:50] = rows[2, 22:30] = True     # arm overlapping the outline: one run
+    assert list(trunk_run_length(rows)) == [20, 20, 28]
+    assert trunk_run_length(np.zeros((2, 88), bool)).tolist() == [0, 0]
+
+
+def _crossing_walker_masks(*, period=32, count=96, trunk_px=40, c=TRUNK_WIDTH_TO_THICKNESS,
+                           camera=ViewCamera(distance_m=3.5, focal_px=560.0, width_px=640, height_px=260)):
+    """Side masks of a box walker crossing the picture with its arms in the way.
+
+    The trunk (rows 20..240) is ``trunk_px`` thick on the camera's axis and widens off it as a
+    3-D trunk ``c`` times wider than thick would, ``trunk_px * sqrt(1 + (c x0 / l)^2)``.
+    Forearms are held in front of the chest (0.36..0.43 of the height), 4 px of background
+    before the trunk, in every frame (an "active" walk), and the upper arm sticks 14 px out of
+    the trunk's outline at the front (first half of the cycle) or the back (second half) over
+    the whole band, except within 0.06 cycle of the two moments it passes the trunk.
+    """
+    alpha = np.zeros((count, camera.height_px, camera.width_px), np.float32)
+    top, bottom = 20, 240
+    height = bottom - top
+    for n in range(count):
+        centre = 130 + n * 380 / count
+        half = 0.5 * trunk_px * np.sqrt(1 + (c * (centre - camera.width_px / 2) / camera.focal_px) ** 2)
+        front, back = int(round(centre - half)), int(round(centre + half))
+        alpha[n, top:bottom, front:back] = 1.0
+        chest = slice(top + int(0.36 * height), top + int(0.43 * height))
+        alpha[n, chest, front - 16:front - 4] = 1.0
+        phase = (n / period) % 1.0
+        if min(abs(phase - 0.25), abs(phase - 0.75)) > 0.06:
+            band = slice(top + int(0.30 * height), top + int(0.47 * height))
+            if phase < 0.5:
+                alpha[n, band, front - 14:front] = 1.0
+            else:
+                alpha[n, band, back:back + 14] = 1.0
+    return alpha, camera
+
+
+def test_arms_in_front_of_and_behind_the_trunk_do_not_thicken_it():
+    alpha, camera = _crossing_walker_masks()
+    volume = volume_from_masks(alpha, fps=30.0)
+    thickness = estimate_thickness(volume, camera=camera, period_frames=32.0)
+    # The trunk's own 40 px, from one period of frames nearest the camera's axis.
+    assert thickness.pixels == pytest.approx(40.0, rel=0.04)
+    assert len(thickness.frames) == 32 and np.all(np.diff(thickness.frames) == 1)
+    middle = np.abs(volume.centroid_x_px - 320.0).argmin()
+    assert thickness.frames[0] <= middle <= thickness.frames[-1]
+    # Every pixel of the band, as published (Eq. 6, here at every frame): the arms counted.
+    published = band_mean_row_count(volume.frames, band_top=THICKNESS_BAND[0], band_bottom=THICKNESS_BAND[1])
+    assert np.mean(published * volume.height_px / 128) > 1.2 * thickness.pixels
+    # A plain mean of the trunk's runs still counts the merged upper arm.
+    assert estimate_thickness(volume, camera=camera, period_frames=32.0, low_fraction=1.0).pixels > 1.1 * 40
+    # Without the obliquity correction the window near the axis keeps the error small.
+    plain = estimate_thickness(volume, camera=camera, period_frames=32.0, width_to_thickness=None)
+    assert 1.0 < plain.pixels / thickness.pixels < 1.04
+
+
+def test_thickness_window_is_one_period_nearest_the_axis():
+    alpha, camera = _crossing_walker_masks(count=80)
+    volume = volume_from_masks(alpha, fps=30.0)
+    window = thickness_window(volume, period_frames=25.4)
+    assert len(window) == 25 and np.all(np.diff(window) == 1)
+    distance = np.abs(volume.centroid_x_px - 320.0)
+    assert distance[window].max() <= np.sort(distance)[24] + 1e-9
+    # Unknown period, or a walk shorter than one: all usable frames.
+    assert len(thickness_window(volume, period_frames=None)) == 80
+    assert len(thickness_window(volume, period_frames=float("nan"))) == 80
+    assert len(thickness_window(volume, period_frames=200.0)) == 80
+    assert list(thickness_window(volume, period_frames=25.4, frames=[3, 5, 99])) == [3, 5]
+    with pytest.raises(ValueError, match="low_fraction"):
+        estimate_thickness(volume, camera=camera, low_fraction=0.0)
+
+
+def test_a_stooping_walkers_hanging_arm_is_not_its_thickness():
+    # Leaning 15 degrees, the synthetic walker's arms hang in front of the trunk in the band.
+    walker = SyntheticWalker(lean_deg=15.0, arm_forward_left_deg=45.0, arm_forward_right_deg=45.0)
+    sub, keys, period, frames = _side_keys(walker.volume("side"), walker.direction, with_frames=True)
+    thickness = estimate_thickness(sub, camera=walker.side_camera, period_frames=period, width_to_thickness=None)
+    assert thickness.value == pytest.approx(walker.thickness_m, rel=0.03)
+    ssp = keys["arms"].ssp
+    at_ssp = band_mean_row_count(frames[ssp], band_top=THICKNESS_BAND[0], band_bottom=THICKNESS_BAND[1])
+    published_m = np.mean(at_ssp * sub.height_px[ssp] / 128) * walker.side_camera.metres_per_px
+    assert published_m > 1.1 * walker.thickness_m
+    upright = SyntheticWalker()
+    sub, _keys, period = _side_keys(upright.volume("side"), upright.direction)
+    assert estimate_thickness(sub, camera=upright.side_camera, period_frames=period,
+                              width_to_thickness=None).value == pytest.approx(thickness.value, rel=0.03)
+
+
 def test_no_usable_frame_gives_none():
     walker = SyntheticWalker(n_frames=10, start_x_m=0.0)
     volume = walker.volume("side")
     assert estimate_height(volume, ssp_frames=[], camera=walker.side_camera).value is None
-    assert estimate_thickness(volume, ssp_frames=[99], camera=walker.side_camera).value is None
+    assert estimate_thickness(volume, frames=[99], camera=walker.side_camera).value is None
     assert estimate_width(volume, ssp_frames=[1, 2], height_m=None).value is None
 
 
