@@ -22,7 +22,8 @@ from .errors import NoPersonError
 from .keyframes import (ARM_BAND, LEG_BAND, KeyPhaseFrames, head_bob, key_phase_frames,
                         second_moment_about_vertical)
 from .period import GaitPeriod, estimate_gait_period, period_from_steps
-from .static_features import estimate_height, estimate_thickness, estimate_width, walking_line_floor
+from .static_features import (estimate_height, estimate_thickness, estimate_width, front_sole_rows,
+                              walking_line_floor)
 from .volume import SilhouetteVolume
 
 __all__ = ["SideAnalysis", "FrontAnalysis", "analyse_side", "analyse_front"]
@@ -297,7 +298,9 @@ def analyse_side(volume: SilhouetteVolume, camera: ViewCamera) -> SideAnalysis:
         warnings.append("side view: no usable frame shows the trunk's band; thickness not measured.")
 
     result.foot_moment_front, result.foot_moment_back = foot_moments(frames)
-    legs = near_leg(frames, leg_ssp=result.leg_keys.ssp, direction=direction)
+    soles = front_sole_rows(sub, canonical=frames, dsp_frames=result.leg_keys.dsp, period_frames=period.frames)
+    legs = near_leg(frames, leg_ssp=result.leg_keys.ssp, direction=direction, dsp_frames=result.leg_keys.dsp,
+                    front_sole_px=soles)
     result.near_leg = legs
     if legs.even_leg_is_near is None or not known_direction or len(result.leg_keys.ssp) < 2:
         if known_direction:
@@ -306,7 +309,7 @@ def analyse_side(volume: SilhouetteVolume, camera: ViewCamera) -> SideAnalysis:
         legs_for_sides = None
     else:
         legs_for_sides = legs
-        if legs.confidence < 0.02:
+        if legs.cue == "foot moments" and legs.confidence < 0.02:
             warnings.append(f"side view: the near leg is barely distinguishable (confidence "
                             f"{legs.confidence:.3f}); left/right assignment may be wrong.")
         asym = leg_phase_asymmetry(result.leg_keys, legs, dsp_time=reach)

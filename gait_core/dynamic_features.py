@@ -188,6 +188,11 @@ class NearLeg:
         Physical side of the leg in front, per interval.
     confidence : float
         ``|l_even - l_odd| / (l_even + l_odd)``.
+    cue : {"soles", "foot moments"}
+        What decided the near leg: the stance soles' image rows, or Eq. 9–12.
+    sole_gap_px : float or None
+        Mean sole row of the DSPs in even intervals minus that of the odd ones (image px,
+        positive: the even intervals' front leg stands lower, i.e. nearer); None if unknown.
     """
 
     boundaries: np.ndarray
@@ -197,6 +202,8 @@ class NearLeg:
     near_side: str
     front_side: list
     confidence: float
+    cue: str = "foot moments"
+    sole_gap_px: float | None = None
 
     def front_leg_at(self, frame: float) -> str | None:
         """Side ("left"/"right") of the leg in front at a frame (None if undecided)."""
@@ -205,8 +212,18 @@ class NearLeg:
         return self.front_side[j]
 
 
-def near_leg(frames, *, leg_ssp, direction: str, foot_line: float = FOOT_LINE) -> NearLeg:
+def near_leg(frames, *, leg_ssp, direction: str, foot_line: float = FOOT_LINE, dsp_frames=None,
+             front_sole_px=None, min_sole_gap_px: float = 1.0) -> NearLeg:
     """Decide the near leg from the feet's lowness in alternating intervals (Eq. 9–12).
+
+    Eq. 9–12 weigh the silhouette below the foot line in the front and back halves.  A foot
+    lifted at toe-off also changes those moments, and a walk whose one foot drags (xia_old
+    in the studio benchmark: 0 of 5 DSPs right, confidence 0.11) can outweigh the few GSV rows
+    perspective gives.  So when the stance soles are known (``front_sole_px``, from
+    :func:`gait_core.static_features.front_sole_rows`) they decide: the near foot stands
+    lower in the image, by about ``f * camera_height * (1/Z_near - 1/Z_far)`` (9 px at
+    3.5 m, 560 px).  Eq. 9–12 decide when the two groups of soles differ by less than
+    ``min_sole_gap_px`` (a camera at floor height) or are missing.
 
     Parameters
     ----------
@@ -217,6 +234,11 @@ def near_leg(frames, *, leg_ssp, direction: str, foot_line: float = FOOT_LINE) -
     direction : {"left", "right"}
         Direction of travel in the original side image (gives the near side).
     foot_line : float, optional
+    dsp_frames : (M,) int, optional
+        Leg DSP frames, with ``front_sole_px``.
+    front_sole_px : (M,) float, optional
+        Image row (y down) of the sole of the leg in front just after each DSP.
+    min_sole_gap_px : float, optional
 
     Returns
     -------
@@ -239,18 +261,32 @@ def near_leg(frames, *, leg_ssp, direction: str, foot_line: float = FOOT_LINE) -
             l_odd += s_front[span].sum()
     near_side = "left" if direction == "left" else "right"
     far_side = "right" if near_side == "left" else "left"
-    if l_even == l_odd:
-        even_near = None
+    even_near = None if l_even == l_odd else bool(l_even > l_odd)
+    cue, gap = "foot moments", None
+    if dsp_frames is not None and front_sole_px is not None:
+        dsp = np.asarray(dsp_frames, dtype=float)
+        soles = np.asarray(front_sole_px, dtype=float)
+        if dsp.shape != soles.shape:
+            raise ValueError(f"dsp_frames and front_sole_px must have the same length, got {dsp.shape} "
+                             f"and {soles.shape}")
+        parity = (np.searchsorted(boundaries, dsp, side="right") - 1) % 2
+        known = np.isfinite(soles)
+        even_rows, odd_rows = soles[known & (parity == 0)], soles[known & (parity == 1)]
+        if len(even_rows) and len(odd_rows):
+            gap = float(even_rows.mean() - odd_rows.mean())
+            if abs(gap) >= min_sole_gap_px:
+                even_near, cue = bool(gap > 0), "soles"
+    if even_near is None:
         sides = [None] * (len(boundaries) - 1)
     else:
-        even_near = bool(l_even > l_odd)
         even_side = near_side if even_near else far_side
         odd_side = far_side if even_near else near_side
         sides = [even_side if j % 2 == 0 else odd_side for j in range(len(boundaries) - 1)]
     total = l_even + l_odd
     return NearLeg(boundaries=boundaries, l_even=float(l_even), l_odd=float(l_odd),
                    even_leg_is_near=even_near, near_side=near_side, front_side=sides,
-                   confidence=float(abs(l_even - l_odd) / total) if total > 0 else 0.0)
+                   confidence=float(abs(l_even - l_odd) / total) if total > 0 else 0.0,
+                   cue=cue, sole_gap_px=gap)
 
 
 def front_leg_moment(frames, *, band_top: float = REACH_BAND[0],

@@ -244,8 +244,10 @@ def _moment_plot(canvas, measurement, x0, y0, w, h):
             xb = int(round(x0 + min(b, count - 1) / x_range[1] * w))
             cv2.rectangle(canvas, (xa, y0 + h + 4), (xb, y0 + h + 12), _LEFT if leg == "left" else _RIGHT, -1)
         near = "left" if legs.near_side == "left" else "right"
-        _text(canvas, f"leg in front per interval (orange left, blue right); near leg: {near}, "
-                      f"L1/L2 confidence {legs.confidence:.2f}", (x0, y0 + h + 28), scale=0.4, colour=_GREY)
+        decided = (f"soles {legs.sole_gap_px:+.1f} px apart" if legs.cue == "soles" and legs.sole_gap_px is not None
+                   else f"L1/L2 confidence {legs.confidence:.2f}")
+        _text(canvas, f"leg in front per interval (orange left, blue right); near leg: {near}, {decided}",
+              (x0, y0 + h + 28), scale=0.4, colour=_GREY)
 
 
 def _value_rows(features):

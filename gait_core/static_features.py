@@ -109,7 +109,7 @@ __all__ = ["ABDOMEN_BAND", "THICKNESS_BAND", "TRUNK_WIDTH_TO_THICKNESS", "THICKN
            "WALKING_HEIGHT_RATIO", "trunk_run_length", "thickness_window",
            "STOOP_HEIGHT_LOSS_PER_DEG2", "FLOOR_AGREEMENT_M", "StaticMeasure", "band_mean_row_count",
            "estimate_height", "estimate_thickness", "estimate_width", "robust_mean", "floor_from_camera",
-           "floor_from_feet", "walking_line_floor", "standing_height_ratio"]
+           "floor_from_feet", "front_sole_rows", "walking_line_floor", "standing_height_ratio"]
 
 ABDOMEN_BAND = (0.33, 0.55)  # w_t, w_b as fractions of h_g from the top
 THICKNESS_BAND = (0.33, 0.45)  # side view: the band's rows free of forearms and thighs
@@ -245,15 +245,54 @@ def floor_from_camera(camera: ViewCamera, *, image_height_px: int | None = None)
     return image_height / 2.0 + camera.focal_px * float(camera.camera_height_m) / camera.distance_m
 
 
-def floor_from_feet(volume: SilhouetteVolume, *, canonical, dsp_frames, period_frames: float) -> float | None:
-    """Image row of the floor under the walking line, midway between the two stance feet.
+def front_sole_rows(volume: SilhouetteVolume, *, canonical, dsp_frames, period_frames: float) -> np.ndarray:
+    """Image row of the sole of the leg in front just after each DSP (its early stance).
 
     After each DSP the leg in front is the new stance leg: within the first
     ``0.15 * period_frames`` its foot lies flat on the floor and is the only foot in the
     front half of the (canonical) silhouette, so the lowest silhouette row there is its sole.
+    In a pinhole side view the near foot's sole lies lower in the image than the far one's
+    (by ``f * camera_height * (1/Z_near - 1/Z_far)``, about 9 px at 3.5 m and 560 px).
+
+    Parameters
+    ----------
+    volume : SilhouetteVolume
+        Side view (the frames ``canonical`` was made from: ``top_px``, ``height_px``).
+    canonical : (T, H, W) bool
+        The same GSV frames mirrored so that the walker walks left.
+    dsp_frames : (N,) int
+        Leg DSP frames, in time order.
+    period_frames : float
+
+    Returns
+    -------
+    (N,) float
+        Image rows (edge coordinates, y down); NaN where no frame was usable.
+    """
+    canonical = np.asarray(canonical, dtype=bool)
+    count, rows, width = canonical.shape
+    dsp_frames = np.asarray(dsp_frames, dtype=int)
+    if not np.isfinite(period_frames) or period_frames <= 0:
+        return np.full(len(dsp_frames), np.nan)
+    front = canonical[:, :, : width // 2].any(axis=2)                 # (T, rows)
+    lowest = np.where(front.any(axis=1), rows - 1 - np.argmax(front[:, ::-1], axis=1), -1)
+    # Bottom edge of that GSV row in the image.
+    sole = volume.top_px + (lowest + 1) * volume.height_px / rows
+    span = max(1, int(round(_EARLY_STANCE_CYCLES * period_frames)))
+    soles = []
+    for n in dsp_frames:
+        window = np.arange(n, min(n + span + 1, count))
+        window = window[(window >= 0) & volume.usable[window] & (lowest[window] >= 0)]
+        soles.append(float(np.max(sole[window])) if len(window) else np.nan)
+    return np.array(soles, dtype=float)
+
+
+def floor_from_feet(volume: SilhouetteVolume, *, canonical, dsp_frames, period_frames: float) -> float | None:
+    """Image row of the floor under the walking line, midway between the two stance feet.
+
     Stance alternates between the near foot (lower in the image) and the far one; the
-    walking line's floor is midway between the mean sole rows of the even- and of the
-    odd-numbered DSPs.
+    walking line's floor is midway between the mean sole rows (:func:`front_sole_rows`) of
+    the even- and of the odd-numbered DSPs.
 
     Parameters
     ----------
@@ -270,21 +309,7 @@ def floor_from_feet(volume: SilhouetteVolume, *, canonical, dsp_frames, period_f
     float or None
         Image row (edge coordinates); None with fewer than two usable DSPs.
     """
-    canonical = np.asarray(canonical, dtype=bool)
-    count, rows, width = canonical.shape
-    if not np.isfinite(period_frames) or period_frames <= 0:
-        return None
-    front = canonical[:, :, : width // 2].any(axis=2)                 # (T, rows)
-    lowest = np.where(front.any(axis=1), rows - 1 - np.argmax(front[:, ::-1], axis=1), -1)
-    # Bottom edge of that GSV row in the image.
-    sole = volume.top_px + (lowest + 1) * volume.height_px / rows
-    span = max(1, int(round(_EARLY_STANCE_CYCLES * period_frames)))
-    soles = []
-    for n in np.asarray(dsp_frames, dtype=int):
-        window = np.arange(n, min(n + span + 1, count))
-        window = window[(window >= 0) & volume.usable[window] & (lowest[window] >= 0)]
-        soles.append(float(np.max(sole[window])) if len(window) else np.nan)
-    soles = np.array(soles)
+    soles = front_sole_rows(volume, canonical=canonical, dsp_frames=dsp_frames, period_frames=period_frames)
     even, odd = soles[0::2], soles[1::2]
     even, odd = even[np.isfinite(even)], odd[np.isfinite(odd)]
     if len(even) == 0 or len(odd) == 0:

@@ -266,3 +266,25 @@ def test_stoop_from_the_arms_passing_frames_follows_the_lean(direction):
         assert result.slope_deg == pytest.approx(lean, abs=2.0)
         slopes.append(result.slope_deg)
     assert slopes[0] < slopes[1] < slopes[2]
+
+
+def test_stance_soles_decide_the_near_leg_when_they_differ():
+    walker = SyntheticWalker(period_s=1.1, side_camera=SMALL, front_camera=SMALL_FRONT)
+    frames, keys, _ = _side(walker)
+    ssp, dsp = keys["legs"].ssp, np.asarray(keys["legs"].dsp)
+    by_moments = near_leg(frames, leg_ssp=ssp, direction=walker.direction)
+    assert by_moments.cue == "foot moments" and by_moments.even_leg_is_near is not None
+    # Soles that put the *other* parity's front foot lower (nearer) overrule Eq. 9-12 ...
+    parity = (np.searchsorted(by_moments.boundaries, dsp, side="right") - 1) % 2
+    lower_when_odd = np.where(parity == 1, 400.0, 392.0) if by_moments.even_leg_is_near \
+        else np.where(parity == 0, 400.0, 392.0)
+    by_soles = near_leg(frames, leg_ssp=ssp, direction=walker.direction, dsp_frames=dsp,
+                        front_sole_px=lower_when_odd)
+    assert by_soles.cue == "soles" and by_soles.sole_gap_px == pytest.approx(8.0 if not by_moments.even_leg_is_near
+                                                                             else -8.0)
+    assert by_soles.even_leg_is_near is (not by_moments.even_leg_is_near)
+    assert by_soles.front_leg_at(dsp[0]) != by_moments.front_leg_at(dsp[0])
+    # ... but soles level within a pixel (a camera at floor height) leave it to Eq. 9-12.
+    level = near_leg(frames, leg_ssp=ssp, direction=walker.direction, dsp_frames=dsp,
+                     front_sole_px=400.0 + 0.2 * (parity == 1))
+    assert level.cue == "foot moments" and level.even_leg_is_near is by_moments.even_leg_is_near
