@@ -37,6 +37,7 @@ a limp was 0.6-0.75 frame short.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -106,36 +107,77 @@ def normalized_autocorrelation(frames, *, max_lag: int, blur_sigma_px: float = 0
         of the mean-removed frames ``t`` and ``t + lag``; ``C[0] = 1`` (without ``mirror``).
         0 where undefined.
     """
-    data = _prepare(frames, blur_sigma_px)
-    count = len(data)
-    later = data[:, :, ::-1] if mirror else data
-    data = data.reshape(count, -1)
-    later = later.reshape(count, -1)
-    max_lag = int(min(max_lag, count - 2))
-    energy = (data * data).sum(axis=1)
-    gram = data @ later.T                    # (T, T): frame t against (mirrored) frame t'
-    out = np.zeros(max_lag + 1)
-    for lag in range(max_lag + 1):
-        cross = np.trace(gram, offset=lag)
-        norm = np.sqrt(energy[: count - lag].sum() * energy[lag:].sum())
-        out[lag] = cross / norm if norm > 0 else 0.0
-    return out
+    plain, mirrored = _frame_grams(_prepare(frames, blur_sigma_px))
+    return _lag_curve(mirrored if mirror else plain, np.diag(plain).copy(), max_lag)
 
 
 def _prepare(frames, blur_sigma_px: float) -> np.ndarray:
     """(T, H, W) float64 frames, smoothed, with the temporal mean image removed."""
     data = np.asarray(frames, dtype=np.float32)
     if blur_sigma_px > 0:
-        data = np.array([cv2.GaussianBlur(frame, (0, 0), blur_sigma_px) for frame in data])
+        smooth = np.empty_like(data)
+        for frame, out in zip(data, smooth):   # into one buffer: no list of frames to stack
+            cv2.GaussianBlur(frame, (0, 0), blur_sigma_px, dst=out)
+        data = smooth
     data = data.astype(np.float64)
     # Removing the temporal mean image leaves the moving parts: the static trunk would
     # otherwise push every lag's correlation close to 1.
-    return data - data.mean(axis=0, keepdims=True)
+    data -= data.mean(axis=0, keepdims=True)
+    return data
 
 
-def _whole_cycle_refinement(frames, period_frames: float, lag: int) -> float | None:
-    """Period refined with the correlation over a fixed span of whole cycles (None: too short)."""
-    count = len(frames)
+def _frame_grams(data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inner products of all pairs of frames, ``(T, T)``: plain, ``<x_t, x_t'>``, and with the
+    later frame mirrored left-right, ``<x_t, mirror(x_t')>``.
+
+    With ``s`` and ``d`` the sums and differences of each pair of mirrored columns,
+    ``<x, x'> = (<s, s'> + <d, d'>) / 2`` and ``<x, mirror(x')> = (<s, s'> - <d, d'>) / 2``: two
+    symmetric products (BLAS ``syrk``) of half-width frames cost a quarter of the two plain
+    products ``X X^T`` and ``X mirror(X)^T``.
+    """
+    count, _, width = data.shape
+    half = width // 2
+    # Column j beside its mirror image, column W - 1 - j.
+    left, right = data[:, :, :half], data[:, :, width - 1:width - 1 - half:-1]
+    sums = (left + right).reshape(count, -1)
+    differences = (left - right).reshape(count, -1)
+    if width % 2:
+        # The middle column is its own mirror image: it adds to both products alike.
+        middle = math.sqrt(2.0) * data[:, :, half]
+        sums = np.concatenate([sums, middle.reshape(count, -1)], axis=1)
+    even, odd = sums @ sums.T, differences @ differences.T
+    return 0.5 * (even + odd), 0.5 * (even - odd)
+
+
+def _lag_curve(gram: np.ndarray, energy: np.ndarray, max_lag: int) -> np.ndarray:
+    """``C[lag]`` for lags ``0 .. min(max_lag, T - 2)`` from a frame Gram matrix: the sum of
+    its ``lag``-th diagonal over the energies of the overlapping frames."""
+    count = len(gram)
+    max_lag = int(min(max_lag, count - 2))
+    out = np.zeros(max(max_lag + 1, 0))
+    if max_lag < 0:
+        return out
+    lags = np.arange(max_lag + 1)
+    # Diagonal sums in one pass: in a copy padded with max_lag + 1 zero columns, the
+    # strided view (t, lag) -> (t, t + lag) holds diagonal `lag` (zeros past its end).
+    padded = np.zeros((count, count + max_lag + 1))
+    padded[:, :count] = gram
+    diagonals = np.lib.stride_tricks.as_strided(
+        padded, shape=(count, max_lag + 1), strides=(padded.strides[0] + padded.strides[1], padded.strides[1]),
+        writeable=False)
+    cross = diagonals.sum(axis=0)
+    cumulative = np.concatenate([[0.0], np.cumsum(energy)])
+    norm = np.sqrt(cumulative[count - lags] * (cumulative[-1] - cumulative[lags]))
+    positive = norm > 0
+    out[positive] = cross[positive] / norm[positive]
+    return out
+
+
+def _whole_cycle_refinement(gram: np.ndarray, period_frames: float, lag: int) -> float | None:
+    """Period refined with the correlation over a fixed span of whole cycles (None: too short).
+
+    ``gram`` is :func:`_frame_grams`' plain product of the prepared frames."""
+    count = len(gram)
     width = max(2, int(round(0.05 * lag)))
     available = count - (lag + width)
     cycles = int(available // period_frames)
@@ -143,14 +185,14 @@ def _whole_cycle_refinement(frames, period_frames: float, lag: int) -> float | N
         return None
     span = int(round(cycles * period_frames))
     start = (available - span) // 2
-    data = _prepare(frames, BLUR_SIGMA_PX).reshape(count, -1)
-    first = data[start:start + span]
-    first_energy = (first * first).sum()
+    energy = np.diag(gram)
+    first_energy = energy[start:start + span].sum()
     curve = {}
     for tau in range(lag - width, lag + width + 1):
-        second = data[start + tau:start + tau + span]
-        norm = np.sqrt(first_energy * (second * second).sum())
-        curve[tau] = (first * second).sum() / norm if norm > 0 else 0.0
+        # Frames start .. start + span - 1 against the same span tau frames later.
+        cross = np.diagonal(gram, offset=tau)[start:start + span].sum()
+        norm = np.sqrt(first_energy * energy[start + tau:start + tau + span].sum())
+        curve[tau] = cross / norm if norm > 0 else 0.0
     best = max(range(lag - width + 1, lag + width), key=lambda tau: curve[tau])
     values = np.array([curve[best - 1], curve[best], curve[best + 1]])
     refined, _ = _parabolic_peak(values, 1)
@@ -223,8 +265,11 @@ def estimate_gait_period(frames, *, fps: float, min_period_s: float = 0.6, max_p
         raise _too_short(count, MIN_CYCLES * min_lag, fps, source, "even for the quickest gait")
     # Lags up to the longest plausible period that still overlap by half a cycle or more.
     longest = int(np.ceil(min(max_lag + 2, count - 0.5 * min_lag)))
-    curve = normalized_autocorrelation(frames, max_lag=longest, blur_sigma_px=BLUR_SIGMA_PX)
-    mirrored = normalized_autocorrelation(frames, max_lag=longest, blur_sigma_px=BLUR_SIGMA_PX, mirror=True)
+    # One smoothing and one pair of products serve both curves and the refinement.
+    gram, mirrored_gram = _frame_grams(_prepare(frames, BLUR_SIGMA_PX))
+    energy = np.diag(gram).copy()
+    curve = _lag_curve(gram, energy, longest)
+    mirrored = _lag_curve(mirrored_gram, energy, longest)
     half_cycle = np.maximum(curve, mirrored)
     lags = np.arange(len(curve))
 
@@ -249,7 +294,7 @@ def estimate_gait_period(frames, *, fps: float, min_period_s: float = 0.6, max_p
     if len(cycle_peaks):
         cycle_lag = int(cycle_peaks[np.argmax(curve[cycle_peaks])])
         period_frames, peak_value = _parabolic_peak(curve, cycle_lag)
-        refined = _whole_cycle_refinement(frames, period_frames, cycle_lag)
+        refined = _whole_cycle_refinement(gram, period_frames, cycle_lag)
         if refined is not None and abs(refined - period_frames) < 1.5:
             period_frames, whole_cycles = refined, True
     else:

@@ -409,11 +409,11 @@ class Silhouette:
 # --------------------------------------------------------------------------- outline snapping
 
 # Columns, relative to the left pixel c of an edge between c and c + 1, of the background
-# reference, the two edge pixels and the walker reference of a left edge (walker on the
-# right); a right edge uses the same four, mirrored.
-_SNAP_COLUMNS = np.array([-2, 0, 1, 3])
-# The left pixel of an edge and the two reference columns whose mask values are checked.
-_REFERENCE_OFFSETS = np.array([[0], [-2], [3]])
+# reference, the outer (background) edge pixel, the inner (walker) edge pixel and the walker
+# reference: of a left edge (walker on the right), and of a right edge (its mirror image).
+_SNAP_COLUMNS_LEFT = np.array([-2, 0, 1, 3])[:, None]
+_SNAP_COLUMNS_RIGHT = 1 - _SNAP_COLUMNS_LEFT
+_ONES_3 = np.ones(3, np.float32)
 
 
 def _snap_mask(mask: np.ndarray, pixels: np.ndarray, *, channels: int, base: int, row_stride: int,
@@ -423,54 +423,50 @@ def _snap_mask(mask: np.ndarray, pixels: np.ndarray, *, channels: int, base: int
     height, width = mask.shape
     if width < 6:
         return mask
-    # Edges between columns c and c + 1 whose references (c - 2 and c + 3) lie in the mask:
-    # 2 <= c <= width - 4.  As 0/1 values viewed as bool, numpy finds them several times
-    # faster than OpenCV's findNonZero (and than numpy on uint8).
-    diff = cv2.absdiff(mask[:, 3:width - 2], mask[:, 2:width - 3])
-    cv2.threshold(diff, 0, 1, cv2.THRESH_BINARY, dst=diff)
-    found = np.flatnonzero(diff.view(bool))
+    # Edges between columns c and c + 1 whose references (c - 2 and c + 3) lie in the mask,
+    # 2 <= c <= width - 4, with the background reference on the background and the walker
+    # reference on the walker: mask[c - 2] == mask[c] != mask[c + 1] == mask[c + 3].  Found
+    # with whole-image OpenCV operations (a few microseconds each), so that numpy only
+    # handles the edges themselves.
+    centre = mask[:, 2:width - 3]
+    edges = cv2.absdiff(mask[:, 3:width - 2], centre)                  # c + 1 differs from c
+    cv2.bitwise_and(edges, cv2.absdiff(mask[:, 5:], centre), dst=edges)   # so does c + 3
+    cv2.subtract(edges, cv2.absdiff(mask[:, :width - 5], centre), dst=edges)   # c - 2 does not
+    # As 0/1 values viewed as bool, numpy finds them several times faster than OpenCV's
+    # findNonZero (and than numpy on uint8).
+    cv2.threshold(edges, 0, 1, cv2.THRESH_BINARY, dst=edges)
+    found = np.flatnonzero(edges.view(bool))
     if found.size == 0:
         return mask
     rows = found // (width - 5)
-    at = found + 5 * rows + 2            # flat index of column c in the mask
+    at = found + (5 * rows + 2)          # flat index of column c in the mask
     # 1-D takes on flat indices are much cheaper than 2-D fancy indexing in numpy.
     flat_mask = mask.reshape(-1)
-    around = flat_mask.take(at + _REFERENCE_OFFSETS)      # (3, n): columns c, c - 2, c + 3
-    # The background reference must be background and the walker reference walker: for
-    # a left edge (background at c) mask[c - 2] == mask[c] and mask[c + 3] != mask[c], and
-    # the same two conditions for a right edge (walker at c).
-    keep = np.flatnonzero((around[1] == around[0]) & (around[2] != around[0]))
-    if keep.size == 0:
-        return mask
-    at = at.take(keep)
-    left_edge = around[0].take(keep) == 0                 # walker on the right of the edge
-    n = keep.size
+    right_edge = flat_mask.take(at) != 0   # the walker at c: on the left of the edge
+    n = at.size
     if base == 0 and row_stride == width and step == 1:
         pixel = at
     else:
-        rows = rows.take(keep)
         pixel = base + rows * row_stride + step * (at - rows * width)
-    # Colours of columns c - 2, c, c + 1, c + 3, channel-planar ((C, 4, n): numpy is fast
-    # on long rows, slow on short ones), in linear light.
-    offsets = (np.arange(channels)[:, None] + (step * channels) * _SNAP_COLUMNS).reshape(-1, 1)
+    # Colours of the background reference, the outer and inner edge pixels and the walker
+    # reference, ``(4, n, C)``, in linear light: one take of whole pixels (a quarter of the
+    # indices of a take per channel).
+    index = np.where(right_edge, step * _SNAP_COLUMNS_RIGHT, step * _SNAP_COLUMNS_LEFT)
+    index += pixel
     lut = _SRGB_TO_LINEAR_ROW if linear_light else _IDENTITY_UNIT_ROW
-    values = cv2.LUT(pixels.take(channels * pixel + offsets), lut).reshape(channels, 4, n)
-    v_out, v_c, v_c1, v_in = values[:, 0], values[:, 1], values[:, 2], values[:, 3]
-    # Left edge: background reference c - 2, walker reference c + 3, outer pixel c, inner
-    # c + 1, contrast v_in - v_out; right edge: the mirror image, whose contrast is the
-    # negative (a dot product with it is the exact negative of one with the contrast).
-    # Each pixel is unmixed between its references and set by whether its coverage
-    # reaches one half.
-    contrast = v_in - v_out
-    contrast2 = (contrast * contrast).sum(axis=0)
-    half = 0.5 * contrast2
-    strong = contrast2 >= _MIN_EDGE_CONTRAST ** 2
-    grow = strong & np.where(left_edge, ((v_c - v_out) * contrast).sum(axis=0) >= half,
-                             ((v_c1 - v_in) * contrast).sum(axis=0) <= -half)
-    shrink = strong & np.where(left_edge, ((v_c1 - v_out) * contrast).sum(axis=0) < half,
-                               ((v_c - v_in) * contrast).sum(axis=0) > -half)
-    flat_mask[(at + ~left_edge)[grow]] = 255     # the outer pixel: c, or c + 1
-    flat_mask[(at + left_edge)[shrink]] = 0      # the inner pixel: c + 1, or c
+    values = cv2.LUT(pixels.reshape(-1, channels).take(index, axis=0), lut).reshape(4, n, channels)
+    # Each edge pixel is unmixed between the references and set by whether its coverage
+    # (its projection on the contrast, walker minus background) reaches one half: the
+    # outer pixel may turn walker, the inner one background.
+    relative = values[1:] - values[:1]                  # outer, inner, walker − background
+    relative *= relative[2].copy()                      # times the contrast (walker − background)
+    # Their dot products with the contrast; for colour as a matrix product (numpy's sums
+    # along a short last axis are slow).
+    dots = relative @ _ONES_3 if channels == 3 else relative.sum(axis=-1)
+    strong = dots[2] >= _MIN_EDGE_CONTRAST ** 2
+    covered = dots[:2] >= 0.5 * dots[2]
+    flat_mask[(at + right_edge)[strong & covered[0]]] = 255    # the outer pixel: c, or c + 1
+    flat_mask[(at + ~right_edge)[strong & ~covered[1]]] = 0    # the inner pixel: c + 1, or c
     return mask
 
 
@@ -585,7 +581,19 @@ _GAP_KERNEL = np.ones((3, 1), np.uint8)
 
 def _segment_starts(groups: np.ndarray) -> np.ndarray:
     """Start indices of the runs of equal values in a sorted int array (non-empty)."""
-    return np.flatnonzero(np.r_[True, groups[1:] != groups[:-1]])
+    # (np.r_ would be simpler, but costs tens of microseconds a call.)
+    change = np.empty(len(groups), bool)
+    change[0] = True
+    np.not_equal(groups[1:], groups[:-1], out=change[1:])
+    return np.flatnonzero(change)
+
+
+def _run_ends(starts: np.ndarray, total: int) -> np.ndarray:
+    """End indices (exclusive) of the runs that begin at ``starts``, of ``total`` items."""
+    ends = np.empty_like(starts)
+    ends[:-1] = starts[1:]
+    ends[-1] = total
+    return ends
 
 
 def _unmix_edge_columns(pixels: np.ndarray, *, channels: int, base, row_stride, rows, cols, bottom,
@@ -646,12 +654,12 @@ def _profile_extremes(x: np.ndarray, edge: np.ndarray, sign: np.ndarray, groups:
     bottom edge; ``x`` ascends within a group."""
     values = sign * edge
     starts = _segment_starts(groups)
-    counts = np.diff(np.r_[starts, len(groups)])
+    counts = _run_ends(starts, len(groups)) - starts
     lowest = np.minimum.reduceat(values, starts)
     near = values <= np.repeat(lowest, counts) + _EDGE_COLUMNS_PX
     x, values, groups = x[near], values[near], groups[near]
     starts = _segment_starts(groups)
-    ends = np.r_[starts[1:], len(groups)]
+    ends = _run_ends(starts, len(groups))
     n = (ends - starts).astype(float)
     group_sign = sign[near][starts]
     mean_value = np.add.reduceat(values, starts) / n
@@ -738,7 +746,7 @@ def _edge_rows_from_bands(bands: np.ndarray, *, reach: int, step: int, widths: n
     key = np.where(bottom, -rows, rows)
     starts = _segment_starts(groups)
     extreme = np.minimum.reduceat(key, starts)
-    near = key <= np.repeat(extreme, np.diff(np.r_[starts, len(groups)])) + 2
+    near = key <= np.repeat(extreme, _run_ends(starts, len(groups)) - starts) + 2
     present = groups[starts]
     head = (present & 1) == 0
     top_rows[present[head] >> 1] = extreme[head]
@@ -755,7 +763,7 @@ def _unmix_edges(image, first_rows, top_cols, last_rows, bottom_cols, *, linear_
     """
     rows = np.concatenate([first_rows, last_rows]).astype(np.intp)
     cols = np.concatenate([top_cols, bottom_cols]).astype(np.intp)
-    bottom = np.r_[np.zeros(len(first_rows), bool), np.ones(len(last_rows), bool)]
+    bottom = np.concatenate([np.zeros(len(first_rows), bool), np.ones(len(last_rows), bool)])
     zeros = np.zeros(len(rows), np.intp)
     top, bottom_edge = _unmix_edge_columns(
         np.ascontiguousarray(image).reshape(-1), channels=1 if image.ndim == 2 else image.shape[2],

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 
+import cv2
 import numpy as np
 import pytest
 
@@ -143,3 +144,23 @@ def test_autocorrelation_of_a_periodic_sequence():
     mirrored = normalized_autocorrelation(frames, max_lag=30, mirror=True)
     assert mirrored[6] == pytest.approx(1.0) and mirrored[18] == pytest.approx(1.0)
     assert mirrored[0] < 0.5
+
+
+@pytest.mark.parametrize("width", [30, 31])
+def test_autocorrelation_is_the_correlation_of_the_smoothed_mean_removed_frames(width):
+    # The definition, computed frame pair by frame pair, against the fast product (whose
+    # mirrored half of an odd width has a middle column of its own).
+    rng = np.random.default_rng(7)
+    frames = rng.random((24, 18, width)) > 0.6
+    frames[:, :, : width // 3] |= (np.arange(24) % 5 == 0)[:, None, None]   # some structure
+    data = np.array([cv2.GaussianBlur(f.astype(np.float32), (0, 0), 1.0) for f in frames]).astype(float)
+    data -= data.mean(axis=0)
+    count, max_lag = len(frames), 15
+    for mirror in (False, True):
+        later = data[:, :, ::-1] if mirror else data
+        expected = [np.sum(data[:count - lag] * later[lag:])
+                    / np.sqrt(np.sum(data[:count - lag] ** 2) * np.sum(data[lag:] ** 2))
+                    for lag in range(max_lag + 1)]
+        curve = normalized_autocorrelation(frames, max_lag=max_lag, blur_sigma_px=1.0, mirror=mirror)
+        assert curve == pytest.approx(expected, abs=1e-12)
+    assert len(normalized_autocorrelation(frames, max_lag=100)) == count - 1     # lags up to T - 2

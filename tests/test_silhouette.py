@@ -340,10 +340,12 @@ def test_rounded_head_top_is_the_vertex_not_an_average():
 
 # ----------------------------------------------------------------------------- outline snapping
 
-def _snap_by_hand(image, mask, *, origin=(0, 0), step=1):
+def _snap_by_hand(image, mask, *, origin=(0, 0), step=1, linear_light=True):
     """The snapping rule of snap_outline, edge by edge (float64, pure Python)."""
     from gait_core.silhouette import srgb_to_linear
-    linear = srgb_to_linear(image).astype(np.float64)
+    linear = (srgb_to_linear(image) if linear_light else image / 255.0).astype(np.float64)
+    if linear.ndim == 2:
+        linear = linear[..., None]     # grey: one channel
     y0, x0 = origin
     out = mask.copy()
     grows, shrinks = [], []
@@ -396,6 +398,25 @@ def test_snap_outline_sets_each_edge_pixel_by_its_coverage(step):
     snapped = snap_outline(frame, mask.copy(), origin=origin, step=step)
     changed = (expected != mask).sum()
     assert changed > 20, "the scene should exercise the rule"
+    assert np.array_equal(snapped, expected)
+
+
+@pytest.mark.parametrize("step", [1, 2])
+def test_snap_outline_on_grey_coverage_frames(step):
+    # Silhouette frames with soft (anti-aliased) edges: grey values are coverage, unmixed as
+    # they are (no sRGB decoding), on a mask thresholded too low so that edges move.
+    from gait_core.silhouette import snap_outline
+    shape = (120, 150)
+    layers = [(ellipse(60.4, 40.2, 20.3, 28.6), (255, 255, 255)),
+              (rect(30.3, 60.6, 95.7, 110.2), (255, 255, 255)),
+              (rect(110.5, 20.25, 118.8, 100.5), (255, 255, 255))]
+    grey = render(shape, layers, np.zeros(shape + (3,), np.uint8))[..., 1].copy()
+    origin = (2, 4)
+    crop = grey[origin[0]::step, origin[1]::step]
+    mask = np.where(crop > 20, 255, 0).astype(np.uint8)
+    expected = _snap_by_hand(grey, mask, origin=origin, step=step, linear_light=False)
+    snapped = snap_outline(grey, mask.copy(), origin=origin, step=step, linear_light=False)
+    assert (expected != mask).sum() > 10, "the scene should exercise the rule"
     assert np.array_equal(snapped, expected)
 
 
