@@ -36,7 +36,7 @@ SUBJECTS = ("default", "mix_a", "arms_left_big", "bandai_normal", "child_1.30", 
 QUICK_SUBJECTS = ("default",)
 ADDON_SOURCES = ("addon/pipeline.py", "addon/services/character.py", "addon/services/walk.py",
                  "addon/services/assets.py", "addon/services/blend.py", "blend_assets/gait_character.blend",
-                 "blend_assets/standard_models.json")
+                 "blend_assets/standard_models.json", "gait_core/blend.py")  # the solver decides the character
 RELATIVE_TARGET = 0.03
 HEIGHT_TARGET_M = 0.015
 FEATURES = (  # key, label, how compared

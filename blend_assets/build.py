@@ -630,6 +630,12 @@ def assemble_table(results: list[dict], *, inputs: dict, versions: dict, build_s
         table["measured"][kind][model] = features
         table["truth"][kind][model] = result["truth"]
         table["mesh"][kind][model] = result["mesh"]
+    # The arm models' swing-angle scales (data of the motion generator): with their measured
+    # areas they give the area-vs-angle response the asymmetry transfer inverts.
+    from blend_assets.gait_kinematics import MODELS as motion_generators
+
+    table["motion_arm_scale"] = {model: float(motion_generators[model].arm_scale)
+                                 for model in table["motion"] if model in motion_generators}
     return table
 
 

@@ -85,7 +85,7 @@ from .errors import FeaturesFileError
 __all__ = [
     "BlendResult", "AsymmetryControls",
     "solve_blend_rates", "body_blend_rates", "motion_blend_rates",
-    "motion_feature_values", "body_feature_values", "asymmetry_controls",
+    "motion_feature_values", "body_feature_values", "asymmetry_controls", "arm_swing_response", "arm_scale_for_area",
     "BODY_MODELS", "MOTION_MODELS", "BODY_FEATURES", "MOTION_FEATURES", "TYPICAL_SCALES",
     "QP_SOLVERS", "LP_BAND", "LP_RESIDUAL_SLACK",
 ]
@@ -198,9 +198,10 @@ class AsymmetryControls:
     ----------
     arm_swing_scale_left, arm_swing_scale_right : float
         Factor on each arm's swing angle about the shoulder (relative to its mean over the
-        cycle).  The swept area beyond the body line grows roughly in proportion to the
-        swing angle, so the factor is the person's swept area of that arm (front + back)
-        divided by the reference (the blended model's, or the person's two-arm mean).
+        cycle).  With an ``arm_swing_response`` (the standard arm models' swept area at
+        known angle scales) the factor is the angle scale that sweeps the person's area of
+        that arm divided by the one that sweeps the reference area; without it, the area
+        ratio itself (which over-shoots: the area grows faster than the angle).
     leg_phase_offset_cycles : float
         How much later than the symmetric half cycle the left heel strikes, as a fraction of
         the gait cycle (right heel strike at 0, left at ``0.5 + offset``).  Positive when the
@@ -742,7 +743,81 @@ def motion_blend_rates(models_json: Mapping, features, *, scales: Mapping[str, f
 
 
 # --------------------------------------------------------------------------- asymmetry
+def arm_scale_for_area(area: float, response) -> float:
+    """Angle scale whose swept area is ``area``, on a measured area-vs-scale response.
+
+    Parameters
+    ----------
+    area : float
+        Swept area of one arm (front + back), GSV pixels.
+    response : sequence of (scale, area) pairs
+        At least two points, e.g. the arm_swing_small / average / arm_swing_large models'
+        angle scales and their measured per-arm areas.
+
+    Returns
+    -------
+    float
+        Piecewise-linear interpolation, extended linearly beyond the end points (the caller
+        clamps the result).
+
+    Examples
+    --------
+    >>> arm_scale_for_area(300.0, [(0.4, 150.0), (1.0, 200.0), (1.6, 450.0)])
+    1.24
+    """
+    points = sorted((float(a), float(s)) for s, a in response)
+    areas = np.array([p[0] for p in points])
+    scales = np.array([p[1] for p in points])
+    if len(points) < 2 or np.any(np.diff(areas) <= 0) or np.any(np.diff(scales) <= 0):
+        raise FeaturesFileError("arm_swing_response must hold at least two (scale, area) points with "
+                                f"both increasing together, got {list(response)!r}.",
+                                source="arm_swing_response",
+                                hint="rebuild the standard models (python3 build.py assets)")
+    if area <= areas[0]:
+        i = 0
+    elif area >= areas[-1]:
+        i = len(areas) - 2
+    else:
+        i = int(np.searchsorted(areas, area)) - 1
+    slope = (scales[i + 1] - scales[i]) / (areas[i + 1] - areas[i])
+    return float(round(scales[i] + slope * (area - areas[i]), 12))
+
+
+def arm_swing_response(table) -> list[tuple[float, float]] | None:
+    """(angle scale, per-arm swept area) of the standard motions that differ only in arm swing.
+
+    Parameters
+    ----------
+    table : dict
+        The standard-models table; needs ``motion_arm_scale`` (written by the asset build).
+
+    Returns
+    -------
+    list of (float, float) or None
+        None when the table has no arm scales (an older table) or fewer than two usable
+        models, or the areas do not grow with the scale.
+    """
+    scales = table.get("motion_arm_scale") if isinstance(table, dict) else None
+    if not scales:
+        return None
+    points = []
+    for model in ("arm_swing_small", "average", "arm_swing_large"):
+        row = (table.get("motion") or {}).get(model)
+        if row is None or model not in scales:
+            continue
+        # One arm's area: the mean of the two arms (the models are symmetric).
+        values = [row.get(f"arm_swing_{way}_{side}") for way in ("front", "back") for side in ("left", "right")]
+        if any(v is None for v in values):
+            continue
+        points.append((float(scales[model]), 0.5 * float(sum(values))))
+    points.sort()
+    if len(points) < 2 or any(b[1] <= a[1] for a, b in zip(points, points[1:])):
+        return None
+    return points
+
+
 def asymmetry_controls(features, *, reference_arm_swing: float | None = None, enabled: bool = True,
+                       arm_swing_response=None,
                        arm_scale_range: tuple[float, float] = ARM_SCALE_RANGE,
                        leg_phase_offset_range_cycles: tuple[float, float] = LEG_PHASE_OFFSET_RANGE_CYCLES,
                        ) -> AsymmetryControls:
@@ -764,6 +839,12 @@ def asymmetry_controls(features, *, reference_arm_swing: float | None = None, en
         averaging 1).
     enabled : bool, optional
         False returns the identity controls (1, 1, 0).
+    arm_swing_response : sequence of (scale, area), optional
+        Swept area of one arm at known angle scales (:func:`arm_swing_response` of the
+        standard-models table).  The area grows much faster than the angle (the arm first
+        has to clear the trunk), so dividing areas over-shoots: the character's arm then
+        swept up to 1.5 times the person's in the closed-loop benchmark.  Default: the area
+        ratio.
     arm_scale_range : (float, float), optional
         Clamp of the arm scales.
     leg_phase_offset_range_cycles : (float, float), optional
@@ -812,7 +893,16 @@ def asymmetry_controls(features, *, reference_arm_swing: float | None = None, en
         if not reference > 0:
             notes.append("the reference arm swing is zero; both arms keep the blended swing.")
         else:
-            raw = {side: sides[side] / reference for side in sides}
+            if arm_swing_response is not None:
+                base = arm_scale_for_area(reference, arm_swing_response)
+                if base > 0:
+                    raw = {side: arm_scale_for_area(sides[side], arm_swing_response) / base for side in sides}
+                else:
+                    notes.append("the reference arm swing lies below the arm models' response; "
+                                 "using the area ratio.")
+                    raw = {side: sides[side] / reference for side in sides}
+            else:
+                raw = {side: sides[side] / reference for side in sides}
             clamped = {side: min(high, max(low, value)) for side, value in raw.items()}
             for side in sides:
                 if clamped[side] != raw[side]:

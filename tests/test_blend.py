@@ -12,8 +12,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import gait_core.blend as blend
-from gait_core.blend import (BODY_FEATURES, BODY_MODELS, MOTION_FEATURES, MOTION_MODELS, asymmetry_controls,
-                             body_blend_rates, motion_blend_rates, motion_feature_values, solve_blend_rates)
+from gait_core.blend import (BODY_FEATURES, BODY_MODELS, MOTION_FEATURES, MOTION_MODELS, arm_scale_for_area,
+                             arm_swing_response, asymmetry_controls, body_blend_rates, motion_blend_rates, motion_feature_values, solve_blend_rates)
 from gait_core.errors import FeaturesFileError, GaitInputError
 from gait_core.features import GaitFeatures
 
@@ -316,6 +316,13 @@ def test_bad_scale_is_an_error():
 
 
 # --------------------------------------------------------------------------- asymmetry
+def standard_models_table() -> dict:
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "blend_assets" / "standard_models.json"
+    return json.loads(path.read_text(encoding="utf-8"))
+
+
 def test_symmetric_walker_gets_identity_controls():
     controls = asymmetry_controls(person(arm_swing_front_left=120.0, arm_swing_front_right=120.0,
                                          arm_swing_back_left=80.0, arm_swing_back_right=80.0,
@@ -349,6 +356,36 @@ def test_asymmetry_is_clamped_and_can_be_switched_off():
     off = asymmetry_controls(limp, enabled=False)
     assert (off.arm_swing_scale_left, off.arm_swing_scale_right, off.leg_phase_offset_cycles,
             off.enabled) == (1.0, 1.0, 0.0, False)
+
+
+def test_arm_scales_follow_the_measured_area_response_of_the_bundled_models():
+    # The bundled table: area of one arm at the arm models' angle scales 0.4 / 1.0 / 1.6.
+    table = standard_models_table()
+    response = arm_swing_response(table)
+    assert [scale for scale, _ in response] == [0.4, 1.0, 1.6]
+    assert all(b[1] > a[1] for a, b in zip(response, response[1:]))
+    # Each model's own area maps back onto its own scale.
+    for scale, area in response:
+        assert arm_scale_for_area(area, response) == pytest.approx(scale)
+    # A person whose left arm sweeps what arm_swing_large sweeps and whose right arm sweeps
+    # the average model's, on an average blend: the left arm gets 1.6, the right 1.0 -- not
+    # the area ratio, which would over-shoot.
+    (_, small), (_, average), (_, large) = response
+    walker = person(arm_swing_front_left=0.7 * large, arm_swing_back_left=0.3 * large,
+                    arm_swing_front_right=0.7 * average, arm_swing_back_right=0.3 * average,
+                    leg_phase_asymmetry_frames=0.0, gait_period_frames=32.0)
+    controls = asymmetry_controls(walker, reference_arm_swing=average, arm_swing_response=response,
+                                  arm_scale_range=(0.2, 3.0))
+    assert controls.arm_swing_scale_left == pytest.approx(1.6)
+    assert controls.arm_swing_scale_right == pytest.approx(1.0)
+    by_area = asymmetry_controls(walker, reference_arm_swing=average, arm_scale_range=(0.2, 3.0))
+    assert by_area.arm_swing_scale_left == pytest.approx(large / average) and large / average > 1.6
+
+
+def test_arm_swing_response_needs_increasing_points():
+    with pytest.raises(FeaturesFileError, match="arm_swing_response"):
+        arm_scale_for_area(100.0, [(1.0, 200.0), (1.6, 150.0)])
+    assert arm_swing_response({"motion": {}}) is None
 
 
 def test_unmeasured_asymmetry_gives_identity_with_notes():

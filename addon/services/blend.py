@@ -63,7 +63,10 @@ def solve_features(features, *, table: dict | None = None) -> dict:
     # blend could not reach (see gait_core.blend.asymmetry_controls).
     reference = rec["arm_swing_front"] + rec["arm_swing_back"] \
         if "arm_swing_front" in rec and "arm_swing_back" in rec else None
-    controls = asymmetry(features, reference_arm_swing=reference, enabled=True)
+    response_of = core.backend_function("gait_core.blend", ("arm_swing_response",), feature=feature,
+                                        owner="the blend solver")
+    controls = asymmetry(features, reference_arm_swing=reference, enabled=True,
+                         arm_swing_response=response_of(table))
     return {"schema": "gait-blend-rates/1", "body": body.to_dict(), "motion": motion.to_dict(),
             "asymmetry": controls.to_dict()}
 
