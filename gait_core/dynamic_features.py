@@ -519,23 +519,21 @@ class ArmSwing:
         return self.half_cycles[int(np.argsort(totals)[(len(totals) - 1) // 2])]
 
 
-def _head_column(frame: np.ndarray, head_bottom: float) -> float | None:
-    """Mean column (pixel centres) of the silhouette above ``head_bottom`` (fraction of H)."""
-    rows = band_rows(frame.shape[0], 0.0, head_bottom)
-    _, xs = np.nonzero(frame[rows])
-    return float(xs.mean() + 0.5) if len(xs) else None
+def _head_columns(frames: np.ndarray, head_bottom: float) -> np.ndarray:
+    """Mean column (pixel centres) of each frame's silhouette above ``head_bottom`` (fraction of H).
 
-
-def _shift_columns(frame: np.ndarray, shift: int) -> np.ndarray:
-    """``frame`` moved ``shift`` columns to the right (vacated columns empty)."""
-    if shift == 0:
-        return frame
-    out = np.zeros_like(frame)
-    if shift > 0:
-        out[:, shift:] = frame[:, :-shift]
-    else:
-        out[:, :shift] = frame[:, -shift:]
-    return out
+    Returns ``(T,)`` float; frames with nothing there get the median of the others.
+    """
+    rows = band_rows(frames.shape[1], 0.0, head_bottom)
+    per_column = frames[:, rows].sum(axis=1, dtype=np.int64)          # (T, W)
+    counts = per_column.sum(axis=1)
+    centres = np.arange(frames.shape[2]) + 0.5
+    known = counts > 0
+    head = np.zeros(len(frames))
+    head[known] = (per_column[known] @ centres) / counts[known]
+    if known.any():
+        head[~known] = np.median(head[known])
+    return head
 
 
 def _band_edges(frames: np.ndarray, band: slice) -> tuple[np.ndarray, np.ndarray]:
@@ -643,12 +641,7 @@ def arm_swing(frames, *, arm_keys: KeyPhaseFrames, legs: NearLeg | None, period_
     n_frames, height, width = frames.shape
     band = band_rows(height, band_top, band_bottom)
     front_edge, back_edge = _band_edges(frames, band)
-    head = np.zeros(n_frames)
-    if align_on_head:
-        columns = [_head_column(frame, band_top) for frame in frames]
-        known = [c for c in columns if c is not None]
-        fallback = float(np.median(known)) if known else 0.0
-        head = np.array([fallback if c is None else c for c in columns])
+    head = _head_columns(frames, band_top) if align_on_head else np.zeros(n_frames)
     # Edges relative to the head: the arms move, the head stays over the trunk.
     front_rel = front_edge - head[:, None]
     back_rel = back_edge - head[:, None]
@@ -798,9 +791,7 @@ def stoop(frames, *, ssp_frames, k: int = CURVATURE_K, band_top: float = ARM_BAN
     band = band_rows(frames.shape[1], band_top, band_bottom)
     if line_window_frames > 0:
         front_edge, back_edge = _band_edges(frames, band)
-        columns = [_head_column(frame, band_top) for frame in frames]
-        known = [c for c in columns if c is not None]
-        head = np.array([(float(np.median(known)) if known else 0.0) if c is None else c for c in columns])
+        head = _head_columns(frames, band_top)
     slopes, curvatures, used = [], [], []
     first = None
     for n in np.asarray(ssp_frames, dtype=int):
