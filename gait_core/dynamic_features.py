@@ -8,8 +8,9 @@ is at small ``x`` and the back at large ``x``.
 
 Side assignment (which physical side is near the camera): when a person walks to the left of
 the side image their left side faces the camera, when walking to the right their right side.
-The near foot reaches lower in a pinhole image (Eq. 9–12 detect it); the arm swinging forward
-is the one opposite to the leg in front (section 2.5.2).
+The near foot reaches lower in a pinhole image: Eq. 9–12 detect it from the feet's moments, and
+:func:`near_leg` prefers the stance soles' image rows when they are known and differ; the arm
+swinging forward is the one opposite to the leg in front (section 2.5.2).
 
 Leg-phase asymmetry (section 2.5.1) is the difference of the two legs' DSP-to-DSP swing
 durations, the leg in front at each DSP from Eq. 9–12.  Each swing is timed on the leg that
