@@ -131,21 +131,24 @@ class FrameSource:
     def __iter__(self) -> Iterator[tuple[int, np.ndarray]]:
         return self.stream()
 
-    def stream(self, *, reuse_buffers: bool = False) -> Iterator[tuple[int, np.ndarray]]:
+    def stream(self, *, reuse_buffers: bool | int = False) -> Iterator[tuple[int, np.ndarray]]:
         """Iterate over ``(frame_index, image)``.
 
         Parameters
         ----------
-        reuse_buffers : bool
+        reuse_buffers : bool or int
             Videos are decoded into a few buffers used over and over (saves allocating and
-            touching a new frame each time): an image is valid only until the next one is
-            asked for (``read_ahead + 3`` frames with the read-ahead thread).  Copy what
-            must be kept.
+            touching a new frame each time): with True, an image is valid only until the
+            next one is asked for; with an int ``k >= 1``, the last ``k`` images handed out
+            stay valid (a ring of ``k`` buffers, more with the read-ahead thread).  Copy what
+            must be kept longer.
         """
+        keep = 0 if reuse_buffers is False else max(1, int(reuse_buffers))
         if self.read_ahead > 0:
-            ring = self.read_ahead + 3 if reuse_buffers else 0
+            # The thread holds up to read_ahead decoded frames in its queue, one in hand.
+            ring = keep + self.read_ahead + 2 if keep else 0
             return _read_ahead(lambda: self._iter_frames(ring), self.read_ahead)
-        return self._iter_frames(1 if reuse_buffers else 0)
+        return self._iter_frames(keep)
 
     def _iter_frames(self, buffers: int = 0) -> Iterator[tuple[int, np.ndarray]]:  # pragma: no cover
         """The frames; a video may decode into a ring of ``buffers`` reused arrays (0: new
@@ -599,9 +602,10 @@ class VideoSource(FrameSource):
             if parked is not None:
                 yield 0, parked[1]
                 index = 1
+            start = index   # the ring's first frame (the parked one is not in it)
             while True:
                 if buffers:
-                    slot = index % buffers
+                    slot = (index - start) % buffers
                     ok, frame = handle.capture.read(ring[slot] if slot < len(ring) else None)
                     if ok and frame is not None and slot >= len(ring):
                         ring.append(frame)

@@ -312,3 +312,17 @@ def test_natural_sort_key():
     names = ["img10.png", "img2.png", "img1.png", "Img3.png", "img20b.png", "img20a.png"]
     assert sorted(names, key=natural_sort_key) == ["img1.png", "img2.png", "Img3.png", "img10.png",
                                                    "img20a.png", "img20b.png"]
+
+
+def test_a_ring_of_k_buffers_keeps_the_last_k_frames(tmp_path):
+    """stream(reuse_buffers=k): the last k frames handed out are still intact."""
+    path = tmp_path / "ring.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 25.0, (64, 48))
+    for i in range(12):
+        writer.write(np.full((48, 64, 3), 20 * i, np.uint8))
+    writer.release()
+    held = []
+    for index, image in open_frames(path, read_ahead=0).stream(reuse_buffers=4):
+        held = (held + [(index, image)])[-4:]
+        for i, frame in held:
+            assert abs(int(frame[24, 32, 0]) - 20 * i) <= 6, (index, i)
