@@ -748,6 +748,9 @@ def _f(value, digits=2, unit=""):
 def _verdict(value, target, *, higher_is_better=False):
     if value is None:
         return "FAIL (not measured)"
+    # Spearman's rho of 5 cases is a multiple of 0.05; compare at a precision that does not
+    # fail 0.9 for 0.8999999999999999.
+    value = round(float(value), 9)
     ok = value >= target if higher_is_better else value <= target
     return "PASS" if ok else "FAIL"
 
@@ -804,9 +807,10 @@ def feature_table(summary: dict) -> list[str]:
     for key, label in (("arm_asymmetry", "arm-swing asymmetry sign"), ("leg_asymmetry", "leg-phase asymmetry sign")):
         a = summary[key]
         acc = a["sign_accuracy"]
+        # A group without an asymmetric case has nothing to judge (not a failed measurement).
+        verdict = "no case" if a["n"] == 0 else _verdict(acc, TARGETS["asymmetry_sign"], higher_is_better=True)
         lines.append(f"| {label} (cases ≥ {100 * ASYMMETRY_THRESHOLD:.0f} %) | {a['n']} | "
-                     f"{'—' if acc is None else f'{100 * acc:.0f} % right'} | | | ≥ 95 % | "
-                     f"**{_verdict(acc, TARGETS['asymmetry_sign'], higher_is_better=True)}** |")
+                     f"{'—' if acc is None else f'{100 * acc:.0f} % right'} | | | ≥ 95 % | **{verdict}** |")
     return lines
 
 

@@ -85,7 +85,7 @@ from .errors import FeaturesFileError
 __all__ = [
     "BlendResult", "AsymmetryControls",
     "solve_blend_rates", "body_blend_rates", "motion_blend_rates",
-    "motion_feature_values", "body_feature_values", "asymmetry_controls", "arm_swing_response", "arm_scale_for_area",
+    "motion_feature_values", "body_feature_values", "asymmetry_controls", "arm_swing_response", "arm_scale_for_area", "arm_asymmetry_noise",
     "BODY_MODELS", "MOTION_MODELS", "BODY_FEATURES", "MOTION_FEATURES", "TYPICAL_SCALES",
     "QP_SOLVERS", "LP_BAND", "LP_RESIDUAL_SLACK",
 ]
@@ -816,8 +816,35 @@ def arm_swing_response(table) -> list[tuple[float, float]] | None:
     return points
 
 
+def arm_asymmetry_noise(table) -> float | None:
+    """RMS arm asymmetry ``(left − right) / mean`` the measurement reads on symmetric walks.
+
+    Parameters
+    ----------
+    table : dict
+        The standard-models table: its motion models are symmetric by construction.
+
+    Returns
+    -------
+    float or None
+        None without at least two models with both arms measured.
+    """
+    values = []
+    for row in ((table.get("motion") or {}).values() if isinstance(table, dict) else ()):
+        left = [row.get("arm_swing_front_left"), row.get("arm_swing_back_left")]
+        right = [row.get("arm_swing_front_right"), row.get("arm_swing_back_right")]
+        if any(v is None for v in left + right):
+            continue
+        total_left, total_right = sum(left), sum(right)
+        if total_left + total_right > 0:
+            values.append((total_left - total_right) / (0.5 * (total_left + total_right)))
+    if len(values) < 2:
+        return None
+    return float(np.sqrt(np.mean(np.square(values))))
+
+
 def asymmetry_controls(features, *, reference_arm_swing: float | None = None, enabled: bool = True,
-                       arm_swing_response=None,
+                       arm_swing_response=None, arm_asymmetry_noise: float = 0.0,
                        arm_scale_range: tuple[float, float] = ARM_SCALE_RANGE,
                        leg_phase_offset_range_cycles: tuple[float, float] = LEG_PHASE_OFFSET_RANGE_CYCLES,
                        ) -> AsymmetryControls:
@@ -845,6 +872,12 @@ def asymmetry_controls(features, *, reference_arm_swing: float | None = None, en
         has to clear the trunk), so dividing areas over-shoots: the character's arm then
         swept up to 1.5 times the person's in the closed-loop benchmark.  Default: the area
         ratio.
+    arm_asymmetry_noise : float, optional
+        Spread of the measured arm asymmetry ``(left − right) / mean`` of a symmetric walker
+        (:func:`arm_asymmetry_noise` of the standard-models table, whose motions are symmetric).
+        The measured asymmetry ``a`` is shrunk by ``a² / (a² + noise²)`` (a Wiener gain), so
+        a difference the measurement makes up on its own is not built into the character,
+        while a clear one (``a`` of several times the noise) is kept.  Default 0: no shrinkage.
     arm_scale_range : (float, float), optional
         Clamp of the arm scales.
     leg_phase_offset_range_cycles : (float, float), optional
@@ -881,9 +914,23 @@ def asymmetry_controls(features, *, reference_arm_swing: float | None = None, en
         front, back = num(f"arm_swing_front_{side}"), num(f"arm_swing_back_{side}")
         sides[side] = None if front is None or back is None else front + back
     scale_left = scale_right = 1.0
+    noise = _finite_number(arm_asymmetry_noise, what="arm_asymmetry_noise", source="arm_asymmetry_noise",
+                           allow_missing=False)
+    if noise < 0:
+        raise FeaturesFileError(f"arm_asymmetry_noise must be >= 0, got {arm_asymmetry_noise!r}.",
+                                source="arm_asymmetry_noise")
     if sides["left"] is None or sides["right"] is None:
         notes.append("arm swing of one arm was not measured; both arms keep the blended swing.")
     else:
+        mean = 0.5 * (sides["left"] + sides["right"])
+        if noise > 0 and mean > 0:
+            asym = (sides["left"] - sides["right"]) / mean
+            gain = asym ** 2 / (asym ** 2 + noise ** 2)
+            if gain < 0.5:
+                notes.append(f"arm asymmetry {asym:+.2f} is within the measurement's own spread "
+                             f"({noise:.2f}); kept at {gain:.0%}.")
+            kept = gain * asym
+            sides = {"left": mean * (1 + 0.5 * kept), "right": mean * (1 - 0.5 * kept)}
         reference = reference_arm_swing
         if reference is not None:
             reference = _finite_number(reference, what="reference_arm_swing", source="reference_arm_swing",

@@ -12,8 +12,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import gait_core.blend as blend
-from gait_core.blend import (BODY_FEATURES, BODY_MODELS, MOTION_FEATURES, MOTION_MODELS, arm_scale_for_area,
-                             arm_swing_response, asymmetry_controls, body_blend_rates, motion_blend_rates, motion_feature_values, solve_blend_rates)
+from gait_core.blend import (BODY_FEATURES, BODY_MODELS, MOTION_FEATURES, MOTION_MODELS, arm_asymmetry_noise,
+                             arm_scale_for_area, arm_swing_response, asymmetry_controls, body_blend_rates,
+                             motion_blend_rates, motion_feature_values, solve_blend_rates)
 from gait_core.errors import FeaturesFileError, GaitInputError
 from gait_core.features import GaitFeatures
 
@@ -380,6 +381,27 @@ def test_arm_scales_follow_the_measured_area_response_of_the_bundled_models():
     assert controls.arm_swing_scale_right == pytest.approx(1.0)
     by_area = asymmetry_controls(walker, reference_arm_swing=average, arm_scale_range=(0.2, 3.0))
     assert by_area.arm_swing_scale_left == pytest.approx(large / average) and large / average > 1.6
+
+
+def test_arm_asymmetry_within_the_measurement_noise_is_shrunk_and_a_clear_one_kept():
+    # The bundled motions are symmetric: what they read as left/right difference is noise.
+    noise = arm_asymmetry_noise(standard_models_table())
+    assert 0.01 < noise < 0.5
+    slight = person(arm_swing_front_left=160.0, arm_swing_back_left=90.0,     # 250 px
+                    arm_swing_front_right=150.0, arm_swing_back_right=90.0,   # 240 px: 4 % apart
+                    leg_phase_asymmetry_frames=0.0, gait_period_frames=32.0)
+    raw = asymmetry_controls(slight)
+    shrunk = asymmetry_controls(slight, arm_asymmetry_noise=noise)
+    assert raw.arm_swing_scale_left / raw.arm_swing_scale_right == pytest.approx(250 / 240)
+    assert 1.0 <= shrunk.arm_swing_scale_left / shrunk.arm_swing_scale_right < 1.0 + 0.25 * (250 / 240 - 1)
+    assert any("within the measurement's own spread" in note for note in shrunk.notes)
+    clear = person(arm_swing_front_left=300.0, arm_swing_back_left=150.0,     # 450 px
+                   arm_swing_front_right=100.0, arm_swing_back_right=50.0,    # 150 px
+                   leg_phase_asymmetry_frames=0.0, gait_period_frames=32.0)
+    kept = asymmetry_controls(clear, arm_asymmetry_noise=noise, arm_scale_range=(0.2, 3.0))
+    assert kept.arm_swing_scale_left / kept.arm_swing_scale_right > 0.9 * 3.0
+    with pytest.raises(FeaturesFileError, match="arm_asymmetry_noise"):
+        asymmetry_controls(clear, arm_asymmetry_noise=-0.1)
 
 
 def test_arm_swing_response_needs_increasing_points():

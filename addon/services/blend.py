@@ -65,8 +65,10 @@ def solve_features(features, *, table: dict | None = None) -> dict:
         if "arm_swing_front" in rec and "arm_swing_back" in rec else None
     response_of = core.backend_function("gait_core.blend", ("arm_swing_response",), feature=feature,
                                         owner="the blend solver")
+    noise_of = core.backend_function("gait_core.blend", ("arm_asymmetry_noise",), feature=feature,
+                                     owner="the blend solver")
     controls = asymmetry(features, reference_arm_swing=reference, enabled=True,
-                         arm_swing_response=response_of(table))
+                         arm_swing_response=response_of(table), arm_asymmetry_noise=noise_of(table) or 0.0)
     return {"schema": "gait-blend-rates/1", "body": body.to_dict(), "motion": motion.to_dict(),
             "asymmetry": controls.to_dict()}
 
