@@ -85,7 +85,8 @@ from .errors import FeaturesFileError
 __all__ = [
     "BlendResult", "AsymmetryControls",
     "solve_blend_rates", "body_blend_rates", "motion_blend_rates",
-    "motion_feature_values", "body_feature_values", "asymmetry_controls", "arm_swing_response", "arm_scale_for_area", "arm_asymmetry_noise",
+    "motion_feature_values", "body_feature_values", "asymmetry_controls",
+    "arm_swing_response", "arm_scale_for_area", "arm_asymmetry_noise",
     "BODY_MODELS", "MOTION_MODELS", "BODY_FEATURES", "MOTION_FEATURES", "TYPICAL_SCALES",
     "QP_SOLVERS", "LP_BAND", "LP_RESIDUAL_SLACK",
 ]
@@ -783,6 +784,14 @@ def arm_scale_for_area(area: float, response) -> float:
     return float(round(scales[i] + slope * (area - areas[i]), 12))
 
 
+def _arm_areas(row) -> tuple[float, float] | None:
+    """(left, right) swept area of each arm, front + back, of a table row; None if incomplete."""
+    values = [row.get(f"arm_swing_{way}_{side}") for side in ("left", "right") for way in ("front", "back")]
+    if any(v is None for v in values):
+        return None
+    return float(values[0] + values[1]), float(values[2] + values[3])
+
+
 def arm_swing_response(table) -> list[tuple[float, float]] | None:
     """(angle scale, per-arm swept area) of the standard motions that differ only in arm swing.
 
@@ -805,11 +814,9 @@ def arm_swing_response(table) -> list[tuple[float, float]] | None:
         row = (table.get("motion") or {}).get(model)
         if row is None or model not in scales:
             continue
-        # One arm's area: the mean of the two arms (the models are symmetric).
-        values = [row.get(f"arm_swing_{way}_{side}") for way in ("front", "back") for side in ("left", "right")]
-        if any(v is None for v in values):
-            continue
-        points.append((float(scales[model]), 0.5 * float(sum(values))))
+        areas = _arm_areas(row)
+        if areas is not None:   # one arm's area: the mean of the two (the models are symmetric)
+            points.append((float(scales[model]), 0.5 * sum(areas)))
     points.sort()
     if len(points) < 2 or any(b[1] <= a[1] for a, b in zip(points, points[1:])):
         return None
@@ -831,13 +838,9 @@ def arm_asymmetry_noise(table) -> float | None:
     """
     values = []
     for row in ((table.get("motion") or {}).values() if isinstance(table, dict) else ()):
-        left = [row.get("arm_swing_front_left"), row.get("arm_swing_back_left")]
-        right = [row.get("arm_swing_front_right"), row.get("arm_swing_back_right")]
-        if any(v is None for v in left + right):
-            continue
-        total_left, total_right = sum(left), sum(right)
-        if total_left + total_right > 0:
-            values.append((total_left - total_right) / (0.5 * (total_left + total_right)))
+        areas = _arm_areas(row)
+        if areas is not None and sum(areas) > 0:
+            values.append((areas[0] - areas[1]) / (0.5 * sum(areas)))
     if len(values) < 2:
         return None
     return float(np.sqrt(np.mean(np.square(values))))
