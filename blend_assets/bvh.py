@@ -42,7 +42,7 @@ import numpy as np
 __all__ = [
     "Bvh",
     "read_bvh",
-    "joint_positions",
+    "joint_positions", "joint_transforms",
     "BANDAI_LANDMARKS",
     "XIA_LANDMARKS",
     "gait_landmarks",
@@ -190,6 +190,45 @@ def _axis_rotations(axis: str, degrees: np.ndarray) -> np.ndarray:
     return out
 
 
+def joint_transforms(bvh: Bvh) -> tuple[np.ndarray, np.ndarray]:
+    """Forward kinematics: world positions and orientations of every joint, in file axes.
+
+    Position channels replace the joint's ``OFFSET``; rotations compose in channel order.
+
+    Parameters
+    ----------
+    bvh : Bvh
+
+    Returns
+    -------
+    positions : (F, J, 3) float
+        File units and axes (Y up).
+    rotations : (F, J, 3, 3) float
+        Each joint frame's orientation (columns = its local axes), file axes.
+    """
+    n = bvh.n_frames
+    n_joints = len(bvh.joints)
+    rot = np.empty((n, n_joints, 3, 3))
+    pos = np.empty((n, n_joints, 3))
+    for j in range(n_joints):
+        start = bvh.channel_start[j]
+        translation = np.broadcast_to(bvh.offsets[j], (n, 3)).copy()
+        local = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
+        for c, name in enumerate(bvh.channels[j]):
+            values = bvh.motion[:, start + c]
+            if name.endswith("position"):
+                translation[:, "XYZ".index(name[0])] = values
+            elif name.endswith("rotation"):
+                local = local @ _axis_rotations(name[0], values)
+        p = bvh.parents[j]
+        if p < 0:
+            rot[:, j], pos[:, j] = local, translation
+        else:
+            rot[:, j] = rot[:, p] @ local
+            pos[:, j] = pos[:, p] + np.einsum("nij,nj->ni", rot[:, p], translation)
+    return pos, rot
+
+
 def joint_positions(bvh: Bvh, *, unit_m: float = 0.01) -> np.ndarray:
     """World positions of all joints over time.
 
@@ -204,29 +243,7 @@ def joint_positions(bvh: Bvh, *, unit_m: float = 0.01) -> np.ndarray:
     (F, J, 3) float
         Metres, Z up (file Y -> Z, file Z -> -Y, file X -> X).
     """
-    n = bvh.n_frames
-    n_joints = len(bvh.joints)
-    rot = np.empty((n, n_joints, 3, 3))
-    pos = np.empty((n, n_joints, 3))
-    for j in range(n_joints):
-        cols = bvh.channels[j]
-        start = bvh.channel_start[j]
-        translation = np.broadcast_to(bvh.offsets[j], (n, 3)).copy()
-        local = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
-        for c, name in enumerate(cols):
-            values = bvh.motion[:, start + c]
-            if name.endswith("position"):
-                translation[:, "XYZ".index(name[0])] = values
-            elif name.endswith("rotation"):
-                local = local @ _axis_rotations(name[0], values)
-        p = bvh.parents[j]
-        if p < 0:
-            rot[:, j] = local
-            pos[:, j] = translation
-        else:
-            rot[:, j] = rot[:, p] @ local
-            pos[:, j] = pos[:, p] + np.einsum("nij,nj->ni", rot[:, p], translation)
-    pos *= unit_m
+    pos = joint_transforms(bvh)[0] * unit_m
     return np.stack([pos[..., 0], -pos[..., 2], pos[..., 1]], axis=-1)
 
 

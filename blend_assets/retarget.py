@@ -147,8 +147,6 @@ def skeleton_of(data: bvh_module.Bvh) -> str:
 # ---------------------------------------------------------------------------------------
 # Small rotation helpers (matrices (..., 3, 3) and quaternions (..., 4) = (w, x, y, z)).
 # ---------------------------------------------------------------------------------------
-# Rotations about one axis: the BVH reader's own (same convention as its channel order).
-_axis_rotation = bvh_module._axis_rotations
 
 
 def _unit(v, axis=-1):
@@ -226,8 +224,7 @@ def _continuous(q: np.ndarray) -> np.ndarray:
 def joint_world(data: bvh_module.Bvh) -> tuple[np.ndarray, np.ndarray]:
     """World positions and orientations of every BVH joint, in Blender axes.
 
-    The same forward kinematics as :func:`blend_assets.bvh.joint_positions` (position
-    channels replace ``OFFSET``; rotations in channel order), also returning rotations.
+    :func:`blend_assets.bvh.joint_transforms` turned into Blender's axes.
 
     Parameters
     ----------
@@ -240,25 +237,7 @@ def joint_world(data: bvh_module.Bvh) -> tuple[np.ndarray, np.ndarray]:
     rotations : (F, J, 3, 3) float
         Each joint frame's orientation in the Z-up world (columns = its local axes).
     """
-    n, n_joints = data.n_frames, len(data.joints)
-    rot = np.empty((n, n_joints, 3, 3))
-    pos = np.empty((n, n_joints, 3))
-    for j in range(n_joints):
-        start = data.channel_start[j]
-        translation = np.broadcast_to(data.offsets[j], (n, 3)).copy()
-        local = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
-        for c, name in enumerate(data.channels[j]):
-            values = data.motion[:, start + c]
-            if name.endswith("position"):
-                translation[:, "XYZ".index(name[0])] = values
-            elif name.endswith("rotation"):
-                local = local @ _axis_rotation(name[0], values)
-        p = data.parents[j]
-        if p < 0:
-            rot[:, j], pos[:, j] = local, translation
-        else:
-            rot[:, j] = rot[:, p] @ local
-            pos[:, j] = pos[:, p] + np.einsum("nij,nj->ni", rot[:, p], translation)
+    pos, rot = bvh_module.joint_transforms(data)
     return pos @ _TO_BLENDER.T, _TO_BLENDER @ rot @ _TO_BLENDER.T
 
 
