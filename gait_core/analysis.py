@@ -242,6 +242,9 @@ def analyse_side(volume: SilhouetteVolume, camera: ViewCamera) -> SideAnalysis:
     direction = velocity.direction or "left"
     frames = canonical_frames(sub.frames, direction=direction)
     result.canonical_frames = frames
+    coverage = sub.coverage
+    if coverage is not None and direction == "right":
+        coverage = coverage[:, :, ::-1]   # mirrored like the frames
     result.leg_moment = second_moment_about_vertical(frames, band_top=LEG_BAND[0], band_bottom=LEG_BAND[1])
     result.arm_moment = second_moment_about_vertical(frames, band_top=ARM_BAND[0], band_bottom=ARM_BAND[1])
     result.leg_keys = key_phase_frames(result.leg_moment, period_frames=period.frames)
@@ -273,7 +276,8 @@ def analyse_side(volume: SilhouetteVolume, camera: ViewCamera) -> SideAnalysis:
     # input from the arm SSP frames alone, the estimator STOOP_HEIGHT_LOSS_PER_DEG2 was fitted to.
     posture_back = stoop(frames, ssp_frames=result.arm_keys.ssp)
     passing = arm_passing_frames(result.arm_keys.dsp, period_frames=period.frames, n_frames=len(frames))
-    back = stoop(frames, ssp_frames=passing, line_window_frames=1) if len(passing) else posture_back
+    back = (stoop(frames, ssp_frames=passing, line_window_frames=1, coverage=coverage) if len(passing)
+            else posture_back)
     if back.slope_deg is None:
         back = posture_back
     result.stoop = back
@@ -318,7 +322,8 @@ def analyse_side(volume: SilhouetteVolume, camera: ViewCamera) -> SideAnalysis:
             warnings.append("side view: fewer than one swing of each leg between double-support frames; "
                             "leg asymmetry not measured.")
 
-    swing = arm_swing(frames, arm_keys=result.arm_keys, legs=legs_for_sides, period_frames=period.frames)
+    swing = arm_swing(frames, arm_keys=result.arm_keys, legs=legs_for_sides, period_frames=period.frames,
+                      coverage=coverage)
     result.arm_swing = swing
     for name in ("front_left", "front_right", "back_left", "back_right"):
         setattr(result, f"arm_swing_{name}", _finite(getattr(swing, name), f"arm_swing_{name}", warnings))

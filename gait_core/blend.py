@@ -63,9 +63,13 @@ Motion features.  The step length is blended relative to body height
 one body (rest height 1.70 m) and the blended action is played on the person's body, whose
 legs scale with its height, so a height-relative step length transfers across bodies while a
 step length in metres would not.  Arm swing is already height-normalized (GSV pixels of a
-128 px tall silhouette) and the stoop features are angles, so they are used as measured; the
-arm swing of the left and right arm is averaged because the models are symmetric (the
-person's asymmetry is applied on top, see :func:`asymmetry_controls`).  Cadence is not
+128 px tall silhouette) and the stoop features are angles, so they are used as measured.  The
+arm swing is one feature, the area one arm sweeps forward plus backward, averaged over the
+two arms: the models are symmetric (the person's asymmetry is applied on top, see
+:func:`asymmetry_controls`), and their arm swing differs only in amplitude, forward and
+backward together, so a person's forward/backward split cannot be blended and, as two
+features, made the solve trade the stoop for it (0.9° too much stoop on a stooped subject
+with a strong forward swing in the closed-loop benchmark).  Cadence is not
 blended: every standard motion has the same cycle (32 frames at 30 fps), so it carries no
 information for the rates; it is applied by time-scaling the blended action.
 """
@@ -95,15 +99,14 @@ BODY_MODELS = ("tall_large", "tall_small", "short_large", "short_small")
 MOTION_MODELS = ("average", "arm_swing_large", "arm_swing_small", "stoop_large", "stoop_small",
                  "stride_large", "stride_small")
 BODY_FEATURES = ("height_m", "width_m", "thickness_m")
-MOTION_FEATURES = ("step_length_per_height", "arm_swing_front", "arm_swing_back",
-                   "stoop_back_slope_deg", "stoop_back_curvature")
+MOTION_FEATURES = ("step_length_per_height", "arm_swing", "stoop_back_slope_deg", "stoop_back_curvature")
 
 # Used only when the standard models do not vary in a feature (see module docstring).
 # Rough person-to-person spreads, in each feature's own unit.
 TYPICAL_SCALES = {
     "height_m": 0.10, "width_m": 0.05, "thickness_m": 0.05,
     "step_length_m": 0.10, "step_length_per_height": 0.05,
-    "arm_swing_front": 50.0, "arm_swing_back": 50.0,          # GSV pixels (area)
+    "arm_swing": 100.0,                                       # GSV pixels (area)
     "stoop_back_slope_deg": 5.0, "stoop_back_curvature": 0.05,  # degrees, radians
     "cadence_steps_per_min": 10.0,
 }
@@ -605,6 +608,10 @@ def _number_or_none(value, *, what: str, source: str):
     return _finite_number(value, what=what, source=source, allow_missing=True)
 
 
+def _sum_or_none(front, back):
+    return None if front is None or back is None else front + back
+
+
 def _side_mean(left, right):
     present = [x for x in (left, right) if x is not None]
     return sum(present) / len(present) if present else None
@@ -634,8 +641,9 @@ def motion_feature_values(source_obj, *, default_height_m: float | None = None,
     -------
     dict of str to float or None
         ``step_length_per_height`` (``step_length_m / height_m``, dimensionless),
-        ``arm_swing_front`` and ``arm_swing_back`` (mean of the left and right arm, or the one
-        arm measured; GSV pixels), ``stoop_back_slope_deg``, ``stoop_back_curvature`` (rad).
+        ``arm_swing`` (each arm's forward plus backward area, mean of the left and right arm or
+        the one arm measured; GSV pixels), ``stoop_back_slope_deg``, ``stoop_back_curvature``
+        (rad).
     """
     def num(key):
         return _number_or_none(_get(source_obj, key), what=f"feature {key!r}", source=source)
@@ -648,11 +656,13 @@ def motion_feature_values(source_obj, *, default_height_m: float | None = None,
             height = default_height_m
         direct = step / height if step is not None and height is not None and height > 0 else None
     out["step_length_per_height"] = direct
-    for part in ("front", "back"):
-        value = num(f"arm_swing_{part}")
-        if value is None:
-            value = _side_mean(num(f"arm_swing_{part}_left"), num(f"arm_swing_{part}_right"))
-        out[f"arm_swing_{part}"] = value
+    swing = num("arm_swing")
+    if swing is None:
+        swing = _side_mean(*(_sum_or_none(num(f"arm_swing_front_{side}"), num(f"arm_swing_back_{side}"))
+                             for side in ("left", "right")))
+    if swing is None:   # a table written with the two-arm means of each direction
+        swing = _sum_or_none(num("arm_swing_front"), num("arm_swing_back"))
+    out["arm_swing"] = swing
     out["stoop_back_slope_deg"] = num("stoop_back_slope_deg")
     out["stoop_back_curvature"] = num("stoop_back_curvature")
     return out
@@ -863,7 +873,7 @@ def asymmetry_controls(features, *, reference_arm_swing: float | None = None, en
         and ``gait_period_frames`` (side-video frames).
     reference_arm_swing : float, optional
         Swept area of one arm (front + back, GSV pixels) in the blended model, e.g.
-        ``result.reconstructed["arm_swing_front"] + result.reconstructed["arm_swing_back"]``
+        ``result.reconstructed["arm_swing"]``
         of :func:`motion_blend_rates`.  Then the scales also make up for arm swing the blend
         could not reach.  Default: the person's own two-arm mean (pure asymmetry, scales
         averaging 1).

@@ -45,6 +45,7 @@ CURVATURE_K = 8            # k of the back line's k-curvature, GSV rows
 # Knee down (the knee is 0.285 H above the floor, Drillis & Contini): the shanks and feet,
 # below the hands of the swinging arms (the wrist hangs at 0.485 H).
 REACH_BAND = (0.7, 1.0)
+EDGE_WINDOW_PX = 4         # columns straddling an edge whose coverage places it (even)
 
 
 # ---------------------------------------------------------------------- speed and direction
@@ -537,17 +538,47 @@ def _head_columns(frames: np.ndarray, head_bottom: float) -> np.ndarray:
     return head
 
 
-def _band_edges(frames: np.ndarray, band: slice) -> tuple[np.ndarray, np.ndarray]:
+def _band_edges(frames: np.ndarray, band: slice, coverage: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
     """Front (leftmost) and back (rightmost) silhouette edges per frame and band row.
 
-    Returns two ``(T, R)`` float arrays in edge coordinates, NaN where a row is empty.
+    Returns two ``(T, R)`` float arrays in edge coordinates, NaN where a row is empty.  With
+    ``coverage`` ((T, H, W) uint8, the GSV pixels' coverage, see
+    :class:`~gait_core.volume.SilhouetteVolume`) each edge is placed to a fraction of a pixel:
+    over the ``EDGE_WINDOW_PX`` columns straddling it, a step edge at ``e`` leaves exactly
+    ``b - e`` covered on ``[a, b)`` (whatever the resampling blur), so ``e = b - Σ coverage``.
+    A whole-pixel edge moves by up to a pixel between two walks that differ only in where
+    the pixel grid falls, and the arm swing sums such edges over some forty rows.
     """
     sub = frames[:, band]
     filled = sub.any(axis=2)
     width = sub.shape[2]
-    front = np.where(filled, np.argmax(sub, axis=2), np.nan)
-    back = np.where(filled, width - np.argmax(sub[:, :, ::-1], axis=2), np.nan)
-    return front.astype(float), back.astype(float)
+    first = np.argmax(sub, axis=2)
+    last = width - 1 - np.argmax(sub[:, :, ::-1], axis=2)
+    if coverage is None:
+        front = np.where(filled, first, np.nan)
+        back = np.where(filled, last + 1, np.nan)
+        return front.astype(float), back.astype(float)
+    values = coverage[:, band].astype(np.float32) / 255.0
+    half = EDGE_WINDOW_PX // 2
+
+    def window_sum(start):
+        total = np.zeros(first.shape, np.float32)
+        for offset in range(EDGE_WINDOW_PX):
+            column = start + offset
+            inside = (column >= 0) & (column < width)
+            picked = np.take_along_axis(values, np.clip(column, 0, width - 1)[..., None], axis=2)[..., 0]
+            total += np.where(inside, picked, 0.0)
+        return total
+
+    # Left edge: the silhouette covers [e, b) of the window [first - half, first + half).
+    front = (first + half) - window_sum(first - half)
+    # Right edge: it covers [a, e) of the window [last + 1 - half, last + 1 + half).
+    back = (last + 1 - half) + window_sum(last + 1 - half)
+    # A thin structure next to the edge would pull it too far: stay within a pixel.
+    front = np.clip(front, first - 1.0, first + 1.0)
+    back = np.clip(back, last, last + 2.0)
+    return (np.where(filled, front, np.nan).astype(float), np.where(filled, back, np.nan).astype(float))
 
 
 def arm_passing_frames(dsp, *, period_frames: float, n_frames: int) -> np.ndarray:
@@ -589,7 +620,7 @@ def _reference_frames(dsp: np.ndarray, *, period_frames: float, n_frames: int) -
 def arm_swing(frames, *, arm_keys: KeyPhaseFrames, legs: NearLeg | None, period_frames: float,
               band_top: float = ARM_BAND[0], band_bottom: float = ARM_BAND[1],
               align_on_head: bool = True, line_window_frames: int = 1,
-              sweep_past_dsp_frames: int = 2) -> ArmSwing:
+              sweep_past_dsp_frames: int = 2, coverage=None) -> ArmSwing:
     """Forward and backward arm swing of each arm (section 2.5.2).
 
     For every arm DSP, the silhouettes from the frame where the arms pass the trunk up to the
@@ -618,6 +649,10 @@ def arm_swing(frames, *, arm_keys: KeyPhaseFrames, legs: NearLeg | None, period_
     The sweep also runs ``sweep_past_dsp_frames`` past the DSP: the moment's maximum can
     come a frame or two before the arms' extreme.
 
+    With the GSV's ``coverage``, every edge is placed to a fraction of a pixel (see
+    ``_band_edges``).  Whole-pixel edges made the same walk, rendered twice with the pixel grid
+    falling differently, read up to 8 % apart per half cycle in the closed-loop benchmark.
+
     Parameters
     ----------
     frames : (T, H, W) bool
@@ -633,6 +668,8 @@ def arm_swing(frames, *, arm_keys: KeyPhaseFrames, legs: NearLeg | None, period_
     line_window_frames : int, optional
         Frames on each side of the reference frame whose innermost edges make the lines.
     sweep_past_dsp_frames : int, optional
+    coverage : (T, H, W) uint8, optional
+        The frames' coverage (canonical, like ``frames``); None: whole-pixel edges.
 
     Returns
     -------
@@ -641,7 +678,11 @@ def arm_swing(frames, *, arm_keys: KeyPhaseFrames, legs: NearLeg | None, period_
     frames = np.asarray(frames, dtype=bool)
     n_frames, height, width = frames.shape
     band = band_rows(height, band_top, band_bottom)
-    front_edge, back_edge = _band_edges(frames, band)
+    if coverage is not None:
+        coverage = np.asarray(coverage)
+        if coverage.shape != frames.shape:
+            raise ValueError(f"coverage must have the frames' shape {frames.shape}, got {coverage.shape}")
+    front_edge, back_edge = _band_edges(frames, band, coverage)
     head = _head_columns(frames, band_top) if align_on_head else np.zeros(n_frames)
     # Edges relative to the head: the arms move, the head stays over the trunk.
     front_rel = front_edge - head[:, None]
@@ -757,7 +798,7 @@ class Stoop:
 
 
 def stoop(frames, *, ssp_frames, k: int = CURVATURE_K, band_top: float = ARM_BAND[0],
-          band_bottom: float = ARM_BAND[1], line_window_frames: int = 0) -> Stoop:
+          band_bottom: float = ARM_BAND[1], line_window_frames: int = 0, coverage=None) -> Stoop:
     """Stoop from the back line of the side view's SSP frames (section 2.5.3).
 
     The back line ``l_b(y)`` (rightmost silhouette edge of each row in a canonical frame)
@@ -782,6 +823,10 @@ def stoop(frames, *, ssp_frames, k: int = CURVATURE_K, band_top: float = ARM_BAN
     band_top, band_bottom : float, optional
     line_window_frames : int, optional
         Neighbours on each side whose innermost back edge makes the line (0: the frame alone).
+    coverage : (T, H, W) uint8, optional
+        The frames' coverage (canonical): with ``line_window_frames`` > 0 the back line is
+        then placed to a fraction of a pixel (see :func:`arm_swing`), which matters most to
+        the curvature (whole-pixel edges make a staircase).
 
     Returns
     -------
@@ -791,7 +836,7 @@ def stoop(frames, *, ssp_frames, k: int = CURVATURE_K, band_top: float = ARM_BAN
     n_frames = len(frames)
     band = band_rows(frames.shape[1], band_top, band_bottom)
     if line_window_frames > 0:
-        front_edge, back_edge = _band_edges(frames, band)
+        front_edge, back_edge = _band_edges(frames, band, None if coverage is None else np.asarray(coverage))
         head = _head_columns(frames, band_top)
     slopes, curvatures, used = [], [], []
     first = None

@@ -99,7 +99,9 @@ def gsv_frame(mask: np.ndarray, *, height_px: int = GSV_HEIGHT_PX, width_px: int
 
 def gsv_from_contours(contours, *, origin=(0, 0), step: int = 1, top_px: float, bottom_px: float,
                       centroid_x_px: float, height_px: int = GSV_HEIGHT_PX,
-                      width_px: int = GSV_WIDTH_PX, out: np.ndarray | None = None) -> np.ndarray:
+                      width_px: int = GSV_WIDTH_PX, out: np.ndarray | None = None,
+                      coverage_out: np.ndarray | None = None, edge_coverage: np.ndarray | None = None
+                      ) -> np.ndarray:
     """A GSV frame from a silhouette's outer contours (filled: holes closed).
 
     Parameters
@@ -118,28 +120,67 @@ def gsv_from_contours(contours, *, origin=(0, 0), step: int = 1, top_px: float, 
         The frame column mapped to the GSV's centre line.
     out : (height_px, width_px) bool, optional
         Written into (e.g. the volume's own frame) instead of a new array.
+    coverage_out : (height_px, width_px) uint8, optional
+        Receives each GSV pixel's coverage, 0–255 (the frame is ``coverage >= 128``).
+    edge_coverage : (N, 5) int16, optional
+        :attr:`~gait_core.silhouette.Silhouette.edge_coverage`: the outline's edge pixels
+        are drawn with their measured coverage instead of all-or-nothing, so the GSV's
+        coverage places the left and right edges to a fraction of a frame pixel.
 
     Returns
     -------
     (height_px, width_px) bool
     """
     if not bottom_px - top_px > 0:
+        if coverage_out is not None:
+            coverage_out[:] = 0
         if out is None:
             return np.zeros((height_px, width_px), dtype=bool)
         out[:] = False
         return out
     x, y, w, h = cv2.boundingRect(contours[0] if len(contours) == 1 else np.concatenate(contours))
+    soft = edge_coverage is not None and len(edge_coverage) > 0
+    if soft:
+        # Room for the pixels just outside the blob (partly covered) and their references.
+        x, w = x - _EDGE_MARGIN_PX, w + 2 * _EDGE_MARGIN_PX
     canvas = np.zeros((h, w), dtype=np.uint8)
     cv2.drawContours(canvas, contours, -1, 255, thickness=cv2.FILLED, offset=(-x, -y))
+    if soft:
+        _draw_edge_coverage(canvas, edge_coverage, x=x, y=y)
     y0, x0 = origin
     return _place_in_gsv(canvas, block=step, left=x0 + step * x, top=y0 + step * y, top_px=top_px,
                          bottom_px=bottom_px, centroid_x_px=centroid_x_px, height_px=height_px,
-                         width_px=width_px, out=out)
+                         width_px=width_px, out=out, coverage_out=coverage_out)
+
+
+_EDGE_MARGIN_PX = 5   # an edge's pixels (the snap may have moved it a pixel in) and its background reference
+
+
+def _draw_edge_coverage(canvas: np.ndarray, edges: np.ndarray, *, x: int, y: int) -> None:
+    """Give the outline's edge pixels their measured coverage (in place).
+
+    ``canvas`` (0/255) holds grid pixel ``(y + i, x + j)`` at ``(i, j)``.  An edge is used
+    where its references two pixels out and in agree with the drawn blob (background
+    outside, walker inside), so that edges of other blobs and of filled holes are left alone.
+    """
+    rows = edges[:, 0].astype(np.intp) - y
+    outer = edges[:, 1].astype(np.intp) - x
+    sign = edges[:, 2].astype(np.intp)
+    inner = outer + sign
+    background, walker = outer - 2 * sign, inner + 2 * sign
+    height, width = canvas.shape
+    lowest, highest = np.minimum(background, walker), np.maximum(background, walker)
+    usable = (rows >= 0) & (rows < height) & (lowest >= 0) & (highest < width)
+    rows, outer, inner, background, walker = (a[usable] for a in (rows, outer, inner, background, walker))
+    kept = (canvas[rows, background] == 0) & (canvas[rows, walker] == 255)
+    rows, outer, inner = rows[kept], outer[kept], inner[kept]
+    canvas[rows, outer] = edges[usable][kept, 3]
+    canvas[rows, inner] = edges[usable][kept, 4]
 
 
 def _place_in_gsv(canvas: np.ndarray, *, block: int, left: float, top: float, top_px: float,
                   bottom_px: float, centroid_x_px: float, height_px: int, width_px: int,
-                  out: np.ndarray | None = None) -> np.ndarray:
+                  out: np.ndarray | None = None, coverage_out: np.ndarray | None = None) -> np.ndarray:
     """Resample a 0/255 silhouette image into the GSV frame.
 
     ``canvas`` pixel ``(i, j)`` is the frame block ``[left + block j, +block) × [top + block i,
@@ -164,6 +205,8 @@ def _place_in_gsv(canvas: np.ndarray, *, block: int, left: float, top: float, to
         out = np.zeros((height_px, width_px), dtype=bool)
     else:
         out[:] = False
+    if coverage_out is not None:
+        coverage_out[:] = 0
     # Only the columns that the bilinear footprint of the canvas reaches are resampled (the
     # warp's cost is per output pixel, and the walker fills about half the GSV's width).
     first = max(0, int(math.floor(shift_x - size)))
@@ -174,6 +217,8 @@ def _place_in_gsv(canvas: np.ndarray, *, block: int, left: float, top: float, to
     resampled = cv2.warpAffine(canvas, warp, (stop - first, height_px), flags=cv2.INTER_LINEAR,
                                borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     np.greater_equal(resampled, 128, out=out[:, first:stop])
+    if coverage_out is not None:
+        coverage_out[:, first:stop] = resampled
     return out
 
 
@@ -380,10 +425,11 @@ def build_silhouette_volume(source, *, segmentation: str = "auto", key_color="gr
                 if silhouette is None:
                     collector.add_empty(index)
                     continue
-                frame = collector.add(index, silhouette)
+                frame, coverage = collector.add(index, silhouette)
                 gsv_from_contours(silhouette.contours, origin=silhouette.origin, step=silhouette.step,
                                   top_px=silhouette.top_px, bottom_px=silhouette.bottom_px,
-                                  centroid_x_px=silhouette.centroid_x_px, out=frame)
+                                  centroid_x_px=silhouette.centroid_x_px, out=frame, coverage_out=coverage,
+                                  edge_coverage=silhouette.edge_coverage)
                 box_area = (silhouette.right_px - silhouette.left_px) * silhouette.height_px
                 frame_filling += box_area > 0.6 * image_area
 
@@ -434,6 +480,7 @@ class _Collector:
         capacity = max(16, int(expected) + 2 if expected else 256)
         self.count = 0
         self._frames = np.zeros((capacity, GSV_HEIGHT_PX, GSV_WIDTH_PX), dtype=bool)
+        self._coverage = np.zeros((capacity, GSV_HEIGHT_PX, GSV_WIDTH_PX), dtype=np.uint8)
         self._numbers = np.full((capacity, 5), np.nan)   # top, bottom, left, right, centroid
         self._index = np.zeros(capacity, dtype=np.int64)
         self._flags = np.zeros((capacity, 2), dtype=bool)  # has_person, touches_border
@@ -443,6 +490,7 @@ class _Collector:
             return
         size = 2 * len(self._index)
         self._frames = np.concatenate([self._frames, np.zeros_like(self._frames)])[:size]
+        self._coverage = np.concatenate([self._coverage, np.zeros_like(self._coverage)])[:size]
         self._numbers = np.concatenate([self._numbers, np.full_like(self._numbers, np.nan)])[:size]
         self._index = np.concatenate([self._index, np.zeros_like(self._index)])[:size]
         self._flags = np.concatenate([self._flags, np.zeros_like(self._flags)])[:size]
@@ -452,8 +500,8 @@ class _Collector:
         self._index[self.count] = index
         self.count += 1
 
-    def add(self, index: int, silhouette) -> np.ndarray:
-        """Record a frame's silhouette; returns its GSV frame, to be filled in."""
+    def add(self, index: int, silhouette) -> tuple[np.ndarray, np.ndarray]:
+        """Record a frame's silhouette; returns its GSV frame and coverage, to be filled in."""
         self._grow()
         i = self.count
         self._index[i] = index
@@ -461,21 +509,24 @@ class _Collector:
                             silhouette.right_px, silhouette.centroid_x_px)
         self._flags[i] = (True, silhouette.touches_border)
         self.count += 1
-        return self._frames[i]
+        return self._frames[i], self._coverage[i]
 
     def volume(self, *, fps, width_px, height_px, name) -> SilhouetteVolume:
         n = self.count
         # A prefix view when the buffer is about full (no second copy of the frames at the
         # peak); a compact copy when it was over-allocated.
-        frames = self._frames[:n] if n >= 0.8 * len(self._frames) else self._frames[:n].copy()
-        self._frames = None
+        compact = n >= 0.8 * len(self._frames)
+        frames = self._frames[:n] if compact else self._frames[:n].copy()
+        coverage = self._coverage[:n] if compact else self._coverage[:n].copy()
+        self._frames = self._coverage = None
         numbers = self._numbers[:n].T.copy()
         flags = self._flags[:n].T.copy()
         return SilhouetteVolume(
             frames=frames, frame_index=self._index[:n].copy(),
             top_px=numbers[0], bottom_px=numbers[1], left_px=numbers[2], right_px=numbers[3],
             centroid_x_px=numbers[4], has_person=flags[0], touches_border=flags[1], fps=float(fps),
-            image_width_px=int(width_px), image_height_px=int(height_px), source_name=name)
+            image_width_px=int(width_px), image_height_px=int(height_px), source_name=name,
+            coverage=coverage)
 
 
 class _ProgressReporter:

@@ -377,6 +377,12 @@ class Silhouette:
         Horizontal centroid of the blob's area (edge coordinates).
     touches_border : bool
         The blob reaches the image border (the walker is cut off).
+    edge_coverage : (N, 5) int16 or None
+        The coverage the outline snap (:func:`snap_outline`) measured at the left and right
+        edges, on the contours' grid: per edge its row, the column of its outer (background
+        side) pixel, the direction ``+1`` / ``-1`` to the inner pixel (the walker lies to the
+        right / left) and the two pixels' coverage, 0–255.  The GSV uses it to place the
+        edges to a fraction of a pixel; it may include edges of other blobs.
     """
 
     contours: list
@@ -388,6 +394,7 @@ class Silhouette:
     right_px: float
     centroid_x_px: float
     touches_border: bool
+    edge_coverage: np.ndarray | None = None
 
     @property
     def height_px(self) -> float:
@@ -414,13 +421,20 @@ class Silhouette:
 _SNAP_COLUMNS_LEFT = np.array([-2, 0, 1, 3])[:, None]
 _SNAP_COLUMNS_RIGHT = 1 - _SNAP_COLUMNS_LEFT
 _ONES_3 = np.ones(3, np.float32)
+_NO_EDGE_COVERAGE = np.zeros((0, 5), np.int16)
 
 
 def _snap_mask(mask: np.ndarray, pixels: np.ndarray, *, channels: int, base: int, row_stride: int,
-               step: int, linear_light: bool) -> np.ndarray:
+               step: int, linear_light: bool, coverage_out: list | None = None) -> np.ndarray:
     """:func:`snap_outline` on a binary mask whose pixel ``(r, c)`` has its colour at pixel
-    ``base + r * row_stride + step * c`` of ``pixels`` (1-D uint8, ``channels`` per pixel)."""
+    ``base + r * row_stride + step * c`` of ``pixels`` (1-D uint8, ``channels`` per pixel).
+
+    ``coverage_out``, a list, receives the edges' coverage as an ``(N, 5)`` int16 array (see
+    :attr:`Silhouette.edge_coverage`).
+    """
     height, width = mask.shape
+    if coverage_out is not None:
+        coverage_out.append(_NO_EDGE_COVERAGE)
     if width < 6:
         return mask
     # Edges between columns c and c + 1 whose references (c - 2 and c + 3) lie in the mask,
@@ -465,8 +479,14 @@ def _snap_mask(mask: np.ndarray, pixels: np.ndarray, *, channels: int, base: int
     dots = relative @ _ONES_3 if channels == 3 else relative.sum(axis=-1)
     strong = dots[2] >= _MIN_EDGE_CONTRAST ** 2
     covered = dots[:2] >= 0.5 * dots[2]
-    flat_mask[(at + right_edge)[strong & covered[0]]] = 255    # the outer pixel: c, or c + 1
+    outer = at + right_edge
+    flat_mask[outer[strong & covered[0]]] = 255    # the outer pixel: c, or c + 1
     flat_mask[(at + ~right_edge)[strong & ~covered[1]]] = 0    # the inner pixel: c + 1, or c
+    if coverage_out is not None and strong.any():
+        alpha = np.clip(dots[:2, strong] / dots[2, strong], 0.0, 1.0)
+        coverage_out[-1] = np.stack([
+            rows[strong], (outer - rows * width)[strong], np.where(right_edge[strong], -1, 1),
+            np.rint(255.0 * alpha[0]), np.rint(255.0 * alpha[1])], axis=1).astype(np.int16)
     return mask
 
 
@@ -963,12 +983,16 @@ class SilhouetteExtractor:
         foreground = self.segmenter.foreground(crop, origin=(y0, x0), step=(step, 1))
         if step > 1:
             foreground = np.ascontiguousarray(foreground[:, ::step])
+        edge_coverage = None
         if self._snap_outline:
+            recorded: list = []
             _snap_mask(foreground, crop.reshape(-1), channels=1 if crop.ndim == 2 else crop.shape[2],
-                       base=0, row_stride=crop.shape[1], step=step, linear_light=self.segmenter.linear_light)
+                       base=0, row_stride=crop.shape[1], step=step, linear_light=self.segmenter.linear_light,
+                       coverage_out=recorded)
+            edge_coverage = recorded[0]
         if self._kernel is not None:
             foreground = cv2.morphologyEx(foreground, cv2.MORPH_OPEN, self._kernel)
-        self._work = (foreground, region, crop)
+        self._work = (foreground, region, crop, edge_coverage)
         return _select_walker(foreground, min_height_px=self.min_height_px / step,
                               min_area_px=self.min_area_px / (step * step))
 
@@ -1035,7 +1059,7 @@ class SilhouetteExtractor:
                    or bottom >= self.height - margin)
         edges = None if touches else self._edge_bands(image, left, right, top, bottom, step)
         fields = [contours, (y0, x0), step, float(top), float(bottom), float(left), float(right),
-                  float(centroid), bool(touches)]
+                  float(centroid), bool(touches), self._work[3]]
         height = bottom - top
         if edges is not None and (step > 1 or self._step_for(height - 2) != self._step_for(height + 2)):
             # The next frame's region depends on this frame's sub-pixel extent: on a coarse
@@ -1064,7 +1088,7 @@ class SilhouetteExtractor:
         if t0 < 0 or b1 > self.height:
             return None
         n = 2 * reach + 1
-        mask, (x0, y0, x1, y1), crop = self._work
+        mask, (x0, y0, x1, y1), crop, _ = self._work
         if step == 1 and y0 <= t0 and b1 <= y1 and x0 <= left and right <= x1:
             # Views of this frame's mask (not written to again); copies of the colours (the
             # region's copy is reused for the next frame).

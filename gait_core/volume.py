@@ -44,6 +44,10 @@ class SilhouetteVolume:
         Size of the original frames.
     source_name : str
         The file or folder the frames came from (for messages).
+    coverage : (T, 128, 88) uint8 or None
+        How much of each GSV pixel the silhouette covers, 0–255 (``frames`` is
+        ``coverage >= 128``); it locates the silhouette's edges to a fraction of a GSV pixel.
+        None when the volume was made from booleans only.
     gsv_scale : (T,) float
         GSV rows per original-image pixel (``128 / height_px``); NaN without a person.
     """
@@ -61,6 +65,7 @@ class SilhouetteVolume:
     image_width_px: int
     image_height_px: int
     source_name: str = "<array>"
+    coverage: np.ndarray | None = None
 
     def __post_init__(self):
         count = len(self.frames)
@@ -71,6 +76,10 @@ class SilhouetteVolume:
                      "has_person", "touches_border"):
             if len(getattr(self, name)) != count:
                 raise ValueError(f"{name} has {len(getattr(self, name))} entries, frames has {count}")
+        if self.coverage is not None and (self.coverage.shape != self.frames.shape
+                                          or self.coverage.dtype != np.uint8):
+            raise ValueError(f"coverage must be {self.frames.shape} uint8, got "
+                             f"{self.coverage.shape} {self.coverage.dtype}")
 
     def __len__(self) -> int:
         return len(self.frames)
@@ -115,4 +124,5 @@ class SilhouetteVolume:
             centroid_x_px=self.centroid_x_px[index], has_person=self.has_person[index],
             touches_border=self.touches_border[index], fps=self.fps,
             image_width_px=self.image_width_px, image_height_px=self.image_height_px,
-            source_name=self.source_name)
+            source_name=self.source_name,
+            coverage=None if self.coverage is None else self.coverage[index])

@@ -182,8 +182,7 @@ def test_person_with_missing_stoop_still_gets_a_motion_blend():
     assert_valid(result, MOTION_MODELS)
     assert result.features_dropped == ["stoop_back_slope_deg", "stoop_back_curvature"]
     assert result.residual < 1e-6
-    assert result.reconstructed["arm_swing_front"] == pytest.approx(106.0, abs=1e-6)
-    assert result.reconstructed["arm_swing_back"] == pytest.approx(70.0, abs=1e-6)
+    assert result.reconstructed["arm_swing"] == pytest.approx(106.0 + 70.0, abs=1e-6)
     assert result.reconstructed["step_length_per_height"] == pytest.approx(0.60 / 1.70, abs=1e-6)
 
 

@@ -288,3 +288,51 @@ def test_stance_soles_decide_the_near_leg_when_they_differ():
     level = near_leg(frames, leg_ssp=ssp, direction=walker.direction, dsp_frames=dsp,
                      front_sole_px=400.0 + 0.2 * (parity == 1))
     assert level.cue == "foot moments" and level.even_leg_is_near is by_moments.even_leg_is_near
+
+
+def test_band_edges_from_coverage_find_a_blurred_step_edge_to_a_hundredth_of_a_pixel():
+    """Each band row's front and back edges from the GSV's coverage: a step edge at any
+    sub-pixel position, blurred as the GSV's bilinear resampling blurs it, is found within
+    0.02 px; without coverage the edges are whole pixels."""
+    from gait_core.dynamic_features import _band_edges
+
+    width = 40
+    x = np.arange(width) + 0.5
+    fronts = np.linspace(10.0, 11.0, 9)             # edge coordinates
+    backs = np.linspace(25.0, 26.0, 9)
+    coverage = np.zeros((len(fronts), 6, width), np.uint8)
+    for t, (front, back) in enumerate(zip(fronts, backs)):
+        # Coverage of each pixel [i, i + 1) by [front, back), then a 1-px tent (bilinear) blur.
+        exact = np.clip(np.minimum(x + 0.5, back) - np.maximum(x - 0.5, front), 0.0, 1.0)
+        blurred = np.convolve(exact, [0.25, 0.5, 0.25], mode="same")
+        coverage[t] = np.rint(255 * blurred)
+    frames = coverage >= 128
+    front, back = _band_edges(frames, slice(1, 5), coverage)
+    assert np.allclose(front, fronts[:, None], atol=0.02)
+    assert np.allclose(back, backs[:, None], atol=0.02)
+    whole_front, whole_back = _band_edges(frames, slice(1, 5))
+    assert np.all(whole_front == np.round(whole_front)) and np.all(whole_back == np.round(whole_back))
+    # Empty rows stay NaN either way.
+    empty = np.zeros((1, 6, width), np.uint8)
+    assert np.isnan(_band_edges(empty >= 128, slice(0, 6), empty)[0]).all()
+
+
+def test_arm_swing_does_not_depend_on_where_the_pixel_grid_falls():
+    """The same synthetic walk, its start moved by a quarter of an image pixel at a time:
+    the arm swing of each arm reads within 3 %.  With all-or-nothing edge pixels it read up
+    to 10 % apart, which was the closed-loop benchmark's noise floor."""
+    from gait_core.analysis import analyse_side
+    from gait_core.gsv import build_silhouette_volume
+
+    base = SyntheticWalker(n_frames=80, start_x_m=1.8)
+    px_per_m = base.side_camera.focal_px / base.side_camera.distance_m
+    readings = []
+    for quarter in range(4):
+        walker = SyntheticWalker(n_frames=80, start_x_m=1.8 + quarter / (4 * px_per_m))
+        _, bgr = walker.render("side")
+        side = analyse_side(build_silhouette_volume(bgr, fps=walker.fps), walker.camera_setup().side)
+        readings.append((side.arm_swing_front_left + side.arm_swing_back_left,
+                         side.arm_swing_front_right + side.arm_swing_back_right))
+    readings = np.array(readings)
+    spread = (readings.max(axis=0) - readings.min(axis=0)) / readings.mean(axis=0)
+    assert np.all(spread <= 0.03), f"arm swing spread {spread} over {readings.tolist()}"

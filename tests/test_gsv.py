@@ -375,7 +375,8 @@ def test_memory_grows_only_by_the_gsv_frames(out_dir, long_count):
     short_peak, short_n = _peak_memory_of_volume(_long_walk(out_dir / "short.avi", 150))
     long_peak, long_n = _peak_memory_of_volume(_long_walk(out_dir / "long.avi", long_count))
     assert (short_n, long_n) == (150, long_count)
-    per_frame_output = GSV_HEIGHT_PX * GSV_WIDTH_PX + 8 * 8      # a GSV frame and 8 numbers
+    # A GSV frame, its coverage (one byte a pixel each) and 8 numbers.
+    per_frame_output = 2 * GSV_HEIGHT_PX * GSV_WIDTH_PX + 8 * 8
     allowed = (long_n - short_n) * per_frame_output * 1.2 + 1_000_000
     growth = long_peak - short_peak
     print(f"\npeak memory: {short_n} frames {short_peak / 1e6:.2f} MB, {long_n} frames "
@@ -487,3 +488,44 @@ def test_synthetic_walker_video_end_to_end(out_dir):
     assert np.abs(volume.centroid_x_px[both] - exact.centroid_x_px[both]).max() < 1.5
     overlap = (volume.frames[both] & exact.frames[both]).sum() / (volume.frames[both] | exact.frames[both]).sum()
     assert overlap > 0.88
+
+
+def test_volume_coverage_places_the_walkers_edges_to_a_fraction_of_a_pixel():
+    """The volume keeps each GSV pixel's coverage: the frames are exactly its pixels of at
+    least half coverage, a subset keeps the two aligned, and on a walker whose left edge
+    is moved by a quarter of a frame pixel at a time the covered area moves with it (a
+    boolean GSV moves by whole pixels or not at all)."""
+    from gait_core.synthetic import SyntheticWalker
+    from gait_core.volume import SilhouetteVolume
+
+    walker = SyntheticWalker(n_frames=12, start_x_m=0.0, speed_m_per_s=1.2)
+    _, bgr = walker.render("side")
+    volume = build_silhouette_volume(bgr, fps=walker.fps)
+    assert volume.coverage is not None and volume.coverage.dtype == np.uint8
+    assert np.array_equal(volume.frames, volume.coverage >= 128)
+    part = volume.subset(slice(3, 9))
+    assert np.array_equal(part.coverage, volume.coverage[3:9])
+    with pytest.raises(ValueError, match="coverage"):
+        SilhouetteVolume(**{**{f: getattr(volume, f) for f in volume.__dataclass_fields__},
+                            "coverage": volume.coverage[:, :, :10]})
+
+    # A still rectangle on the key colour, its left edge stepped by 1/4 px through the whole
+    # chroma key, outline snap and GSV path: the covered area grows by a quarter of a frame
+    # pixel per row each time (in GSV pixels: rows × 1/4 × scale²).
+    screen = srgb_to_linear(np.array(KEY, np.uint8))[None, None, :]
+    cloth = srgb_to_linear(np.array((90, 60, 160), np.uint8))[None, None, :]
+    areas, booleans = [], []
+    for quarter in range(5):
+        fine = np.zeros((H, 4 * W))
+        fine[40:200, 4 * 100 - quarter:4 * 180] = 1.0
+        alpha = cv2.resize(fine, (W, H), interpolation=cv2.INTER_AREA)[..., None]
+        image = _encode(alpha * cloth + (1 - alpha) * screen)
+        one = build_silhouette_volume(np.repeat(image[None], 2, axis=0), fps=25.0, segmentation="chroma")
+        areas.append(one.coverage[0].sum(dtype=np.int64) / 255.0)
+        booleans.append(int(one.frames[0].sum()))
+    scale = GSV_HEIGHT_PX / 160.0
+    expected = 160 * 0.25 * scale ** 2
+    steps = np.diff(areas)
+    assert np.all(steps > 0.4 * expected), (areas, expected)
+    assert abs((areas[-1] - areas[0]) - 4 * expected) <= 0.15 * 4 * expected, (areas, expected)
+    assert len(set(booleans)) < len(booleans), "a boolean GSV cannot follow a quarter pixel"

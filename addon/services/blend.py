@@ -61,8 +61,7 @@ def solve_features(features, *, table: dict | None = None) -> dict:
     rec = motion.reconstructed
     # The blend's own swept area of one arm: the scales then also make up for swing the
     # blend could not reach (see gait_core.blend.asymmetry_controls).
-    reference = rec["arm_swing_front"] + rec["arm_swing_back"] \
-        if "arm_swing_front" in rec and "arm_swing_back" in rec else None
+    reference = rec.get("arm_swing")
     response_of = core.backend_function("gait_core.blend", ("arm_swing_response",), feature=feature,
                                         owner="the blend solver")
     noise_of = core.backend_function("gait_core.blend", ("arm_asymmetry_noise",), feature=feature,
