@@ -12,6 +12,11 @@ Targets (inside the range): every feature within 3 % (height within 1.5 cm).  St
 angle) is judged against 3 % of the standard motion models' spread in it; the leg-phase
 asymmetry (frames, near 0) is shown but not judged.
 
+A second build per rate-defined subject takes the subject's *own* blend rates and arm
+scales (a perfect solve) through the same pipeline, render and measurement: its differences
+are the floor that the instrument and the pipeline (time scaling, stride matching) set,
+whatever the solver does.
+
 Renders are cached under ``build_tmp/bench/closed_loop/`` by a hash of the subject's
 measured features, the add-on and generator sources and the bundled assets.
 """
@@ -87,6 +92,11 @@ def _worker(params_path) -> int:
     features_path = out / "subject_features.json"
     started = time.perf_counter()
     rates = pipeline.solve(features_path)
+    own = params.get("own_rates")
+    if own is not None:   # the perfect solve: the subject's own rates and arm scales
+        for kind in ("body", "motion"):
+            rates[kind]["rates"] = {m: float(own[kind].get(m, 0.0)) for m in rates[kind]["rates"]}
+        rates["asymmetry"].update(own["asymmetry"])
     solve_s = time.perf_counter() - started
     started = time.perf_counter()
     built = pipeline.build(features_path, rates, name="Subject", cycles=14)
@@ -98,6 +108,26 @@ def _worker(params_path) -> int:
                                                 "build_s": build_s, "render_timing": result["timing"],
                                                 "frames_requested": frames}, indent=1, default=str) + "\n")
     return 0
+
+
+def own_rates(case) -> dict | None:
+    """The subject's own blend rates and asymmetry controls, or None (mocap, a scaled body,
+    or arm scales that differ forward and backward, which the controls cannot express)."""
+    if case.bvh or case.scale != 1.0:
+        return None
+    asym = dict(case.asymmetry)
+    scales = {}
+    for side, key in (("L", "left"), ("R", "right")):
+        front, back = asym.pop(f"arm_front_{side}", 1.0), asym.pop(f"arm_back_{side}", 1.0)
+        if front != back:
+            return None
+        scales[f"arm_swing_scale_{key}"] = float(front)
+    phase = float(asym.pop("leg_phase", 0.0))
+    if asym:
+        return None
+    body = dict(case.body) or {name: 0.25 for name in acc.BODY_MODELS}   # the Basis: their mean
+    return {"body": body, "motion": dict(case.motion),
+            "asymmetry": {**scales, "leg_phase_offset_cycles": phase}}
 
 
 def _is_built(folder: Path) -> bool:
@@ -160,24 +190,34 @@ def run(*, quick: bool = False, log=print) -> dict:
         if not _is_built(out):
             out.mkdir(parents=True, exist_ok=True)
             measured.save(out / "subject_features.json", force=True)
-            jobs.append((case, out))
+            jobs.append((case, out, None))
+        own = own_rates(case)
+        if own is not None:
+            own_out = WORK / f"{case.name}.own-{_key({'features': features, 'own': own}, case.studio)}"
+            row["own_folder"] = str(own_out)
+            if not _is_built(own_out):
+                own_out.mkdir(parents=True, exist_ok=True)
+                measured.save(own_out / "subject_features.json", force=True)
+                jobs.append((case, own_out, own))
     if jobs:
-        log(f"  building and rendering {len(jobs)} character(s): " + ", ".join(c.name for c, _ in jobs))
+        log(f"  building and rendering {len(jobs)} character(s): "
+            + ", ".join(c.name + (" (own rates)" if own else "") for c, _, own in jobs))
 
     def render(job):
-        case, out = job
+        case, out, own = job
         started = time.perf_counter()
         try:
-            acc._run_worker(_WORKER, {"out_dir": str(out), "studio": case.studio,
+            acc._run_worker(_WORKER, {"out_dir": str(out), "studio": case.studio, "own_rates": own,
                                       "full_crossing": case.full_crossing}, out)
-            log(f"  {case.name}: built and rendered in {time.perf_counter() - started:.0f} s")
+            log(f"  {case.name}{' (own rates)' if own else ''}: built and rendered in "
+                f"{time.perf_counter() - started:.0f} s")
         except RuntimeError as error:
             (out / "failed.txt").write_text(str(error))
             log(f"  {case.name}: {error}")
 
     with ThreadPoolExecutor(max_workers=acc.jobs()) as pool:
         list(pool.map(render, jobs))
-    acc.prune(WORK, [Path(r["folder"]) for r in rows if "folder" in r])
+    acc.prune(WORK, [Path(r[k]) for r in rows for k in ("folder", "own_folder") if k in r])
     for row in rows:
         if "folder" not in row:
             continue
@@ -202,6 +242,14 @@ def run(*, quick: bool = False, log=print) -> dict:
         row["compare"] = _compare(row["subject_measured"], row["character_measured"], stoop_spread)
         judged = [v["ok"] for v in row["compare"].values() if v["ok"] is not None]
         row["all_within"] = bool(judged) and all(judged)
+        own_out = Path(row.pop("own_folder")) if "own_folder" in row else None
+        if own_out is not None and _is_built(own_out):
+            try:
+                own_measured = acc.measure_folder(own_out).features
+                row["own_compare"] = _compare(row["subject_measured"], acc.measured_values(own_measured),
+                                              stoop_spread)
+            except Exception as error:
+                row["own_error"] = f"{type(error).__name__}: {error}"
     inside = [r for r in rows if r.get("inside")]
     return {"rows": rows, "stoop_spread_deg": stoop_spread,
             "inside_pass": bool(inside) and all(r.get("all_within") for r in inside),
@@ -257,6 +305,25 @@ def markdown(results: dict) -> str:
         notes = "; ".join(r["walk"].get("notes") or []) or ""
         lines.append(f"| {r['subject']} | {r['describe']} | {body} | {motion} | {_f(r['build_s'])} | "
                      f"{_f(r['walk']['speed_scale'])} | {notes} |")
+    own_rows = [r for r in rows if "own_compare" in r]
+    if own_rows:
+        lines += ["", "### The floor: the same chain with the subject's own rates (a perfect solve)", "",
+                  "Each rate-defined subject's own body and motion rates and arm scales, built, rendered and "
+                  "measured exactly as above. What remains is what the measurement reads differently on two "
+                  "renders of the same walk (the pixel grid, the frames sampled, the walk time-scaled to the "
+                  "measured period and stride): no solver can do better than this.", "",
+                  "| feature | " + " | ".join(r["subject"] for r in own_rows) + " |",
+                  "|---|" + "---:|" * len(own_rows)]
+        for key, label, how in FEATURES:
+            if how == "shown":
+                continue
+            cells = []
+            for r in own_rows:
+                c = r["own_compare"][key]
+                unit = {"abs_cm": " cm", "rel": " %", "stoop": "°"}[how]
+                mark = "" if c["ok"] is None else (" ✓" if c["ok"] else " ✗")
+                cells.append("—" if c["diff"] is None else f"{c['diff']:+.2f}{unit}{mark}")
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
     lines += ["", f"Inside the range: {results['inside_count']} subject(s); "
               f"**{'PASS' if results['inside_pass'] else 'FAIL'}** (every judged feature within target).", ""]
     return "\n".join(lines)

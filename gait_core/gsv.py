@@ -92,27 +92,29 @@ def gsv_frame(mask: np.ndarray, *, height_px: int = GSV_HEIGHT_PX, width_px: int
     centroid = left + float(np.dot(column_sums, np.arange(right - left) + 0.5) / column_sums.sum())
     box = GsvBox(top_px=float(top), bottom_px=float(bottom), left_px=float(left), right_px=float(right),
                  centroid_x_px=centroid)
-    frame = _place_in_gsv(crop, block=1, left=left, top=top, top_px=top, bottom_px=bottom,
+    frame = _place_in_gsv(crop, block=(1, 1), left=left, top=top, top_px=top, bottom_px=bottom,
                           centroid_x_px=centroid, height_px=height_px, width_px=width_px)
     return frame, box
 
 
-def gsv_from_contours(contours, *, origin=(0, 0), step: int = 1, top_px: float, bottom_px: float,
-                      centroid_x_px: float, height_px: int = GSV_HEIGHT_PX,
-                      width_px: int = GSV_WIDTH_PX, out: np.ndarray | None = None,
-                      coverage_out: np.ndarray | None = None, edge_coverage: np.ndarray | None = None
-                      ) -> np.ndarray:
+def gsv_from_contours(contours, *, origin=(0, 0), step: int = 1, row_step: int | None = None,
+                      top_px: float, bottom_px: float, centroid_x_px: float,
+                      height_px: int = GSV_HEIGHT_PX, width_px: int = GSV_WIDTH_PX,
+                      out: np.ndarray | None = None, coverage_out: np.ndarray | None = None,
+                      edge_coverage: np.ndarray | None = None) -> np.ndarray:
     """A GSV frame from a silhouette's outer contours (filled: holes closed).
 
     Parameters
     ----------
     contours : list of (N, 1, 2) int
-        Outer contours on the grid ``(x0 + step * u, y0 + step * v)`` of the frame; each
-        contour pixel stands for a ``step × step`` block.
+        Outer contours on the grid ``(x0 + step * u, y0 + row_step * v)`` of the frame;
+        each contour pixel stands for a ``row_step × step`` block.
     origin : (int, int)
         ``(y0, x0)``.
     step : int
-        Grid step.
+        Grid step across (columns).
+    row_step : int, optional
+        Grid step down (rows); by default ``step``.
     top_px, bottom_px : float
         The frame rows mapped to the GSV's top and bottom edge (the silhouette's extent,
         sub-pixel).
@@ -148,7 +150,13 @@ def gsv_from_contours(contours, *, origin=(0, 0), step: int = 1, top_px: float, 
     if soft:
         _draw_edge_coverage(canvas, edge_coverage, x=x, y=y)
     y0, x0 = origin
-    return _place_in_gsv(canvas, block=step, left=x0 + step * x, top=y0 + step * y, top_px=top_px,
+    row_step = step if row_step is None else row_step
+    # A grid pixel holds its block's first frame pixel, so a coarse grid places the blob up
+    # to half a block right and down.  Where the grid is coarser down than across, its
+    # blocks are centred on the sampled rows by the difference, so that rows and columns
+    # are placed alike (a grid of every other row, full columns: as at full resolution).
+    top = y0 + row_step * y - 0.5 * (row_step - step)
+    return _place_in_gsv(canvas, block=(row_step, step), left=x0 + step * x, top=top, top_px=top_px,
                          bottom_px=bottom_px, centroid_x_px=centroid_x_px, height_px=height_px,
                          width_px=width_px, out=out, coverage_out=coverage_out)
 
@@ -178,29 +186,31 @@ def _draw_edge_coverage(canvas: np.ndarray, edges: np.ndarray, *, x: int, y: int
     canvas[rows, inner] = edges[usable][kept, 4]
 
 
-def _place_in_gsv(canvas: np.ndarray, *, block: int, left: float, top: float, top_px: float,
+def _place_in_gsv(canvas: np.ndarray, *, block: tuple[int, int], left: float, top: float, top_px: float,
                   bottom_px: float, centroid_x_px: float, height_px: int, width_px: int,
                   out: np.ndarray | None = None, coverage_out: np.ndarray | None = None) -> np.ndarray:
     """Resample a 0/255 silhouette image into the GSV frame.
 
-    ``canvas`` pixel ``(i, j)`` is the frame block ``[left + block j, +block) × [top + block i,
-    +block)``.  Frame row ``top_px`` maps to GSV row 0, ``bottom_px`` to ``height_px``, and
-    column ``centroid_x_px`` to ``width_px / 2``.  An integer-factor area average (OpenCV's
-    fast path) brings the canvas close to GSV resolution, and a bilinear warp does the
-    exact fractional rest (a true area average for non-integer factors is slow in OpenCV).
+    ``canvas`` pixel ``(i, j)`` is the frame block ``[left + bx j, +bx) × [top + by i, +by)``,
+    ``block = (by, bx)``.  Frame row ``top_px`` maps to GSV row 0, ``bottom_px`` to
+    ``height_px``, and column ``centroid_x_px`` to ``width_px / 2``.  An integer-factor area
+    average (OpenCV's fast path) brings the canvas close to GSV resolution, and a bilinear
+    warp does the exact fractional rest (a true area average for non-integer factors is
+    slow in OpenCV).
     """
     scale = height_px / (bottom_px - top_px)     # GSV pixels per frame pixel
-    reduce = max(1, int(1.0 / (block * scale)))
-    if reduce > 1:
-        rows, cols = canvas.shape[0] // reduce, canvas.shape[1] // reduce
+    block_y, block_x = block
+    reduce_y, reduce_x = (max(1, int(1.0 / (b * scale))) for b in block)
+    if reduce_y > 1 or reduce_x > 1:
+        rows, cols = canvas.shape[0] // reduce_y, canvas.shape[1] // reduce_x
         if rows >= 1 and cols >= 1:
-            canvas = cv2.resize(canvas[:rows * reduce, :cols * reduce], (cols, rows),
+            canvas = cv2.resize(canvas[:rows * reduce_y, :cols * reduce_x], (cols, rows),
                                 interpolation=cv2.INTER_AREA)
-            block *= reduce
-    size = block * scale
+            block_y, block_x = block_y * reduce_y, block_x * reduce_x
+    size_x, size_y = block_x * scale, block_y * scale
     # Destination (pixel-centre) coordinate of source pixel j: size * j + shift.
-    shift_x = (left + 0.5 * block - centroid_x_px) * scale + 0.5 * width_px - 0.5
-    shift_y = (top + 0.5 * block - top_px) * scale - 0.5
+    shift_x = (left + 0.5 * block_x - centroid_x_px) * scale + 0.5 * width_px - 0.5
+    shift_y = (top + 0.5 * block_y - top_px) * scale - 0.5
     if out is None:
         out = np.zeros((height_px, width_px), dtype=bool)
     else:
@@ -209,11 +219,11 @@ def _place_in_gsv(canvas: np.ndarray, *, block: int, left: float, top: float, to
         coverage_out[:] = 0
     # Only the columns that the bilinear footprint of the canvas reaches are resampled (the
     # warp's cost is per output pixel, and the walker fills about half the GSV's width).
-    first = max(0, int(math.floor(shift_x - size)))
-    stop = min(width_px, int(math.ceil(shift_x + size * canvas.shape[1])) + 1)
+    first = max(0, int(math.floor(shift_x - size_x)))
+    stop = min(width_px, int(math.ceil(shift_x + size_x * canvas.shape[1])) + 1)
     if stop <= first:
         return out
-    warp = np.array([[size, 0.0, shift_x - first], [0.0, size, shift_y]])
+    warp = np.array([[size_x, 0.0, shift_x - first], [0.0, size_y, shift_y]])
     resampled = cv2.warpAffine(canvas, warp, (stop - first, height_px), flags=cv2.INTER_LINEAR,
                                borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     np.greater_equal(resampled, 128, out=out[:, first:stop])
@@ -427,6 +437,7 @@ def build_silhouette_volume(source, *, segmentation: str = "auto", key_color="gr
                     continue
                 frame, coverage = collector.add(index, silhouette)
                 gsv_from_contours(silhouette.contours, origin=silhouette.origin, step=silhouette.step,
+                                  row_step=silhouette.row_step,
                                   top_px=silhouette.top_px, bottom_px=silhouette.bottom_px,
                                   centroid_x_px=silhouette.centroid_x_px, out=frame, coverage_out=coverage,
                                   edge_coverage=silhouette.edge_coverage)

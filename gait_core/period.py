@@ -111,18 +111,24 @@ def normalized_autocorrelation(frames, *, max_lag: int, blur_sigma_px: float = 0
     return _lag_curve(mirrored if mirror else plain, np.diag(plain).copy(), max_lag)
 
 
-def _prepare(frames, blur_sigma_px: float) -> np.ndarray:
-    """(T, H, W) float64 frames, smoothed, with the temporal mean image removed."""
+def _prepare(frames, blur_sigma_px: float, *, dtype=np.float64) -> np.ndarray:
+    """(T, H, W) frames of ``dtype``, smoothed, with the temporal mean image removed.
+
+    The period estimate works in single precision: the frames are binary images, and the
+    products of :func:`_frame_grams` (half the time of double precision) keep ~7
+    significant digits, where the peak's parabolic refinement needs about 4 (the period
+    moves by ~1e-7 frame)."""
     data = np.asarray(frames, dtype=np.float32)
     if blur_sigma_px > 0:
         smooth = np.empty_like(data)
         for frame, out in zip(data, smooth):   # into one buffer: no list of frames to stack
             cv2.GaussianBlur(frame, (0, 0), blur_sigma_px, dst=out)
         data = smooth
-    data = data.astype(np.float64)
+    data = data.astype(dtype, copy=data is frames)   # (the mean is removed in place)
     # Removing the temporal mean image leaves the moving parts: the static trunk would
-    # otherwise push every lag's correlation close to 1.
-    data -= data.mean(axis=0, keepdims=True)
+    # otherwise push every lag's correlation close to 1.  (The mean is summed in double
+    # precision: over hundreds of frames, single precision would drift.)
+    data -= data.mean(axis=0, dtype=np.float64, keepdims=True).astype(dtype)
     return data
 
 
@@ -145,7 +151,8 @@ def _frame_grams(data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # The middle column is its own mirror image: it adds to both products alike.
         middle = math.sqrt(2.0) * data[:, :, half]
         sums = np.concatenate([sums, middle.reshape(count, -1)], axis=1)
-    even, odd = sums @ sums.T, differences @ differences.T
+    # The products in the frames' precision; their combinations in double precision.
+    even, odd = (sums @ sums.T).astype(np.float64), (differences @ differences.T).astype(np.float64)
     return 0.5 * (even + odd), 0.5 * (even - odd)
 
 
@@ -266,7 +273,7 @@ def estimate_gait_period(frames, *, fps: float, min_period_s: float = 0.6, max_p
     # Lags up to the longest plausible period that still overlap by half a cycle or more.
     longest = int(np.ceil(min(max_lag + 2, count - 0.5 * min_lag)))
     # One smoothing and one pair of products serve both curves and the refinement.
-    gram, mirrored_gram = _frame_grams(_prepare(frames, BLUR_SIGMA_PX))
+    gram, mirrored_gram = _frame_grams(_prepare(frames, BLUR_SIGMA_PX, dtype=np.float32))
     energy = np.diag(gram).copy()
     curve = _lag_curve(gram, energy, longest)
     mirrored = _lag_curve(mirrored_gram, energy, longest)

@@ -168,21 +168,27 @@ class ChromaKey:
 
     def _set_key(self, key_bgr) -> None:
         self._u, self._v = _chroma_axes(key_bgr)
+        self._axes = np.array([self._u, self._v, _INTENSITY_BGR], dtype=np.float32)
+
+    def _project(self, pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Key chroma ``a``, off-hue chroma ``b`` and intensity of ``(N, 3)`` BGR pixels
+        (float32), by one ``cv2.transform`` (numpy's products along a 3-long axis are slow)."""
+        pixels = np.asarray(pixels, dtype=np.float32).reshape(-1, 1, 3)
+        projected = cv2.transform(pixels, self._axes).reshape(-1, 3)
+        return projected[:, 0], projected[:, 1], projected[:, 2]
 
     def _strength(self, pixels: np.ndarray, *, intensity_floor: float = 1.0) -> np.ndarray:
         """Key strength ``s`` of ``(N, 3)`` BGR pixels (float)."""
-        pixels = np.asarray(pixels, dtype=np.float32)
-        a = pixels @ self._u.astype(np.float32)
-        b = pixels @ self._v.astype(np.float32)
-        intensity = np.maximum(pixels @ _INTENSITY_BGR.astype(np.float32), intensity_floor)
-        return (a - np.abs(b)) / intensity
+        a, b, intensity = self._project(pixels)
+        return (a - np.abs(b)) / np.maximum(intensity, intensity_floor)
 
     def key_fraction(self, image: np.ndarray) -> float:
         """Fraction of the pixels of ``image`` (BGR) that look like a chroma-key screen."""
         if image.ndim != 3:
             return 0.0
         strength = self._strength(image.reshape(-1, 3), intensity_floor=16.0)
-        return float(np.mean(strength >= self.DOMINANT_FRACTION * self._nominal_strength))
+        return float(np.count_nonzero(strength >= self.DOMINANT_FRACTION * self._nominal_strength)
+                     / len(strength))
 
     def calibrate(self, image: np.ndarray) -> "ChromaKey":
         """Measure the screen's actual hue and key strength on a frame (BGR).
@@ -195,14 +201,18 @@ class ChromaKey:
         pixels = image.reshape(-1, 3).astype(np.float32)
         strength = self._strength(pixels, intensity_floor=16.0)
         key_like = strength >= self.KEY_LIKE_FRACTION * self._nominal_strength
-        if np.count_nonzero(key_like) < max(16, 0.02 * len(pixels)):
+        count = np.count_nonzero(key_like)
+        if count < max(16, 0.02 * len(pixels)):
             raise ValueError("the frame shows (almost) no key colour")
-        # Refine the hue on the screen's own mean colour, then take its typical strength.
-        screen = pixels[key_like]
-        self._set_key(screen.mean(axis=0))
-        strength = self._strength(screen, intensity_floor=16.0)
-        self.screen_strength = float(np.median(strength))
-        screen_intensity = float(np.median(screen @ _INTENSITY_BGR.astype(np.float32)))
+        # Refine the hue on the screen's own mean colour (OpenCV's masked mean, in double
+        # precision: numpy's means along a 3-long axis are slow), then take its typical
+        # strength.
+        screen = key_like.view(np.uint8).reshape(-1, 1)
+        self._set_key(cv2.mean(pixels.reshape(-1, 1, 3), mask=screen)[:3])
+        a, b, intensity = self._project(pixels)
+        strength = (a - np.abs(b)) / np.maximum(intensity, 16.0)
+        self.screen_strength = float(np.median(strength[key_like]))
+        screen_intensity = float(np.median(intensity[key_like]))
         self.threshold = (1.0 - self.tolerance) * self.screen_strength
         # Below a quarter of the screen's intensity, chroma is judged against a fixed floor.
         self.intensity_floor = max(8.0, 0.25 * screen_intensity)
@@ -223,12 +233,13 @@ class ChromaKey:
         if not self._calibrated:
             self.calibrate(image)
         scores = cv2.transform(np.ascontiguousarray(image), self._matrix)
-        # Background where all three scores reach 128.  Flag each failing score, then merge
-        # the channels with the grey conversion, whose weights are all positive (any flag
-        # makes the grey value nonzero): half the time of cv2.inRange + bitwise_not.
-        cv2.threshold(scores, 127, 255, cv2.THRESH_BINARY_INV, dst=scores)
-        merged = cv2.cvtColor(scores, cv2.COLOR_BGR2GRAY)
-        return cv2.threshold(merged, 0, 255, cv2.THRESH_BINARY, dst=merged)[1]
+        # Background where all three scores reach 128, i.e. where the lowest one does: the
+        # channel-wise minimum of the split planes, thresholded (a third of the time of
+        # flagging each score and merging them with a grey conversion, or of cv2.inRange).
+        lowest, second, third = cv2.split(scores)
+        cv2.min(lowest, second, dst=lowest)
+        cv2.min(lowest, third, dst=lowest)
+        return cv2.threshold(lowest, 127, 255, cv2.THRESH_BINARY_INV, dst=lowest)[1]
 
     def alpha(self, image: np.ndarray) -> np.ndarray:
         """Soft foreground alpha in ``[0, 1]`` (float32, ``(h, w)``): 1 = walker, 0 = screen,
@@ -358,8 +369,8 @@ class Silhouette:
     """The walker's silhouette in one frame.
 
     The blob is kept as its outer contours (holes are filled by construction), traced on
-    the frame subsampled by ``step`` from ``origin``: contour point ``(u, v)`` is the pixel
-    ``(x0 + step * u, y0 + step * v)`` of the frame.
+    the frame subsampled by ``row_step`` down and ``step`` across from ``origin``: contour
+    point ``(u, v)`` is the pixel ``(x0 + step * u, y0 + row_step * v)`` of the frame.
 
     Attributes
     ----------
@@ -368,7 +379,7 @@ class Silhouette:
     origin : (int, int)
         Row and column ``(y0, x0)`` in the frame of the contours' pixel (0, 0).
     step : int
-        Subsampling step of the contours' pixel grid.
+        Subsampling step of the contours' pixel grid across (columns).
     top_px, bottom_px : float
         Top of the head and bottom of the feet, edge coordinates, sub-pixel.
     left_px, right_px : float
@@ -377,6 +388,8 @@ class Silhouette:
         Horizontal centroid of the blob's area (edge coordinates).
     touches_border : bool
         The blob reaches the image border (the walker is cut off).
+    row_step : int, optional
+        Subsampling step of the grid down (rows); by default ``step``.
     edge_coverage : (N, 5) int16 or None
         The coverage the outline snap (:func:`snap_outline`) measured at the left and right
         edges, on the contours' grid: per edge its row, the column of its outer (background
@@ -394,7 +407,12 @@ class Silhouette:
     right_px: float
     centroid_x_px: float
     touches_border: bool
+    row_step: int | None = None
     edge_coverage: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.row_step is None:
+            object.__setattr__(self, "row_step", self.step)
 
     @property
     def height_px(self) -> float:
@@ -404,12 +422,12 @@ class Silhouette:
         """The blob (holes filled) as a ``(H, W) bool`` mask of the whole frame."""
         canvas = np.zeros(shape, dtype=np.uint8)
         y0, x0 = self.origin
-        k = self.step
-        # Each contour pixel stands for a step × step block of the frame.
-        points = [(c.reshape(-1, 2) * k + (x0, y0)).astype(np.int32) for c in self.contours]
+        kx, ky = self.step, self.row_step
+        # Each contour pixel stands for a row_step × step block of the frame.
+        points = [(c.reshape(-1, 2) * (kx, ky) + (x0, y0)).astype(np.int32) for c in self.contours]
         cv2.drawContours(canvas, [p.reshape(-1, 1, 2) for p in points], -1, 1, thickness=cv2.FILLED)
-        if k > 1:   # extend each grid pixel over its block, to the right and down
-            canvas = cv2.dilate(canvas, np.ones((k, k), np.uint8), anchor=(k - 1, k - 1))
+        if kx > 1 or ky > 1:   # extend each grid pixel over its block, to the right and down
+            canvas = cv2.dilate(canvas, np.ones((ky, kx), np.uint8), anchor=(kx - 1, ky - 1))
         return canvas.view(bool)
 
 
@@ -441,19 +459,19 @@ def _snap_mask(mask: np.ndarray, pixels: np.ndarray, *, channels: int, base: int
     # 2 <= c <= width - 4, with the background reference on the background and the walker
     # reference on the walker: mask[c - 2] == mask[c] != mask[c + 1] == mask[c + 3].  Found
     # with whole-image OpenCV operations (a few microseconds each), so that numpy only
-    # handles the edges themselves.
-    centre = mask[:, 2:width - 3]
-    edges = cv2.absdiff(mask[:, 3:width - 2], centre)                  # c + 1 differs from c
-    cv2.bitwise_and(edges, cv2.absdiff(mask[:, 5:], centre), dst=edges)   # so does c + 3
-    cv2.subtract(edges, cv2.absdiff(mask[:, :width - 5], centre), dst=edges)   # c - 2 does not
+    # handles the edges themselves.  They are flagged at column c of an array shaped like
+    # the mask (zero elsewhere), so that their flat indices are the mask's.
+    flags = np.zeros_like(mask)
+    edges, centre = flags[:, 2:width - 3], mask[:, 2:width - 3]
+    other = cv2.absdiff(mask[:, 5:], centre)                                  # c + 3 differs from c
+    cv2.bitwise_and(cv2.absdiff(mask[:, 3:width - 2], centre, dst=edges), other, dst=edges)   # so does c + 1
+    cv2.subtract(edges, cv2.absdiff(mask[:, :width - 5], centre, dst=other), dst=edges)   # c - 2 does not
     # As 0/1 values viewed as bool, numpy finds them several times faster than OpenCV's
     # findNonZero (and than numpy on uint8).
     cv2.threshold(edges, 0, 1, cv2.THRESH_BINARY, dst=edges)
-    found = np.flatnonzero(edges.view(bool))
-    if found.size == 0:
+    at = np.flatnonzero(flags.view(bool))   # flat index of column c in the mask
+    if at.size == 0:
         return mask
-    rows = found // (width - 5)
-    at = found + (5 * rows + 2)          # flat index of column c in the mask
     # 1-D takes on flat indices are much cheaper than 2-D fancy indexing in numpy.
     flat_mask = mask.reshape(-1)
     right_edge = flat_mask.take(at) != 0   # the walker at c: on the left of the edge
@@ -461,6 +479,7 @@ def _snap_mask(mask: np.ndarray, pixels: np.ndarray, *, channels: int, base: int
     if base == 0 and row_stride == width and step == 1:
         pixel = at
     else:
+        rows = at // width
         pixel = base + rows * row_stride + step * (at - rows * width)
     # Colours of the background reference, the outer and inner edge pixels and the walker
     # reference, ``(4, n, C)``, in linear light: one take of whole pixels (a quarter of the
@@ -484,8 +503,9 @@ def _snap_mask(mask: np.ndarray, pixels: np.ndarray, *, channels: int, base: int
     flat_mask[(at + ~right_edge)[strong & ~covered[1]]] = 0    # the inner pixel: c + 1, or c
     if coverage_out is not None and strong.any():
         alpha = np.clip(dots[:2, strong] / dots[2, strong], 0.0, 1.0)
+        edge_rows, edge_outer = np.divmod(outer[strong], width)
         coverage_out[-1] = np.stack([
-            rows[strong], (outer - rows * width)[strong], np.where(right_edge[strong], -1, 1),
+            edge_rows, edge_outer, np.where(right_edge[strong], -1, 1),
             np.rint(255.0 * alpha[0]), np.rint(255.0 * alpha[1])], axis=1).astype(np.int16)
     return mask
 
@@ -594,9 +614,8 @@ _EDGE_COLUMNS_PX = 1.0      # columns within this of the extreme take part in th
 _TOP_OFFSETS = np.arange(-_EDGE_HALF_WINDOW - 1, _EDGE_HALF_WINDOW + 1)[None, :]   # -3 .. 2
 # 4:2:0 video shares chroma between row pairs: along a horizontal edge (the soles, the top
 # of the head) a dark row can inherit the screen's chroma and key out, leaving a one-row gap
-# in the mask next to the edge.  A vertical closing fills gaps of up to 2 rows in the edge
-# bands (the colour unmixing itself is not fooled: chroma blur is linear).
-_GAP_KERNEL = np.ones((3, 1), np.uint8)
+# in the mask next to the edge.  A vertical closing (by 3 rows) fills gaps of up to 2 rows
+# in the edge bands (the colour unmixing itself is not fooled: chroma blur is linear).
 
 
 def _segment_starts(groups: np.ndarray) -> np.ndarray:
@@ -712,19 +731,29 @@ def _profile_extremes(x: np.ndarray, edge: np.ndarray, sign: np.ndarray, groups:
     return group_sign * np.where(fit, best, mean_value)
 
 
-# Index of the lowest set bit of a 16-bit value (0 for 0): the exponent of the value's
-# lowest set bit, which is a power of two.
-_LOWEST_BIT = (np.frexp(np.arange(1 << 16) & -np.arange(1 << 16))[1] - 1).clip(0).astype(np.uint8)
+def _column_codes(flags: np.ndarray) -> np.ndarray:
+    """The columns of an ``(n, M)`` bool array as ``(M,)`` int64 bit codes: bit k of code j
+    is ``flags[k, j]`` (n <= 52).
+
+    One matrix-vector product with the powers of two (exact in floating point), several
+    times faster than numpy's bit packing or argmax down the columns of a wide array (both
+    walk each column with a stride).
+    """
+    weights = np.ldexp(1.0, np.arange(len(flags)))
+    if len(flags) <= 24:   # single precision holds 24-bit integers exactly
+        weights = weights.astype(np.float32)
+    return (weights @ flags).astype(np.int64)
+
+
+def _lowest_bit(codes: np.ndarray) -> np.ndarray:
+    """Index of the lowest set bit of each int64 code (0 for 0): the exponent of the code's
+    lowest set bit, which is a power of two."""
+    return (np.frexp((codes & -codes).astype(np.float64))[1] - 1).clip(0).astype(np.intp)
 
 
 def _first_true_row(flags: np.ndarray) -> np.ndarray:
-    """``flags.argmax(axis=0)`` of an ``(n, M)`` bool array, n <= 16 (numpy's argmax down
-    the columns of a wide array is slow: it walks each column with a stride)."""
-    packed = np.packbits(flags, axis=0, bitorder="little")
-    code = packed[0].astype(np.intp)
-    if len(packed) > 1:
-        code |= packed[1].astype(np.intp) << 8
-    return _LOWEST_BIT.take(code).astype(np.intp)
+    """``flags.argmax(axis=0)`` of an ``(n, M)`` bool array, n <= 52."""
+    return _lowest_bit(_column_codes(flags))
 
 
 def _edge_rows_from_bands(bands: np.ndarray, *, reach: int, step: int, widths: np.ndarray,
@@ -742,15 +771,20 @@ def _edge_rows_from_bands(bands: np.ndarray, *, reach: int, step: int, widths: n
     """
     n = 2 * reach + 1
     count = len(widths)
-    closed = cv2.morphologyEx(bands, cv2.MORPH_CLOSE, _GAP_KERNEL) > 0
-    first = _first_true_row(closed)            # first walker row from the outside
-    columns = np.arange(closed.shape[1])
+    # The columns as bit codes (bit k: row k is walker), closed by 3 rows: a dilation, then
+    # an erosion, where rows beyond the band neither add walker nor remove it (as OpenCV's
+    # morphology does at the border).
+    code = _column_codes(bands > 0)
+    full = (1 << n) - 1
+    dilated = (code | (code << 1) | (code >> 1)) & full
+    closed = dilated & ((dilated << 1) | 1) & ((dilated >> 1) | (1 << (n - 1)))
+    first = _lowest_bit(closed)            # first walker row from the outside
+    columns = np.arange(len(closed))
     # A column counts if the walker continues 2 rows inward (where the unmixing's walker
     # reference lies: not a speck, not the tip of a one-pixel spike) and its edge is
     # where the cleaned blob says it is (to a grid step).
     ok = (first + 2 < n) & (first >= reach - step - 1) & (first <= reach + step + 2)
-    depth = np.minimum(first + 2, n - 1)
-    ok &= closed[first, columns] & closed[np.minimum(first + 1, n - 1), columns] & closed[depth, columns]
+    ok &= ((closed >> first) & 0b111) == 0b111   # rows first .. first + 2
     groups = np.repeat(np.arange(2 * count), np.repeat(widths, 2))
     frame = groups >> 1
     bottom = (groups & 1).astype(bool)
@@ -875,10 +909,12 @@ class SilhouetteExtractor:
     1. The region: the walker's box from the previous frame, grown by the motion that one
        frame allows; or, on the first frame, when the walker left that box, and every
        ``search_every`` frames, the box found on the frame subsampled to ~160 × 120.
-    2. The region is segmented on a grid subsampled by ``step`` (1 for walkers up to ~340 px
-       tall, 2 up to ~510, ...; the GSV has 128 rows, so finer is wasted), its left and
-       right edges are snapped to half coverage (:func:`snap_outline`), and the walker's
-       blob and its pieces are kept as outer contours (which fills holes).
+    2. The region is segmented on a grid subsampled by ``step`` across (1 for walkers up to
+       ~340 px tall, 2 up to ~510, ...) and by ``row_step`` down (1 for walkers up to
+       ~255 px tall, 2 up to ~383, ...: the GSV has 128 rows, so more rows are wasted,
+       while widths keep the finer grid), its left and right edges are snapped to half
+       coverage (:func:`snap_outline`), and the walker's blob and its pieces are kept as
+       outer contours (which fills holes).
     3. Top and bottom are measured at full resolution in a thin band of rows at the head and
        at the feet (:func:`subpixel_top_bottom`'s unmixing).  The bands are copied out of
        the frame and measured for many frames at once (numpy's cost per call would
@@ -910,8 +946,12 @@ class SilhouetteExtractor:
         Frames whose sub-pixel extent is measured together (each holds ~10 kB of bands).
     """
 
-    # Work on a grid where the walker is at least this many rows tall (≥ the GSV's 128).
+    # Work on a grid where the walker is at least this many columns' steps tall (widths
+    # are measured across, to well below a GSV pixel) ...
     _MIN_WORK_HEIGHT_PX = 170
+    # ... and at least as many rows tall as the GSV (128 rows): each GSV row then gets a
+    # grid row or more, and segmenting twice as many rows only costs time.
+    _MIN_WORK_ROWS = 128
 
     def __init__(self, segmenter, *, image_shape: tuple[int, int], min_height_fraction: float = 0.08,
                  open_px: int | None = None, search_every: int = 12, snap_outline: bool = True,
@@ -939,10 +979,16 @@ class SilhouetteExtractor:
 
     # -- regions -------------------------------------------------------------------------
     def _step_for(self, height_px: float) -> int:
+        """The grid step across (columns) for a walker ``height_px`` tall."""
         return max(1, int(height_px // self._MIN_WORK_HEIGHT_PX))
 
+    def _grid_for(self, height_px: float) -> tuple[int, int]:
+        """The grid steps ``(down, across)`` for a walker ``height_px`` tall."""
+        step = self._step_for(height_px)
+        return max(step, int(height_px // self._MIN_WORK_ROWS)), step
+
     def _coarse_region(self, image):
-        """``(region, step)`` around the walker, found on a subsampled copy, or None."""
+        """``(region, grid)`` around the walker, found on a subsampled copy, or None."""
         f = self.search_step
         # Nearest-neighbour resizing by an integer factor picks pixels (f i, f j), the same
         # grid as image[::f, ::f], and is much faster than numpy's strided copy.
@@ -956,7 +1002,7 @@ class SilhouetteExtractor:
         _, (x, y, w, h) = found
         margin_x, margin_y = f * (2 + 0.1 * h), f * (2 + 0.04 * h)
         region = self._clip(f * x - margin_x, f * y - margin_y, f * (x + w) + margin_x, f * (y + h) + margin_y)
-        return region, self._step_for(f * h)
+        return region, self._grid_for(f * h)
 
     def _tracked_region(self):
         x, y, w, h = self._previous
@@ -969,18 +1015,19 @@ class SilhouetteExtractor:
         return (max(0, int(math.floor(x0))), max(0, int(math.floor(y0))),
                 min(self.width, int(math.ceil(x1))), min(self.height, int(math.ceil(y1))))
 
-    def _segment_region(self, image, region, step):
+    def _segment_region(self, image, region, grid):
         x0, y0, x1, y1 = region
+        row_step, step = grid
         # Subsample rows while copying the region out (whole rows copy fast, and the copy is
         # reused frame after frame), columns on the 1-channel mask (a strided copy of
         # 3-channel pixels is slow in numpy).
-        rows = image[y0:y1:step, x0:x1]
+        rows = image[y0:y1:row_step, x0:x1]
         size = rows.size
         if self._scratch.size < size:
             self._scratch = np.empty(2 * size, np.uint8)
         crop = self._scratch[:size].reshape(rows.shape)
         np.copyto(crop, rows)
-        foreground = self.segmenter.foreground(crop, origin=(y0, x0), step=(step, 1))
+        foreground = self.segmenter.foreground(crop, origin=(y0, x0), step=(row_step, 1))
         if step > 1:
             foreground = np.ascontiguousarray(foreground[:, ::step])
         edge_coverage = None
@@ -992,15 +1039,16 @@ class SilhouetteExtractor:
             edge_coverage = recorded[0]
         if self._kernel is not None:
             foreground = cv2.morphologyEx(foreground, cv2.MORPH_OPEN, self._kernel)
-        self._work = (foreground, region, crop, edge_coverage)
-        return _select_walker(foreground, min_height_px=self.min_height_px / step,
-                              min_area_px=self.min_area_px / (step * step))
+        self._work = (foreground, region, crop, grid, edge_coverage)
+        return _select_walker(foreground, min_height_px=self.min_height_px / row_step,
+                              min_area_px=self.min_area_px / (row_step * step))
 
-    def _inside(self, box, region, step) -> bool:
+    def _inside(self, box, region, grid) -> bool:
         """The blob does not run into a side of the region that is not the image border."""
         bx, by, bw, bh = box
         x0, y0, x1, y1 = region
-        width, height = -(-(x1 - x0) // step), -(-(y1 - y0) // step)
+        row_step, step = grid
+        width, height = -(-(x1 - x0) // step), -(-(y1 - y0) // row_step)
         return ((bx > 0 or x0 == 0) and (by > 0 or y0 == 0)
                 and (bx + bw < width or x1 == self.width) and (by + bh < height or y1 == self.height))
 
@@ -1032,16 +1080,16 @@ class SilhouetteExtractor:
         None]``, or None if nobody is found."""
         found = None
         if self._previous is not None and self._since_search < self.search_every:
-            region, step = self._tracked_region(), self._step_for(self._previous[3])
-            found = self._segment_region(image, region, step)
-            if found is not None and not self._inside(found[1], region, step):
+            region, grid = self._tracked_region(), self._grid_for(self._previous[3])
+            found = self._segment_region(image, region, grid)
+            if found is not None and not self._inside(found[1], region, grid):
                 found = None   # the walker left the tracked box: search afresh
         if found is None:
             self._since_search = 0
             coarse = self._coarse_region(image)
             if coarse is not None:
-                region, step = coarse
-                found = self._segment_region(image, region, step)
+                region, grid = coarse
+                found = self._segment_region(image, region, grid)
         else:
             self._since_search += 1
         if found is None:
@@ -1049,23 +1097,24 @@ class SilhouetteExtractor:
             return None
         contours, (bx, by, bw, bh) = found
         x0, y0 = region[0], region[1]
-        left, top = x0 + step * bx, y0 + step * by
-        right, bottom = min(self.width, left + step * bw), min(self.height, top + step * bh)
+        row_step, step = grid
+        left, top = x0 + step * bx, y0 + row_step * by
+        right, bottom = min(self.width, left + step * bw), min(self.height, top + row_step * bh)
         centroid = x0 + step * _area_centroid_x(contours)
         # Within a pixel (a grid step) of the border counts: the edge pixels of a cut-off
         # blob are often lost to compression or to the border blur of the camera.
-        margin = step
-        touches = (left <= margin or top <= margin or right >= self.width - margin
-                   or bottom >= self.height - margin)
-        edges = None if touches else self._edge_bands(image, left, right, top, bottom, step)
+        touches = (left <= step or top <= row_step or right >= self.width - step
+                   or bottom >= self.height - row_step)
+        edges = None if touches else self._edge_bands(image, left, right, top, bottom, row_step)
         fields = [contours, (y0, x0), step, float(top), float(bottom), float(left), float(right),
-                  float(centroid), bool(touches), self._work[3]]
+                  float(centroid), bool(touches), row_step, self._work[4]]
         height = bottom - top
-        if edges is not None and (step > 1 or self._step_for(height - 2) != self._step_for(height + 2)):
-            # The next frame's region depends on this frame's sub-pixel extent: on a coarse
-            # grid, which rows it samples; near a change of grid step, the step.  Measure it
-            # now rather than with the batch (such frames are rare, or cost little beside
-            # the decoding of the large frames that need a coarse grid).
+        if edges is not None and self._step_for(height - 2) != self._step_for(height + 2):
+            # Near a change of the grid step across, the next frame's step depends on this
+            # frame's sub-pixel extent: measure it now rather than with the batch (such
+            # frames are rare).  Otherwise the next region follows the whole-pixel box, in
+            # a batch as for single frames (whose extent is measured after tracking too),
+            # so that both sample the same rows.
             _measure_edges([[fields, edges]], linear_light=self.segmenter.linear_light)
             edges = None
         # Tracking needs whole pixels only (the sub-pixel extent, when known, rounded out).
@@ -1075,10 +1124,11 @@ class SilhouetteExtractor:
 
     def _edge_bands(self, image, left, right, top, bottom, step) -> _Edges | None:
         """The bands of rows around the walker's first and last row, copied out of the frame
-        for the sub-pixel measurement (None where they leave the image).
+        for the sub-pixel measurement (None where they leave the image); ``step`` is the
+        grid step down.
 
-        The region's mask is reused for the bands when it is at full resolution (``step ==
-        1``) and holds them; otherwise they are segmented afresh at full resolution.
+        The region's mask is reused for the bands when it is at full resolution and holds
+        them; otherwise they are segmented afresh at full resolution.
         """
         reach = step + _EDGE_HALF_WINDOW + 2
         # The walker's first row lies in [top - step, top + step), its last in
@@ -1088,21 +1138,24 @@ class SilhouetteExtractor:
         if t0 < 0 or b1 > self.height:
             return None
         n = 2 * reach + 1
-        mask, (x0, y0, x1, y1), crop, _ = self._work
-        if step == 1 and y0 <= t0 and b1 <= y1 and x0 <= left and right <= x1:
+        mask, (x0, y0, x1, y1), crop, grid, _ = self._work
+        if grid == (1, 1) and y0 <= t0 and b1 <= y1 and x0 <= left and right <= x1:
             # Views of this frame's mask (not written to again); copies of the colours (the
             # region's copy is reused for the next frame).
             top_rows, bottom_rows = slice(t0 - y0, t0 - y0 + n), slice(b1 - n - y0, b1 - y0)
             cols = slice(left - x0, right - x0)
             return _Edges(mask[top_rows, cols], mask[bottom_rows, cols][::-1], crop[top_rows, cols].copy(),
                           crop[bottom_rows, cols].copy(), t0, b1, left, reach, step)
-        pixels = [image[t0:t0 + n, left:right].copy(), image[b1 - n:b1, left:right].copy()]
+        # Both bands in one array, segmented by one call (the segmenters' cost per call
+        # exceeds their cost per pixel on bands this small).
+        bands = np.empty((2 * n, right - left) + image.shape[2:], np.uint8)
+        bands[:n], bands[n:] = image[t0:t0 + n, left:right], image[b1 - n:b1, left:right]
         if isinstance(self.segmenter, BackgroundSubtractor):
-            masks = [self.segmenter.foreground_rows(p, rows=np.arange(r, r + n), x0=left)
-                     for p, r in zip(pixels, (t0, b1 - n))]
+            rows = np.concatenate([np.arange(t0, t0 + n), np.arange(b1 - n, b1)])
+            masks = self.segmenter.foreground_rows(bands, rows=rows, x0=left)
         else:
-            masks = [self.segmenter.foreground(p) for p in pixels]
-        return _Edges(masks[0], masks[1][::-1], pixels[0], pixels[1], t0, b1, left, reach, step)
+            masks = self.segmenter.foreground(bands)
+        return _Edges(masks[:n], masks[n:][::-1], bands[:n], bands[n:], t0, b1, left, reach, step)
 
 
 def _measure_edges(jobs: list, *, linear_light: bool) -> None:

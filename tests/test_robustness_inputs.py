@@ -381,7 +381,8 @@ def test_long_video_time_is_linear_and_progress_is_reported(long_videos):
 
 def test_long_video_memory_grows_by_the_gsv_only(long_videos):
     """Peak memory (tracemalloc) of 300 and 900 frames: each extra frame costs its 88×128
-    GSV frame (11 kB), never the decoded image (37 kB) -- the frames are streamed."""
+    GSV frame and its coverage (11 kB each), never the decoded image (37 kB) -- the frames
+    are streamed."""
     paths, camera = long_videos
     gait_core.measure(side=paths[300], camera=camera)
     peaks = {}
@@ -393,7 +394,7 @@ def test_long_video_memory_grows_by_the_gsv_only(long_videos):
         finally:
             tracemalloc.stop()
     per_frame = (peaks[900] - peaks[300]) / 600
-    gsv_bytes, raw_bytes = GSV_HEIGHT_PX * GSV_WIDTH_PX, 128 * 96 * 3
+    gsv_bytes, raw_bytes = 2 * GSV_HEIGHT_PX * GSV_WIDTH_PX, 128 * 96 * 3   # frame + coverage
     print(f"long video: peak {peaks[300] / 1e6:.1f} MB at 300 frames, {peaks[900] / 1e6:.1f} MB at 900: "
           f"{per_frame / 1e3:.1f} kB a frame (GSV {gsv_bytes / 1e3:.1f} kB, image {raw_bytes / 1e3:.1f} kB)")
     assert per_frame < 1.3 * gsv_bytes < raw_bytes
