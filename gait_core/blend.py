@@ -68,8 +68,9 @@ arm swing is one feature, the area one arm sweeps forward plus backward, average
 two arms: the models are symmetric (the person's asymmetry is applied on top, see
 :func:`asymmetry_controls`), and their arm swing differs only in amplitude, forward and
 backward together, so a person's forward/backward split cannot be blended and, as two
-features, made the solve trade the stoop for it (0.9° too much stoop on a stooped subject
-with a strong forward swing in the closed-loop benchmark).  Cadence is not
+features, made the solve trade the stoop for it (in the closed-loop benchmark a stooped
+subject with a strong forward swing got a blend predicted 0.86° more stooped than measured;
+0.21° with the one feature).  Cadence is not
 blended: every standard motion has the same cycle (32 frames at 30 fps), so it carries no
 information for the rates; it is applied by time-scaling the blended action.
 """

@@ -171,19 +171,19 @@ def _draw_edge_coverage(canvas: np.ndarray, edges: np.ndarray, *, x: int, y: int
     where its references two pixels out and in agree with the drawn blob (background
     outside, walker inside), so that edges of other blobs and of filled holes are left alone.
     """
-    rows = edges[:, 0].astype(np.intp) - y
-    outer = edges[:, 1].astype(np.intp) - x
-    sign = edges[:, 2].astype(np.intp)
-    inner = outer + sign
-    background, walker = outer - 2 * sign, inner + 2 * sign
     height, width = canvas.shape
-    lowest, highest = np.minimum(background, walker), np.maximum(background, walker)
-    usable = (rows >= 0) & (rows < height) & (lowest >= 0) & (highest < width)
-    rows, outer, inner, background, walker = (a[usable] for a in (rows, outer, inner, background, walker))
-    kept = (canvas[rows, background] == 0) & (canvas[rows, walker] == 255)
-    rows, outer, inner = rows[kept], outer[kept], inner[kept]
-    canvas[rows, outer] = edges[usable][kept, 3]
-    canvas[rows, inner] = edges[usable][kept, 4]
+    rows, cols, sign = edges[:, 0] - y, edges[:, 1] - x, edges[:, 2]
+    # The outer pixel at column c has its references at c - 2s and c + 3s, i.e. columns
+    # c - 2 .. c + 3 of a left edge (s = 1) and c - 3 .. c + 2 of a right edge.
+    right = sign < 0
+    usable = (rows >= 0) & (rows < height) & (cols - right >= 2) & (cols - right < width - 3)
+    index = rows[usable].astype(np.intp) * width + cols[usable]     # flat index of the outer pixel
+    sign = sign[usable].astype(np.intp)
+    flat = canvas.reshape(-1)
+    kept = (flat.take(index - 2 * sign) == 0) & (flat.take(index + 3 * sign) == 255)
+    index, sign, coverage = index[kept], sign[kept], edges[usable][kept]
+    flat[index] = coverage[:, 3]
+    flat[index + sign] = coverage[:, 4]
 
 
 def _place_in_gsv(canvas: np.ndarray, *, block: tuple[int, int], left: float, top: float, top_px: float,

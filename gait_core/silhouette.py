@@ -447,8 +447,9 @@ def _snap_mask(mask: np.ndarray, pixels: np.ndarray, *, channels: int, base: int
     """:func:`snap_outline` on a binary mask whose pixel ``(r, c)`` has its colour at pixel
     ``base + r * row_stride + step * c`` of ``pixels`` (1-D uint8, ``channels`` per pixel).
 
-    ``coverage_out``, a list, receives the edges' coverage as an ``(N, 5)`` int16 array (see
-    :attr:`Silhouette.edge_coverage`).
+    ``coverage_out``, a list, receives the edges' raw coverage measurements, to be made an
+    :attr:`Silhouette.edge_coverage` array by :func:`_edge_coverage_arrays` (for many frames
+    at once: numpy's cost per call would otherwise dominate).
     """
     height, width = mask.shape
     if coverage_out is not None:
@@ -501,13 +502,29 @@ def _snap_mask(mask: np.ndarray, pixels: np.ndarray, *, channels: int, base: int
     outer = at + right_edge
     flat_mask[outer[strong & covered[0]]] = 255    # the outer pixel: c, or c + 1
     flat_mask[(at + ~right_edge)[strong & ~covered[1]]] = 0    # the inner pixel: c + 1, or c
-    if coverage_out is not None and strong.any():
-        alpha = np.clip(dots[:2, strong] / dots[2, strong], 0.0, 1.0)
-        edge_rows, edge_outer = np.divmod(outer[strong], width)
-        coverage_out[-1] = np.stack([
-            edge_rows, edge_outer, np.where(right_edge[strong], -1, 1),
-            np.rint(255.0 * alpha[0]), np.rint(255.0 * alpha[1])], axis=1).astype(np.int16)
+    if coverage_out is not None:
+        coverage_out[-1] = (outer[strong], right_edge[strong], dots[:, strong], width)
     return mask
+
+
+def _edge_coverage_arrays(raw: list) -> list:
+    """:attr:`Silhouette.edge_coverage` arrays from the raw records of :func:`_snap_mask`
+    (``(outer flat index, right edge, dots, mask width)`` each, or the empty array), computed
+    for all of them at once."""
+    records = [r for r in raw if isinstance(r, tuple)]
+    if not records:
+        return [_NO_EDGE_COVERAGE if isinstance(r, tuple) else r for r in raw]
+    counts = np.array([len(r[0]) for r in records])
+    outer = np.concatenate([r[0] for r in records])
+    right_edge = np.concatenate([r[1] for r in records])
+    dots = np.concatenate([r[2] for r in records], axis=1)
+    widths = np.repeat(np.array([r[3] for r in records]), counts)
+    alpha = np.clip(dots[:2] / dots[2], 0.0, 1.0)
+    edge_rows, edge_outer = np.divmod(outer, widths)
+    table = np.stack([edge_rows, edge_outer, np.where(right_edge, -1, 1),
+                      np.rint(255.0 * alpha[0]), np.rint(255.0 * alpha[1])], axis=1).astype(np.int16)
+    pieces = iter(np.split(table, np.cumsum(counts)[:-1]))
+    return [next(pieces) if isinstance(r, tuple) else r for r in raw]
 
 
 def snap_outline(image: np.ndarray, mask: np.ndarray, *, origin=(0, 0), step: int = 1,
@@ -1068,6 +1085,9 @@ class SilhouetteExtractor:
         jobs = [entry for entry in pending if entry is not None and entry[1] is not None]
         if jobs:
             _measure_edges(jobs, linear_light=self.segmenter.linear_light)
+        found = [entry for entry in pending if entry is not None]
+        for entry, coverage in zip(found, _edge_coverage_arrays([entry[0][10] for entry in found])):
+            entry[0][10] = coverage
         return [None if entry is None else Silhouette(*entry[0]) for entry in pending]
 
     def __call__(self, image: np.ndarray) -> Silhouette | None:
