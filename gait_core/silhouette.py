@@ -513,7 +513,7 @@ def _edge_coverage_arrays(raw: list) -> list:
     for all of them at once."""
     records = [r for r in raw if isinstance(r, tuple)]
     if not records:
-        return [_NO_EDGE_COVERAGE if isinstance(r, tuple) else r for r in raw]
+        return list(raw)
     counts = np.array([len(r[0]) for r in records])
     outer = np.concatenate([r[0] for r in records])
     right_edge = np.concatenate([r[1] for r in records])
