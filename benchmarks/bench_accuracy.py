@@ -338,21 +338,29 @@ def frames_in_view(config, speed_m_per_s: float) -> int | None:
     return int(math.ceil(span_m / max(speed_m_per_s, 0.2) * config.fps)) + 4
 
 
-def _build_case_character(case: dict):
-    """The case's character and walk in the current (empty) scene: ``rig, body, config, info``."""
+def empty_studio_scene(studio_overrides: dict):
+    """An empty scene keyed at the studio's own frame rate (no time remapping); returns
+    ``(scene, StudioConfig)``."""
     import bpy
 
-    from blend_assets import character, motion, retarget
     from blend_assets.studio_config import StudioConfig
 
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
-    overrides = dict(case["studio"])
+    overrides = dict(studio_overrides)
     fps = float(overrides.get("fps", 30.0))
-    # Key the walk at the studio's own frame rate (no time remapping).
     config = StudioConfig(**{**overrides, "fps": fps, "animation_fps": fps})
     whole = max(1, int(math.ceil(fps - 1e-9)))
     scene.render.fps, scene.render.fps_base = whole, whole / fps
+    return scene, config
+
+
+def _build_case_character(case: dict):
+    """The case's character and walk in the current (empty) scene: ``rig, body, config, info``."""
+    from blend_assets import character, motion, retarget
+
+    scene, config = empty_studio_scene(case["studio"])
+    fps = config.fps
     rig, body = character.build_character()
     if case["body"]:
         character.apply_body_rates(rig, body, case["body"])

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -75,19 +74,10 @@ def _worker(params_path) -> int:
     """Solve, build with the add-on's pipeline, render in the studio (own process, bpy)."""
     params = json.loads(Path(params_path).read_text())
     out = Path(params["out_dir"])
-    import bpy
-
     from addon import pipeline
     from blend_assets import studio
-    from blend_assets.studio_config import StudioConfig
 
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    overrides = dict(params["studio"])
-    fps = float(overrides.get("fps", 30.0))
-    config = StudioConfig(**{**overrides, "fps": fps, "animation_fps": fps})
-    whole = max(1, int(math.ceil(fps - 1e-9)))
-    scene.render.fps, scene.render.fps_base = whole, whole / fps   # the walk is keyed at this rate
+    _scene, config = acc.empty_studio_scene(params["studio"])   # the walk is keyed at its rate
     pipeline.ensure_registered()
     features_path = out / "subject_features.json"
     started = time.perf_counter()
