@@ -17,7 +17,7 @@ import numpy as np
 from .camera import ViewCamera
 from .dynamic_features import (ArmSwing, NearLeg, Stoop, arm_passing_frames, arm_swing, canonical_frames,
                                foot_moments, front_direction, front_leg_moment, front_reach_times, leg_phase_asymmetry,
-                               near_leg, stoop, walking_velocity)
+                               near_leg, stoop, view_weights, walking_velocity)
 from .errors import NoPersonError
 from .keyframes import (ARM_BAND, LEG_BAND, KeyPhaseFrames, head_bob, key_phase_frames,
                         second_moment_about_vertical)
@@ -322,8 +322,10 @@ def analyse_side(volume: SilhouetteVolume, camera: ViewCamera) -> SideAnalysis:
             warnings.append("side view: fewer than one swing of each leg between double-support frames; "
                             "leg asymmetry not measured.")
 
+    # Half cycles near the image's sides weigh less: there the arms' parallax is largest.
+    weights = view_weights(sub.centroid_x_px, image_width_px=sub.image_width_px, focal_px=camera.focal_px)
     swing = arm_swing(frames, arm_keys=result.arm_keys, legs=legs_for_sides, period_frames=period.frames,
-                      coverage=coverage)
+                      coverage=coverage, view_weight=weights)
     result.arm_swing = swing
     for name in ("front_left", "front_right", "back_left", "back_right"):
         setattr(result, f"arm_swing_{name}", _finite(getattr(swing, name), f"arm_swing_{name}", warnings))

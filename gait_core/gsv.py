@@ -140,55 +140,104 @@ def gsv_from_contours(contours, *, origin=(0, 0), step: int = 1, row_step: int |
             return np.zeros((height_px, width_px), dtype=bool)
         out[:] = False
         return out
-    x, y, w, h = cv2.boundingRect(contours[0] if len(contours) == 1 else np.concatenate(contours))
-    soft = edge_coverage is not None and len(edge_coverage) > 0
-    if soft:
-        # Room for the pixels just outside the blob (partly covered) and their references.
-        x, w = x - _EDGE_MARGIN_PX, w + 2 * _EDGE_MARGIN_PX
-    canvas = np.zeros((h, w), dtype=np.uint8)
-    cv2.drawContours(canvas, contours, -1, 255, thickness=cv2.FILLED, offset=(-x, -y))
-    if soft:
-        _draw_edge_coverage(canvas, edge_coverage, x=x, y=y)
-    y0, x0 = origin
+    if out is None:
+        out = np.zeros((height_px, width_px), dtype=bool)
     row_step = step if row_step is None else row_step
-    # A grid pixel holds its block's first frame pixel, so a coarse grid places the blob up
-    # to half a block right and down.  Where the grid is coarser down than across, its
-    # blocks are centred on the sampled rows by the difference, so that rows and columns
-    # are placed alike (a grid of every other row, full columns: as at full resolution).
-    top = y0 + row_step * y - 0.5 * (row_step - step)
-    return _place_in_gsv(canvas, block=(row_step, step), left=x0 + step * x, top=top, top_px=top_px,
-                         bottom_px=bottom_px, centroid_x_px=centroid_x_px, height_px=height_px,
-                         width_px=width_px, out=out, coverage_out=coverage_out)
+    _gsv_frames([(contours, origin, step, row_step, top_px, bottom_px, centroid_x_px, edge_coverage, out,
+                  coverage_out)], height_px=height_px, width_px=width_px, cleared=False)
+    return out
 
 
 _EDGE_MARGIN_PX = 5   # an edge's pixels (the snap may have moved it a pixel in) and its background reference
+# Frames drawn together by _gsv_frames: enough to spread numpy's cost per call, few enough
+# that their canvases stay in the CPU's cache between drawing and resampling.
+_GSV_CHUNK_FRAMES = 16
 
 
-def _draw_edge_coverage(canvas: np.ndarray, edges: np.ndarray, *, x: int, y: int) -> None:
-    """Give the outline's edge pixels their measured coverage (in place).
+def _gsv_frames(jobs: list, *, height_px: int, width_px: int, cleared: bool) -> None:
+    """:func:`gsv_from_contours` of many silhouettes at once (each with ``bottom_px > top_px``).
 
-    ``canvas`` (0/255) holds grid pixel ``(y + i, x + j)`` at ``(i, j)``.  An edge is used
-    where its references two pixels out and in agree with the drawn blob (background
-    outside, walker inside), so that edges of other blobs and of filled holes are left alone.
+    ``jobs`` are ``(contours, origin, step, row_step, top_px, bottom_px, centroid_x_px,
+    edge_coverage, out, coverage_out)`` tuples (``coverage_out`` may be None); ``cleared``
+    says that ``out`` and ``coverage_out`` are all zero already.  The canvases of up to
+    ``_GSV_CHUNK_FRAMES`` frames share one buffer, so that their edge coverage is drawn by a
+    few numpy calls (numpy's cost per call would otherwise dominate: a frame has a few
+    hundred edges).
     """
-    height, width = canvas.shape
-    rows, cols, sign = edges[:, 0] - y, edges[:, 1] - x, edges[:, 2]
+    if len(jobs) > _GSV_CHUNK_FRAMES:
+        for start in range(0, len(jobs), _GSV_CHUNK_FRAMES):
+            _gsv_frames(jobs[start:start + _GSV_CHUNK_FRAMES], height_px=height_px, width_px=width_px,
+                        cleared=cleared)
+        return
+    boxes = []
+    total = 0
+    for job in jobs:
+        contours, edges = job[0], job[7]
+        x, y, w, h = cv2.boundingRect(contours[0] if len(contours) == 1 else np.concatenate(contours))
+        soft = edges is not None and len(edges) > 0
+        if soft:
+            # Room for the pixels just outside the blob (partly covered) and their references.
+            x, w = x - _EDGE_MARGIN_PX, w + 2 * _EDGE_MARGIN_PX
+        boxes.append((x, y, w, h, total, soft))
+        total += w * h
+    buffer = np.zeros(total, dtype=np.uint8)
+    canvases = []
+    for job, (x, y, w, h, offset, _) in zip(jobs, boxes):
+        canvas = buffer[offset:offset + w * h].reshape(h, w)
+        cv2.drawContours(canvas, job[0], -1, 255, thickness=cv2.FILLED, offset=(-x, -y))
+        canvases.append(canvas)
+    soft = [k for k, box in enumerate(boxes) if box[5]]
+    if soft:
+        _draw_edge_coverage(buffer, [jobs[k][7] for k in soft], [boxes[k] for k in soft])
+    for job, canvas, (x, y, *_) in zip(jobs, canvases, boxes):
+        _, (y0, x0), step, row_step, top_px, bottom_px, centroid_x_px, _, out, coverage_out = job
+        # A grid pixel holds its block's first frame pixel, so a coarse grid places the blob
+        # up to half a block right and down.  Where the grid is coarser down than across,
+        # its blocks are centred on the sampled rows by the difference, so that rows and
+        # columns are placed alike (a grid of every other row, full columns: as at full
+        # resolution).
+        top = y0 + row_step * y - 0.5 * (row_step - step)
+        _place_in_gsv(canvas, block=(row_step, step), left=x0 + step * x, top=top, top_px=top_px,
+                      bottom_px=bottom_px, centroid_x_px=centroid_x_px, height_px=height_px,
+                      width_px=width_px, out=out, coverage_out=coverage_out, cleared=cleared)
+
+
+def _draw_edge_coverage(buffer: np.ndarray, tables: list, boxes: list) -> None:
+    """Give the outlines' edge pixels their measured coverage (in place), for many canvases.
+
+    ``buffer`` (1-D, 0/255) holds the canvases; canvas ``k`` (``boxes[k] = (x, y, w, h,
+    offset, _)``) holds grid pixel ``(y + i, x + j)`` at ``buffer[offset + w i + j]``, and
+    ``tables[k]`` are its edges (:attr:`Silhouette.edge_coverage`).  An edge is used where
+    its references two pixels out and in agree with the drawn blob (background outside,
+    walker inside), so that edges of other blobs and of filled holes are left alone.
+    """
+    counts = [len(t) for t in tables]
+    edges = tables[0] if len(tables) == 1 else np.concatenate(tables)
+    # Per edge: its row and outer column in its canvas, its canvas's width and height, and
+    # the offset of its canvas's pixel (0, 0) in the buffer.
+    frame = np.repeat(np.array([(y, x, w, h, offset) for x, y, w, h, offset, _ in boxes], np.intp), counts,
+                      axis=0)
+    rows = edges[:, 0] - frame[:, 0]
+    cols = edges[:, 1] - frame[:, 1]
+    width = frame[:, 2]
+    sign = edges[:, 2].astype(np.intp)
     # The outer pixel at column c has its references at c - 2s and c + 3s, i.e. columns
-    # c - 2 .. c + 3 of a left edge (s = 1) and c - 3 .. c + 2 of a right edge.
-    right = sign < 0
-    usable = (rows >= 0) & (rows < height) & (cols - right >= 2) & (cols - right < width - 3)
-    index = rows[usable].astype(np.intp) * width + cols[usable]     # flat index of the outer pixel
-    sign = sign[usable].astype(np.intp)
-    flat = canvas.reshape(-1)
-    kept = (flat.take(index - 2 * sign) == 0) & (flat.take(index + 3 * sign) == 255)
-    index, sign, coverage = index[kept], sign[kept], edges[usable][kept]
-    flat[index] = coverage[:, 3]
-    flat[index + sign] = coverage[:, 4]
+    # c - 2 .. c + 3 of a left edge (s = 1) and c - 3 .. c + 2 of a right edge: all in the
+    # canvas's row.
+    inner = cols - (sign < 0)
+    usable = np.flatnonzero((rows >= 0) & (rows < frame[:, 3]) & (inner >= 2) & (inner < width - 3))
+    index = (frame[:, 4] + rows * width + cols).take(usable)    # buffer index of the outer pixel
+    sign = sign.take(usable)
+    kept = np.flatnonzero((buffer.take(index - 2 * sign) == 0) & (buffer.take(index + 3 * sign) == 255))
+    index, sign, chosen = index.take(kept), sign.take(kept), usable.take(kept)
+    buffer[index] = edges[:, 3].take(chosen)
+    buffer[index + sign] = edges[:, 4].take(chosen)
 
 
 def _place_in_gsv(canvas: np.ndarray, *, block: tuple[int, int], left: float, top: float, top_px: float,
                   bottom_px: float, centroid_x_px: float, height_px: int, width_px: int,
-                  out: np.ndarray | None = None, coverage_out: np.ndarray | None = None) -> np.ndarray:
+                  out: np.ndarray | None = None, coverage_out: np.ndarray | None = None,
+                  cleared: bool = False) -> np.ndarray:
     """Resample a 0/255 silhouette image into the GSV frame.
 
     ``canvas`` pixel ``(i, j)`` is the frame block ``[left + bx j, +bx) × [top + by i, +by)``,
@@ -196,7 +245,7 @@ def _place_in_gsv(canvas: np.ndarray, *, block: tuple[int, int], left: float, to
     ``height_px``, and column ``centroid_x_px`` to ``width_px / 2``.  An integer-factor area
     average (OpenCV's fast path) brings the canvas close to GSV resolution, and a bilinear
     warp does the exact fractional rest (a true area average for non-integer factors is
-    slow in OpenCV).
+    slow in OpenCV).  ``cleared``: ``out`` and ``coverage_out`` are all zero already.
     """
     scale = height_px / (bottom_px - top_px)     # GSV pixels per frame pixel
     block_y, block_x = block
@@ -213,9 +262,9 @@ def _place_in_gsv(canvas: np.ndarray, *, block: tuple[int, int], left: float, to
     shift_y = (top + 0.5 * block_y - top_px) * scale - 0.5
     if out is None:
         out = np.zeros((height_px, width_px), dtype=bool)
-    else:
+    elif not cleared:
         out[:] = False
-    if coverage_out is not None:
+    if coverage_out is not None and not cleared:
         coverage_out[:] = 0
     # Only the columns that the bilinear footprint of the canvas reaches are resampled (the
     # warp's cost is per output pixel, and the walker fills about half the GSV's width).
@@ -224,12 +273,24 @@ def _place_in_gsv(canvas: np.ndarray, *, block: tuple[int, int], left: float, to
     if stop <= first:
         return out
     warp = np.array([[size_x, 0.0, shift_x - first], [0.0, size_y, shift_y]])
-    resampled = cv2.warpAffine(canvas, warp, (stop - first, height_px), flags=cv2.INTER_LINEAR,
-                               borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-    np.greater_equal(resampled, 128, out=out[:, first:stop])
-    if coverage_out is not None:
-        coverage_out[:, first:stop] = resampled
+    # Warped straight into the coverage, thresholded straight into the frame (as 0/1 bytes),
+    # where OpenCV can write into them: byte rows (it returns the array it wrote to).
+    target = None if coverage_out is None else coverage_out[:, first:stop]
+    direct = target is not None and _byte_rows(target)
+    resampled = cv2.warpAffine(canvas, warp, (stop - first, height_px), dst=target if direct else None,
+                               flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    if target is not None and resampled is not target:
+        target[:] = resampled
+    frame = out[:, first:stop]
+    flags = frame.view(np.uint8) if frame.dtype == bool and _byte_rows(frame) else None
+    if flags is None or cv2.threshold(resampled, 127, 1, cv2.THRESH_BINARY, dst=flags)[1] is not flags:
+        np.greater_equal(resampled, 128, out=frame)
     return out
+
+
+def _byte_rows(array: np.ndarray) -> bool:
+    """A 2-D array of bytes whose rows OpenCV can write into (consecutive bytes)."""
+    return array.itemsize == 1 and array.strides[1] == 1 and array.strides[0] >= array.shape[1]
 
 
 # --------------------------------------------------------------------------- background
@@ -430,19 +491,21 @@ def build_silhouette_volume(source, *, segmentation: str = "auto", key_color="gr
 
         def collect(silhouettes):
             nonlocal frame_filling
+            slots = []
             for silhouette in silhouettes:
                 index = indices.popleft()
                 if silhouette is None:
                     collector.add_empty(index)
                     continue
-                frame, coverage = collector.add(index, silhouette)
-                gsv_from_contours(silhouette.contours, origin=silhouette.origin, step=silhouette.step,
-                                  row_step=silhouette.row_step,
-                                  top_px=silhouette.top_px, bottom_px=silhouette.bottom_px,
-                                  centroid_x_px=silhouette.centroid_x_px, out=frame, coverage_out=coverage,
-                                  edge_coverage=silhouette.edge_coverage)
+                slots.append((collector.add(index, silhouette), silhouette))
                 box_area = (silhouette.right_px - silhouette.left_px) * silhouette.height_px
                 frame_filling += box_area > 0.6 * image_area
+            # The GSV frames of the batch at once, into the collector's (zeroed) slots, taken
+            # once all are added (adding may grow, i.e. move, the collector's arrays).
+            jobs = [(s.contours, s.origin, s.step, s.row_step, s.top_px, s.bottom_px, s.centroid_x_px,
+                     s.edge_coverage, *collector.slot(slot)) for slot, s in slots if s.bottom_px - s.top_px > 0]
+            if jobs:
+                _gsv_frames(jobs, height_px=GSV_HEIGHT_PX, width_px=GSV_WIDTH_PX, cleared=True)
 
         # The extractor copies what it needs out of each frame, so the decoder may reuse
         # one buffer for all frames.
@@ -511,8 +574,9 @@ class _Collector:
         self._index[self.count] = index
         self.count += 1
 
-    def add(self, index: int, silhouette) -> tuple[np.ndarray, np.ndarray]:
-        """Record a frame's silhouette; returns its GSV frame and coverage, to be filled in."""
+    def add(self, index: int, silhouette) -> int:
+        """Record a frame's silhouette; returns its slot, whose GSV frame and coverage (all
+        zero) are to be filled in."""
         self._grow()
         i = self.count
         self._index[i] = index
@@ -520,6 +584,10 @@ class _Collector:
                             silhouette.right_px, silhouette.centroid_x_px)
         self._flags[i] = (True, silhouette.touches_border)
         self.count += 1
+        return i
+
+    def slot(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """The GSV frame and coverage of slot ``i`` (views, valid until the next :meth:`add`)."""
         return self._frames[i], self._coverage[i]
 
     def volume(self, *, fps, width_px, height_px, name) -> SilhouetteVolume:

@@ -438,6 +438,9 @@ class Silhouette:
 # reference: of a left edge (walker on the right), and of a right edge (its mirror image).
 _SNAP_COLUMNS_LEFT = np.array([-2, 0, 1, 3])[:, None]
 _SNAP_COLUMNS_RIGHT = 1 - _SNAP_COLUMNS_LEFT
+# Both as a (4, 2) table, column 0 for a left edge and 1 for a right one: a take along its
+# rows picks an edge's columns (faster than np.where between the two).
+_SNAP_COLUMNS = np.hstack([_SNAP_COLUMNS_LEFT, _SNAP_COLUMNS_RIGHT]).astype(np.intp)
 _ONES_3 = np.ones(3, np.float32)
 _NO_EDGE_COVERAGE = np.zeros((0, 5), np.int16)
 
@@ -458,26 +461,29 @@ def _snap_mask(mask: np.ndarray, pixels: np.ndarray, *, channels: int, base: int
         return mask
     # Edges between columns c and c + 1 whose references (c - 2 and c + 3) lie in the mask,
     # 2 <= c <= width - 4, with the background reference on the background and the walker
-    # reference on the walker: mask[c - 2] == mask[c] != mask[c + 1] == mask[c + 3].  Found
-    # with whole-image OpenCV operations (a few microseconds each), so that numpy only
-    # handles the edges themselves.  They are flagged at column c of an array shaped like
-    # the mask (zero elsewhere), so that their flat indices are the mask's.
-    flags = np.zeros_like(mask)
-    edges, centre = flags[:, 2:width - 3], mask[:, 2:width - 3]
-    other = cv2.absdiff(mask[:, 5:], centre)                                  # c + 3 differs from c
-    cv2.bitwise_and(cv2.absdiff(mask[:, 3:width - 2], centre, dst=edges), other, dst=edges)   # so does c + 1
-    cv2.subtract(edges, cv2.absdiff(mask[:, :width - 5], centre, dst=other), dst=edges)   # c - 2 does not
-    # As 0/1 values viewed as bool, numpy finds them several times faster than OpenCV's
-    # findNonZero (and than numpy on uint8).
+    # reference on the walker: mask[c - 2] == mask[c] != mask[c + 1] == mask[c + 3].  The
+    # columns where c + 1 differs from c are found by whole-image OpenCV operations (a few
+    # microseconds each), flagged at column c of an array shaped like the mask (zero
+    # elsewhere, so that their flat indices are the mask's; as 0/1 values viewed as bool,
+    # numpy finds them several times faster than OpenCV's findNonZero, and than numpy on
+    # uint8); numpy then checks the references of those few.
+    flags = np.empty_like(mask)
+    flags[:, :2] = 0
+    flags[:, width - 3:] = 0
+    edges = cv2.bitwise_xor(mask[:, 2:width - 3], mask[:, 3:width - 2], dst=flags[:, 2:width - 3])
     cv2.threshold(edges, 0, 1, cv2.THRESH_BINARY, dst=edges)
     at = np.flatnonzero(flags.view(bool))   # flat index of column c in the mask
-    if at.size == 0:
-        return mask
     # 1-D takes on flat indices are much cheaper than 2-D fancy indexing in numpy.
     flat_mask = mask.reshape(-1)
-    right_edge = flat_mask.take(at) != 0   # the walker at c: on the left of the edge
+    near = flat_mask.take(at + _SNAP_COLUMNS_LEFT)   # columns c - 2, c, c + 1, c + 3
+    agree = (near[0] == near[1]) & (near[3] == near[2])
+    at = at[agree]
+    if at.size == 0:
+        return mask
+    right_edge = near[1][agree] != 0   # the walker at c: on the left of the edge
     n = at.size
-    if base == 0 and row_stride == width and step == 1:
+    same_grid = base == 0 and row_stride == width and step == 1
+    if same_grid:
         pixel = at
     else:
         rows = at // width
@@ -485,7 +491,7 @@ def _snap_mask(mask: np.ndarray, pixels: np.ndarray, *, channels: int, base: int
     # Colours of the background reference, the outer and inner edge pixels and the walker
     # reference, ``(4, n, C)``, in linear light: one take of whole pixels (a quarter of the
     # indices of a take per channel).
-    index = np.where(right_edge, step * _SNAP_COLUMNS_RIGHT, step * _SNAP_COLUMNS_LEFT)
+    index = (_SNAP_COLUMNS if step == 1 else step * _SNAP_COLUMNS).take(right_edge.view(np.uint8), axis=1)
     index += pixel
     lut = _SRGB_TO_LINEAR_ROW if linear_light else _IDENTITY_UNIT_ROW
     values = cv2.LUT(pixels.reshape(-1, channels).take(index, axis=0), lut).reshape(4, n, channels)
@@ -499,31 +505,50 @@ def _snap_mask(mask: np.ndarray, pixels: np.ndarray, *, channels: int, base: int
     dots = relative @ _ONES_3 if channels == 3 else relative.sum(axis=-1)
     strong = dots[2] >= _MIN_EDGE_CONTRAST ** 2
     covered = dots[:2] >= 0.5 * dots[2]
-    outer = at + right_edge
-    flat_mask[outer[strong & covered[0]]] = 255    # the outer pixel: c, or c + 1
-    flat_mask[(at + ~right_edge)[strong & ~covered[1]]] = 0    # the inner pixel: c + 1, or c
+    # The outer pixel (c, or c + 1) and the inner one (c + 1, or c): on the mask's own
+    # grid, the pixels whose colours were taken.
+    if same_grid:
+        outer, inner = index[1], index[2]
+    else:
+        outer, inner = at + right_edge, at + ~right_edge
+    flat_mask[outer[strong & covered[0]]] = 255
+    flat_mask[inner[strong > covered[1]]] = 0    # strong, and not covered
     if coverage_out is not None:
-        coverage_out[-1] = (outer[strong], right_edge[strong], dots[:, strong], width)
+        # Only the strong edges are measurements: picked out by _edge_coverage_arrays, for
+        # many frames at once.
+        coverage_out[-1] = (outer, right_edge, dots, strong, width)
     return mask
 
 
 def _edge_coverage_arrays(raw: list) -> list:
     """:attr:`Silhouette.edge_coverage` arrays from the raw records of :func:`_snap_mask`
-    (``(outer flat index, right edge, dots, mask width)`` each, or the empty array), computed
-    for all of them at once."""
+    (``(outer flat index, right edge, dots, strong, mask width)`` of each edge found, of
+    which the ``strong`` ones are kept; or the empty array), computed for all of them at
+    once."""
     records = [r for r in raw if isinstance(r, tuple)]
     if not records:
         return list(raw)
-    counts = np.array([len(r[0]) for r in records])
-    outer = np.concatenate([r[0] for r in records])
-    right_edge = np.concatenate([r[1] for r in records])
-    dots = np.concatenate([r[2] for r in records], axis=1)
-    widths = np.repeat(np.array([r[3] for r in records]), counts)
-    alpha = np.clip(dots[:2] / dots[2], 0.0, 1.0)
-    edge_rows, edge_outer = np.divmod(outer, widths)
-    table = np.stack([edge_rows, edge_outer, np.where(right_edge, -1, 1),
-                      np.rint(255.0 * alpha[0]), np.rint(255.0 * alpha[1])], axis=1).astype(np.int16)
-    pieces = iter(np.split(table, np.cumsum(counts)[:-1]))
+    found = np.array([len(r[3]) for r in records])
+    kept = np.flatnonzero(np.concatenate([r[3] for r in records]))   # the strong edges
+    # Strong edges per record: kept indices below each record's end, by a sorted search.
+    ends = np.searchsorted(kept, np.cumsum(found))
+    counts = np.diff(ends, prepend=0)
+    outer = np.concatenate([r[0] for r in records]).take(kept)
+    right_edge = np.concatenate([r[1] for r in records]).take(kept)
+    dots = np.concatenate([r[2] for r in records], axis=1).take(kept, axis=1)
+    widths = np.repeat(np.array([r[4] for r in records]), counts)
+    # Coverage 0–255 of the outer and inner pixels (strong edges: no division by zero).
+    alpha = dots[:2] / dots[2]
+    np.maximum(alpha, 0.0, out=alpha)
+    np.minimum(alpha, 1.0, out=alpha)
+    alpha *= 255.0
+    np.rint(alpha, out=alpha)
+    table = np.empty((len(kept), 5), np.int16)
+    table[:, 0], table[:, 1] = np.divmod(outer, widths)
+    table[:, 2] = np.where(right_edge, -1, 1)
+    table[:, 3:] = alpha.astype(np.int16).T   # (a contiguous cast, then a copy)
+    bounds = np.cumsum(counts).tolist()
+    pieces = iter([table[start:stop] for start, stop in zip([0] + bounds[:-1], bounds)])
     return [next(pieces) if isinstance(r, tuple) else r for r in raw]
 
 

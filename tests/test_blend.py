@@ -386,13 +386,15 @@ def test_arm_asymmetry_within_the_measurement_noise_is_shrunk_and_a_clear_one_ke
     # The bundled motions are symmetric: what they read as left/right difference is noise.
     noise = arm_asymmetry_noise(standard_models_table())
     assert 0.01 < noise < 0.5
-    slight = person(arm_swing_front_left=160.0, arm_swing_back_left=90.0,     # 250 px
-                    arm_swing_front_right=150.0, arm_swing_back_right=90.0,   # 240 px: 4 % apart
+    # Arms a third of the noise apart: (left − right) / mean = noise / 3.
+    left_px, right_px = 245.0 * (1 + noise / 6), 245.0 * (1 - noise / 6)
+    slight = person(arm_swing_front_left=left_px - 90.0, arm_swing_back_left=90.0,
+                    arm_swing_front_right=right_px - 90.0, arm_swing_back_right=90.0,
                     leg_phase_asymmetry_frames=0.0, gait_period_frames=32.0)
     raw = asymmetry_controls(slight)
     shrunk = asymmetry_controls(slight, arm_asymmetry_noise=noise)
-    assert raw.arm_swing_scale_left / raw.arm_swing_scale_right == pytest.approx(250 / 240)
-    assert 1.0 <= shrunk.arm_swing_scale_left / shrunk.arm_swing_scale_right < 1.0 + 0.25 * (250 / 240 - 1)
+    assert raw.arm_swing_scale_left / raw.arm_swing_scale_right == pytest.approx(left_px / right_px)
+    assert 1.0 <= shrunk.arm_swing_scale_left / shrunk.arm_swing_scale_right < 1.0 + 0.25 * (left_px / right_px - 1)
     assert any("within the measurement's own spread" in note for note in shrunk.notes)
     clear = person(arm_swing_front_left=300.0, arm_swing_back_left=150.0,     # 450 px
                    arm_swing_front_right=100.0, arm_swing_back_right=50.0,    # 150 px

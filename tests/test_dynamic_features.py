@@ -336,3 +336,47 @@ def test_arm_swing_does_not_depend_on_where_the_pixel_grid_falls():
     readings = np.array(readings)
     spread = (readings.max(axis=0) - readings.min(axis=0)) / readings.mean(axis=0)
     assert np.all(spread <= 0.03), f"arm swing spread {spread} over {readings.tolist()}"
+
+
+def test_arm_swing_does_not_depend_on_the_phase_the_frames_sample():
+    """The same synthetic walk, started a quarter of a frame later in its gait phase at a
+    time: the arm swing of each arm reads within 5 %.  Counting every half cycle alike, the
+    first one came and went with the phase and the arms read up to 22 % apart."""
+    from gait_core.analysis import analyse_side
+    from gait_core.gsv import build_silhouette_volume
+
+    period_frames = SyntheticWalker(n_frames=80, start_x_m=1.8).period_frames
+    readings = []
+    for quarter in range(4):
+        walker = SyntheticWalker(n_frames=80, start_x_m=1.8, phase0=quarter / (4 * period_frames))
+        _, bgr = walker.render("side")
+        side = analyse_side(build_silhouette_volume(bgr, fps=walker.fps), walker.camera_setup().side)
+        readings.append((side.arm_swing_front_left + side.arm_swing_back_left,
+                         side.arm_swing_front_right + side.arm_swing_back_right))
+    readings = np.array(readings)
+    spread = (readings.max(axis=0) - readings.min(axis=0)) / readings.mean(axis=0)
+    assert np.all(spread <= 0.05), f"arm swing spread {spread} over {readings.tolist()}"
+
+
+def test_half_cycles_weigh_less_toward_the_image_sides_and_the_run_ends():
+    from gait_core.dynamic_features import view_weights
+
+    weights = view_weights(np.linspace(0.0, 640.0, 9), image_width_px=640, focal_px=560.0)
+    assert weights[4] == pytest.approx(1.0) and weights[0] == pytest.approx(0.0, abs=1e-12)
+    assert np.all(np.diff(weights[:5]) > 0) and np.allclose(weights, weights[::-1])
+    # This phase puts an arm DSP so early that its half cycle starts at the run's first frame.
+    period_frames = SyntheticWalker(n_frames=80, start_x_m=1.8).period_frames
+    walker = SyntheticWalker(n_frames=80, start_x_m=1.8, phase0=1 / (4 * period_frames))
+    frames, keys, start = _side(walker)
+    volume = walker.volume("side")
+    sub_weights = view_weights(volume.centroid_x_px[start:start + len(frames)],
+                               image_width_px=volume.image_width_px, focal_px=walker.side_camera.focal_px)
+    swing = arm_swing(frames, arm_keys=keys["arms"], legs=None, period_frames=walker.period_frames,
+                      view_weight=sub_weights)
+    weights = [half.weight for half in swing.half_cycles]
+    assert all(0.0 <= w <= 1.0 for w in weights)
+    # The half cycle that starts right at the run's first frame barely counts.
+    assert min(weights) < 0.1 < max(weights)
+    with pytest.raises(ValueError, match="view_weight"):
+        arm_swing(frames, arm_keys=keys["arms"], legs=None, period_frames=walker.period_frames,
+                  view_weight=sub_weights[:-1])
