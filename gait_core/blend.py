@@ -91,7 +91,7 @@ __all__ = [
     "BlendResult", "AsymmetryControls",
     "solve_blend_rates", "body_blend_rates", "motion_blend_rates",
     "motion_feature_values", "body_feature_values", "asymmetry_controls",
-    "arm_swing_response", "arm_scale_for_area", "arm_asymmetry_noise",
+    "arm_swing_response", "arm_scale_for_area", "arm_asymmetry_noise", "blend_arm_asymmetry",
     "BODY_MODELS", "MOTION_MODELS", "BODY_FEATURES", "MOTION_FEATURES", "TYPICAL_SCALES",
     "QP_SOLVERS", "LP_BAND", "LP_RESIDUAL_SLACK",
 ]
@@ -857,8 +857,57 @@ def arm_asymmetry_noise(table) -> float | None:
     return float(np.sqrt(np.mean(np.square(values))))
 
 
+def blend_arm_asymmetry(table, motion_rates, *, direction: str | None) -> float:
+    """Arm asymmetry ``(left − right) / mean`` that the blended motion itself reads.
+
+    The standard motions are symmetric, yet each reads its near and far arm a little
+    differently, and consistently so (the stoop_large model +8 %: the stooped trunk hides
+    the far arm's backward swing).  Mixed by the blend rates, as the blend solve mixes every
+    feature, this is what a character built with equal arm scales would read; on the
+    closed-loop subject mix_a it predicted +7.0 % where that walk, rendered twice, read
+    +7.9 % and +7 %.  The table's models walk to the left of the side image (the left arm
+    near the camera); for a walk to the right the sides swap.
+
+    Parameters
+    ----------
+    table : dict
+        The standard-models table (its ``motion`` rows' per-arm areas).
+    motion_rates : mapping of str to float
+        Blend rates of the motion models (:attr:`BlendResult.rates`).
+    direction : {"left", "right"} or None
+        The person's walking direction in the side image; None counts as "left".
+
+    Returns
+    -------
+    float
+        0 when no rated model has both arms measured.
+
+    Examples
+    --------
+    >>> table = {"motion": {"a": {"arm_swing_front_left": 150.0, "arm_swing_back_left": 50.0,
+    ...                           "arm_swing_front_right": 130.0, "arm_swing_back_right": 50.0}}}
+    >>> round(blend_arm_asymmetry(table, {"a": 1.0}, direction="left"), 4)
+    0.1053
+    >>> round(blend_arm_asymmetry(table, {"a": 1.0}, direction="right"), 4)
+    -0.1053
+    """
+    rows = (table.get("motion") or {}) if isinstance(table, dict) else {}
+    left = right = 0.0
+    for model, rate in dict(motion_rates).items():
+        areas = _arm_areas(rows.get(model) or {})
+        if areas is None or not rate > 0:
+            continue
+        left += float(rate) * areas[0]
+        right += float(rate) * areas[1]
+    if not left + right > 0:
+        return 0.0
+    asymmetry = (left - right) / (0.5 * (left + right))
+    return -asymmetry if direction == "right" else asymmetry
+
+
 def asymmetry_controls(features, *, reference_arm_swing: float | None = None, enabled: bool = True,
                        arm_swing_response=None, arm_asymmetry_noise: float = 0.0,
+                       blend_arm_asymmetry: float = 0.0,
                        arm_scale_range: tuple[float, float] = ARM_SCALE_RANGE,
                        leg_phase_offset_range_cycles: tuple[float, float] = LEG_PHASE_OFFSET_RANGE_CYCLES,
                        ) -> AsymmetryControls:
@@ -892,6 +941,11 @@ def asymmetry_controls(features, *, reference_arm_swing: float | None = None, en
         The measured asymmetry ``a`` is shrunk by ``a² / (a² + noise²)`` (a Wiener gain), so
         a difference the measurement makes up on its own is not built into the character,
         while a clear one (``a`` of several times the noise) is kept.  Default 0: no shrinkage.
+    blend_arm_asymmetry : float, optional
+        The asymmetry the blended motion reads by itself (:func:`blend_arm_asymmetry`): only
+        the person's asymmetry beyond it is shrunk and built in by the arm scales.  Without
+        it, a stooped person's near/far difference, which the stoop_large model reproduces
+        anyway, was built in a second time (closed loop, mix_a: left arm +4.3 %).
     arm_scale_range : (float, float), optional
         Clamp of the arm scales.
     leg_phase_offset_range_cycles : (float, float), optional
@@ -933,15 +987,22 @@ def asymmetry_controls(features, *, reference_arm_swing: float | None = None, en
     if noise < 0:
         raise FeaturesFileError(f"arm_asymmetry_noise must be >= 0, got {arm_asymmetry_noise!r}.",
                                 source="arm_asymmetry_noise")
+    blend_asym = _finite_number(blend_arm_asymmetry, what="blend_arm_asymmetry", source="blend_arm_asymmetry",
+                                allow_missing=False)
+    if not -2.0 < blend_asym < 2.0:
+        raise FeaturesFileError(f"blend_arm_asymmetry must lie in (-2, 2), got {blend_arm_asymmetry!r}.",
+                                source="blend_arm_asymmetry")
     if sides["left"] is None or sides["right"] is None:
         notes.append("arm swing of one arm was not measured; both arms keep the blended swing.")
     else:
         mean = 0.5 * (sides["left"] + sides["right"])
-        if noise > 0 and mean > 0:
-            asym = (sides["left"] - sides["right"]) / mean
-            gain = asym ** 2 / (asym ** 2 + noise ** 2)
+        if mean > 0 and (noise > 0 or blend_asym != 0):
+            # What the arm scales must add to the blend's own near/far difference.
+            asym = (sides["left"] - sides["right"]) / mean - blend_asym
+            gain = asym ** 2 / (asym ** 2 + noise ** 2) if noise > 0 else 1.0
             if gain < 0.5:
-                notes.append(f"arm asymmetry {asym:+.2f} is within the measurement's own spread "
+                beyond = " beyond the blend's own" if blend_asym != 0 else ""
+                notes.append(f"arm asymmetry {asym:+.2f}{beyond} is within the measurement's own spread "
                              f"({noise:.2f}); kept at {gain:.0%}.")
             kept = gain * asym
             sides = {"left": mean * (1 + 0.5 * kept), "right": mean * (1 - 0.5 * kept)}

@@ -492,3 +492,31 @@ def test_motion_rates_are_the_cheapest_exact_blend(seed):
 def test_duplicate_model_names_are_an_error():
     with pytest.raises(FeaturesFileError, match="'a' appears twice"):
         solve_blend_rates((["a", "a"], np.zeros((1, 2))), {"x": 1.0}, feature_names=["x"])
+
+
+def test_the_blends_own_arm_asymmetry_is_not_built_in_twice():
+    from gait_core.blend import blend_arm_asymmetry
+
+    table = standard_models_table()
+    row = table["motion"]["stoop_large"]
+    left = row["arm_swing_front_left"] + row["arm_swing_back_left"]
+    right = row["arm_swing_front_right"] + row["arm_swing_back_right"]
+    own = blend_arm_asymmetry(table, {"stoop_large": 1.0}, direction="left")
+    assert own == pytest.approx((left - right) / (0.5 * (left + right)))
+    # A walk to the right sees the other arm near the camera.
+    assert blend_arm_asymmetry(table, {"stoop_large": 1.0}, direction="right") == pytest.approx(-own)
+    half = blend_arm_asymmetry(table, {"stoop_large": 0.5, "average": 0.5}, direction="left")
+    assert min(own, blend_arm_asymmetry(table, {"average": 1.0}, direction="left")) <= half <= max(
+        own, blend_arm_asymmetry(table, {"average": 1.0}, direction="left"))
+    # A person who reads just what the blend reads by itself gets equal arm scales ...
+    mean = 300.0
+    same = person(arm_swing_front_left=mean * (1 + own / 2) - 100.0, arm_swing_back_left=100.0,
+                  arm_swing_front_right=mean * (1 - own / 2) - 100.0, arm_swing_back_right=100.0,
+                  leg_phase_asymmetry_frames=0.0, gait_period_frames=32.0)
+    controls = asymmetry_controls(same, blend_arm_asymmetry=own)
+    assert controls.arm_swing_scale_left == pytest.approx(controls.arm_swing_scale_right)
+    # ... where, ignoring it, the scales would add the same difference again.
+    doubled = asymmetry_controls(same)
+    assert (doubled.arm_swing_scale_left - doubled.arm_swing_scale_right) * own > 0
+    with pytest.raises(FeaturesFileError, match="blend_arm_asymmetry"):
+        asymmetry_controls(same, blend_arm_asymmetry=float("nan"))

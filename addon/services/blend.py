@@ -66,8 +66,12 @@ def solve_features(features, *, table: dict | None = None) -> dict:
                                         owner="the blend solver")
     noise_of = core.backend_function("gait_core.blend", ("arm_asymmetry_noise",), feature=feature,
                                      owner="the blend solver")
+    own_asymmetry = core.backend_function("gait_core.blend", ("blend_arm_asymmetry",), feature=feature,
+                                          owner="the blend solver")
+    blended = own_asymmetry(table, motion.rates, direction=getattr(features, "walking_direction_side", None))
     controls = asymmetry(features, reference_arm_swing=reference, enabled=True,
-                         arm_swing_response=response_of(table), arm_asymmetry_noise=noise_of(table) or 0.0)
+                         arm_swing_response=response_of(table), arm_asymmetry_noise=noise_of(table) or 0.0,
+                         blend_arm_asymmetry=blended)
     return {"schema": "gait-blend-rates/1", "body": body.to_dict(), "motion": motion.to_dict(),
             "asymmetry": controls.to_dict()}
 
