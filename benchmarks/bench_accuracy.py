@@ -262,12 +262,22 @@ _WORKER = ("import sys; sys.path.insert(0, sys.argv[1]); "
 
 
 def _run_worker(worker_code: str, params: dict, folder: Path, *, log_name: str = "render.log") -> None:
+    """Run a bpy worker in its own process; raise with the log's tail if it fails.
+
+    A worker killed by a signal is run once more: Blender 5.0's video writer has aborted
+    with a heap error ("free(): corrupted unsorted chunks") once in some forty renders here,
+    and the same render then went through, bit for bit the same as a later one.
+    """
     folder.mkdir(parents=True, exist_ok=True)
     params_path = folder / "params.json"
     params_path.write_text(json.dumps(params, indent=1))
-    with open(folder / log_name, "w", encoding="utf-8") as log:
-        code = subprocess.call([sys.executable, "-c", worker_code, str(ROOT), str(params_path)],
-                               stdout=log, stderr=subprocess.STDOUT, cwd=ROOT)
+    for attempt in range(2):
+        with open(folder / log_name, "w", encoding="utf-8") as log:
+            code = subprocess.call([sys.executable, "-c", worker_code, str(ROOT), str(params_path)],
+                                   stdout=log, stderr=subprocess.STDOUT, cwd=ROOT)
+        if code >= 0:
+            break
+        (folder / f"crashed-{attempt + 1}.log").write_bytes((folder / log_name).read_bytes())
     if code != 0:
         tail = (folder / log_name).read_text(encoding="utf-8", errors="replace").strip().splitlines()[-5:]
         raise RuntimeError(f"render worker failed (exit {code}) in {folder}: " + " | ".join(tail))
