@@ -317,24 +317,30 @@ def test_band_edges_from_coverage_find_a_blurred_step_edge_to_a_hundredth_of_a_p
     assert np.isnan(_band_edges(empty >= 128, slice(0, 6), empty)[0]).all()
 
 
-def test_arm_swing_does_not_depend_on_where_the_pixel_grid_falls():
-    """The same synthetic walk, its start moved by a quarter of an image pixel at a time:
-    the arm swing of each arm reads within 3 %.  With all-or-nothing edge pixels it read up
-    to 10 % apart, which was the closed-loop benchmark's noise floor."""
+def _arm_swing_spread(walkers) -> tuple[np.ndarray, np.ndarray]:
+    """Each arm's (front + back) swing of each walk through the whole side analysis, and the
+    spread (max − min) / mean of each arm over the walks."""
     from gait_core.analysis import analyse_side
     from gait_core.gsv import build_silhouette_volume
 
-    base = SyntheticWalker(n_frames=80, start_x_m=1.8)
-    px_per_m = base.side_camera.focal_px / base.side_camera.distance_m
     readings = []
-    for quarter in range(4):
-        walker = SyntheticWalker(n_frames=80, start_x_m=1.8 + quarter / (4 * px_per_m))
+    for walker in walkers:
         _, bgr = walker.render("side")
         side = analyse_side(build_silhouette_volume(bgr, fps=walker.fps), walker.camera_setup().side)
         readings.append((side.arm_swing_front_left + side.arm_swing_back_left,
                          side.arm_swing_front_right + side.arm_swing_back_right))
     readings = np.array(readings)
-    spread = (readings.max(axis=0) - readings.min(axis=0)) / readings.mean(axis=0)
+    return readings, (readings.max(axis=0) - readings.min(axis=0)) / readings.mean(axis=0)
+
+
+def test_arm_swing_does_not_depend_on_where_the_pixel_grid_falls():
+    """The same synthetic walk, its start moved by a quarter of an image pixel at a time:
+    the arm swing of each arm reads within 3 %.  With all-or-nothing edge pixels it read up
+    to 10 % apart, which was the closed-loop benchmark's noise floor."""
+    base = SyntheticWalker(n_frames=80, start_x_m=1.8)
+    px_per_m = base.side_camera.focal_px / base.side_camera.distance_m
+    readings, spread = _arm_swing_spread(
+        SyntheticWalker(n_frames=80, start_x_m=1.8 + quarter / (4 * px_per_m)) for quarter in range(4))
     assert np.all(spread <= 0.03), f"arm swing spread {spread} over {readings.tolist()}"
 
 
@@ -342,19 +348,9 @@ def test_arm_swing_does_not_depend_on_the_phase_the_frames_sample():
     """The same synthetic walk, started a quarter of a frame later in its gait phase at a
     time: the arm swing of each arm reads within 5 %.  Counting every half cycle alike, the
     first one came and went with the phase and the arms read up to 22 % apart."""
-    from gait_core.analysis import analyse_side
-    from gait_core.gsv import build_silhouette_volume
-
     period_frames = SyntheticWalker(n_frames=80, start_x_m=1.8).period_frames
-    readings = []
-    for quarter in range(4):
-        walker = SyntheticWalker(n_frames=80, start_x_m=1.8, phase0=quarter / (4 * period_frames))
-        _, bgr = walker.render("side")
-        side = analyse_side(build_silhouette_volume(bgr, fps=walker.fps), walker.camera_setup().side)
-        readings.append((side.arm_swing_front_left + side.arm_swing_back_left,
-                         side.arm_swing_front_right + side.arm_swing_back_right))
-    readings = np.array(readings)
-    spread = (readings.max(axis=0) - readings.min(axis=0)) / readings.mean(axis=0)
+    readings, spread = _arm_swing_spread(
+        SyntheticWalker(n_frames=80, start_x_m=1.8, phase0=quarter / (4 * period_frames)) for quarter in range(4))
     assert np.all(spread <= 0.05), f"arm swing spread {spread} over {readings.tolist()}"
 
 
