@@ -24,7 +24,7 @@ from the scene, never from the images:
 
 Rendering happens in fresh ``python -c`` processes (``GAIT_BENCH_JOBS``, default 2, at a
 time) and is cached under ``build_tmp/bench/studio/<case>-<key>/``; the key hashes the case
-parameters, the generator sources (character, motion, retargeting, studio) and the BVH file,
+parameters, the generator sources (character, motion, studio; retargeting for mocap cases) and the BVH file,
 so only changed cases render again.  The frame-by-frame scene truth is a second cache layer
 in the same folder (``scene_truth_v<N>.json``, no rendering).  The measurement itself is
 never cached.  Only the frames in which the whole body can be inside the side view are
@@ -55,8 +55,11 @@ WORK = ROOT / "build_tmp" / "bench" / "studio"
 SHEETS = ROOT / "build_tmp" / "bench" / "sheets"
 # Bump when the render worker below changes what it renders or records.
 RENDER_VERSION = 2
+# What every render runs (blend_assets/), and what a motion-capture case's retargeting adds:
+# a change to the BVH reader then re-renders the 5 mocap cases, not all 23.
 GENERATOR_SOURCES = ("skeleton.py", "character_data.py", "character.py", "gait_kinematics.py",
-                     "motion.py", "studio_config.py", "studio.py", "retarget.py", "bvh.py")
+                     "motion.py", "studio_config.py", "studio.py")
+MOCAP_SOURCES = ("retarget.py", "bvh.py")
 BODY_MODELS = ("tall_large", "tall_small", "short_large", "short_small")
 MOTION_MODELS = ("average", "arm_swing_large", "arm_swing_small", "stoop_large", "stoop_small",
                  "stride_large", "stride_small")
@@ -241,7 +244,7 @@ def case_key(case: StudioCase) -> str:
     """Hash of everything the render depends on (12 hex digits)."""
     digest = hashlib.sha256()
     digest.update(json.dumps({"case": case.to_dict(), "version": RENDER_VERSION}, sort_keys=True).encode())
-    for name in GENERATOR_SOURCES:
+    for name in GENERATOR_SOURCES + (MOCAP_SOURCES if case.bvh else ()):
         digest.update(name.encode() + source_digest(ROOT / "blend_assets" / name))
     if case.bvh:
         digest.update(_file_digest(SHARED_DATA / case.bvh).encode())

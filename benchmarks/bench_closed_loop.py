@@ -58,7 +58,18 @@ FEATURES = (  # key, label, how compared
 )
 
 
+def _feature_values(features: dict) -> dict:
+    """The measured values only: not the notes and sources, which name the subject's cache
+    folder (whose key changes with the studio's sources) and so would re-render every
+    character whenever the subjects are re-rendered."""
+    return {name: value for name, value in features.items() if name not in ("details", "warnings")}
+
+
 def _key(subject_features: dict, config: dict) -> str:
+    if "own" in subject_features:
+        subject_features = {**subject_features, "features": _feature_values(subject_features["features"])}
+    else:
+        subject_features = _feature_values(subject_features)
     digest = hashlib.sha256(json.dumps({"features": subject_features, "config": config,
                                         "version": RENDER_VERSION}, sort_keys=True).encode())
     for name in ADDON_SOURCES + tuple(f"blend_assets/{n}" for n in acc.GENERATOR_SOURCES):
