@@ -370,7 +370,9 @@ def empty_studio_scene(studio_overrides: dict):
 
 def _build_case_character(case: dict):
     """The case's character and walk in the current (empty) scene: ``rig, body, config, info``."""
-    from blend_assets import character, motion, retarget
+    import bpy
+
+    from blend_assets import character, motion
 
     scene, config = empty_studio_scene(case["studio"])
     fps = config.fps
@@ -379,6 +381,8 @@ def _build_case_character(case: dict):
         character.apply_body_rates(rig, body, case["body"])
     info = {}
     if case["bvh"]:
+        from blend_assets import retarget   # (only mocap cases' render keys include it)
+
         action, _walk = retarget.retarget_bvh(rig, SHARED_DATA / case["bvh"], fps=fps,
                                               min_length_m=LOOP_LENGTH_M / case["scale"])
         info["retarget"] = json.loads(action["gait_retarget_json"])
