@@ -24,8 +24,8 @@ from the scene, never from the images:
 
 Rendering happens in fresh ``python -c`` processes (``GAIT_BENCH_JOBS``, default 2, at a
 time) and is cached under ``build_tmp/bench/studio/<case>-<key>/``; the key hashes the case
-parameters, the generator sources (character, motion, studio; retargeting for mocap cases) and the BVH file,
-so only changed cases render again.  The frame-by-frame scene truth is a second cache layer
+parameters, the generator sources (character, motion, studio; retargeting for mocap cases)
+and the BVH file, so only changed cases render again.  The frame-by-frame scene truth is a second cache layer
 in the same folder (``scene_truth_v<N>.json``, no rendering).  The measurement itself is
 never cached.  Only the frames in which the whole body can be inside the side view are
 rendered (the default case renders the studio's whole crossing, for the speed section).

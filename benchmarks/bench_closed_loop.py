@@ -66,10 +66,6 @@ def _feature_values(features: dict) -> dict:
 
 
 def _key(subject_features: dict, config: dict) -> str:
-    if "own" in subject_features:
-        subject_features = {**subject_features, "features": _feature_values(subject_features["features"])}
-    else:
-        subject_features = _feature_values(subject_features)
     digest = hashlib.sha256(json.dumps({"features": subject_features, "config": config,
                                         "version": RENDER_VERSION}, sort_keys=True).encode())
     for name in ADDON_SOURCES + tuple(f"blend_assets/{n}" for n in acc.GENERATOR_SOURCES):
@@ -185,7 +181,7 @@ def run(*, quick: bool = False, log=print) -> dict:
             continue
         row["truth"] = acc.load_truth(folder)
         features = measured.to_dict()
-        key = _key(features, case.studio)
+        key = _key(_feature_values(features), case.studio)
         out = WORK / f"{case.name}-{key}"
         row["folder"], row["subject_measured"] = str(out), acc.measured_values(measured)
         if not _is_built(out):
@@ -194,7 +190,8 @@ def run(*, quick: bool = False, log=print) -> dict:
             jobs.append((case, out, None))
         own = own_rates(case)
         if own is not None:
-            own_out = WORK / f"{case.name}.own-{_key({'features': features, 'own': own}, case.studio)}"
+            own_key = _key({"features": _feature_values(features), "own": own}, case.studio)
+            own_out = WORK / f"{case.name}.own-{own_key}"
             row["own_folder"] = str(own_out)
             if not _is_built(own_out):
                 own_out.mkdir(parents=True, exist_ok=True)

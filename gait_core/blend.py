@@ -861,12 +861,11 @@ def blend_arm_asymmetry(table, motion_rates, *, direction: str | None) -> float:
     """Arm asymmetry ``(left − right) / mean`` that the blended motion itself reads.
 
     The standard motions are symmetric, yet each reads its near and far arm a little
-    differently, and consistently so (the stoop_large model +8 %: the stooped trunk hides
-    the far arm's backward swing).  Mixed by the blend rates, as the blend solve mixes every
-    feature, this is what a character built with equal arm scales would read; on the
-    closed-loop subject mix_a it predicted +7.0 % where that walk, rendered twice, read
-    +7.9 % and +7 %.  The table's models walk to the left of the side image (the left arm
-    near the camera); for a walk to the right the sides swap.
+    differently, and consistently so (the stoop_large model +8 %).  Mixed by the blend rates,
+    as the blend solve mixes every feature, this is what a character built with equal arm
+    scales would read; on the closed-loop subject mix_a it predicted +7.0 % where that walk,
+    rendered twice, read +7.9 % and +7 %.  The table's models walk to the left of the side
+    image (the left arm near the camera); for a walk to the right the sides swap.
 
     Parameters
     ----------

@@ -38,7 +38,8 @@ __all__ = [
     "Velocity", "walking_velocity", "front_direction",
     "canonical_frames", "foot_moments", "NearLeg", "near_leg", "front_leg_moment", "front_reach_times",
     "Asymmetry", "leg_phase_asymmetry",
-    "ArmSwing", "HalfCycleSwing", "arm_swing", "arm_passing_frames", "view_weights", "front_back_lines", "Stoop", "stoop", "k_curvature",
+    "ArmSwing", "HalfCycleSwing", "arm_swing", "arm_passing_frames", "view_weights", "front_back_lines",
+    "Stoop", "stoop", "k_curvature",
 ]
 
 FOOT_LINE = 0.914          # y_L as a fraction of h_g (ARM_BAND: a_top, a_bottom, from keyframes)
