@@ -12,6 +12,14 @@ Targets (inside the range): every feature within 3 % (height within 1.5 cm).  St
 angle) is judged against 3 % of the standard motion models' spread in it; the leg-phase
 asymmetry (frames, near 0) is shown but not judged.
 
+Each character is rendered ``START_PHASES`` times, its walk started a third of a stride
+further back each time (so a third of a cycle later at every point of the picture), and the
+re-measured features are the mean of those renders.  One render's arm swing depends on where
+its half cycles fall in the picture (parallax near the image's sides, where the usable run
+starts): two practically identical characters read their arms 4 % apart.  The subject is one
+render, as a visitor is one walk; what is judged is the character's walk, not one sample of
+it.  The spread over the start phases is reported beside the result.
+
 A second build per rate-defined subject takes the subject's *own* blend rates and arm
 scales (a perfect solve) through the same pipeline, render and measurement: its differences
 are the floor that the instrument and the pipeline (time scaling, stride matching) set,
@@ -22,6 +30,7 @@ measured features, the add-on and generator sources and the bundled assets.
 """
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import sys
@@ -36,6 +45,8 @@ from . import bench_accuracy as acc
 ROOT = Path(__file__).resolve().parents[1]
 WORK = ROOT / "build_tmp" / "bench" / "closed_loop"
 RENDER_VERSION = 1
+START_PHASES = 3        # renders per character, started 0, 1/3, 2/3 of a stride apart
+QUICK_START_PHASES = 1
 SUBJECTS = ("default", "mix_a", "arms_left_big", "bandai_normal", "child_1.30", "tall_2.00")
 QUICK_SUBJECTS = ("default",)
 ADDON_SOURCES = ("addon/pipeline.py", "addon/services/character.py", "addon/services/walk.py",
@@ -100,10 +111,15 @@ def _worker(params_path) -> int:
     build_s = time.perf_counter() - started
     speed = float(built.walk["speed_m_per_s"])
     frames = None if params["full_crossing"] else acc.frames_in_view(config, speed)
+    start_offset_strides = float(params.get("start_offset_strides", 0.0))
+    if start_offset_strides:   # a longer run-up: every point of the section reached later in the cycle
+        config = dataclasses.replace(config, acceleration_m=config.acceleration_m
+                                     + start_offset_strides * float(built.walk["stride_m"]))
     result = studio.render_walk(out, character=built.rig, config=config, frames=frames)
     (out / "build.json").write_text(json.dumps({"rates": rates, "walk": built.walk, "solve_s": solve_s,
                                                 "build_s": build_s, "render_timing": result["timing"],
-                                                "frames_requested": frames}, indent=1, default=str) + "\n")
+                                                "frames_requested": frames,
+                                                "start_offset_strides": start_offset_strides}, indent=1, default=str) + "\n")
     return 0
 
 
@@ -129,6 +145,29 @@ def own_rates(case) -> dict | None:
 
 def _is_built(folder: Path) -> bool:
     return all((folder / n).is_file() for n in ("side.mp4", "front.mp4", "camera.json", "truth.json", "build.json"))
+
+
+def _phase_folders(out: Path, phases: int) -> list[Path]:
+    """The character's renders: start phase 0 in ``out`` itself, phase k in ``out/phase-k``."""
+    return [out] + [out / f"phase-{k}" for k in range(1, phases)]
+
+
+def _mean_values(values: list[dict]) -> dict:
+    """Feature by feature mean of several renders' measured values (None if any lacks it)."""
+    out = {}
+    for key, _label, _how in FEATURES:
+        numbers = [v.get(key) for v in values]
+        out[key] = None if any(n is None for n in numbers) else float(np.mean(numbers))
+    return out
+
+
+def _measure_phases(folders: list[Path], *, sheet=None) -> tuple[dict, list[dict]]:
+    """Measure each start phase's render; return (mean values, per-render values)."""
+    each = []
+    for index, folder in enumerate(folders):
+        features = acc.measure_folder(folder, sheet=sheet if index == 0 else None).features
+        each.append(acc.measured_values(features))
+    return _mean_values(each), each
 
 
 def _compare(subject: dict, character: dict, stoop_spread: float | None) -> dict:
@@ -163,6 +202,7 @@ def _stoop_spread() -> float | None:
 
 def run(*, quick: bool = False, log=print) -> dict:
     names = QUICK_SUBJECTS if quick else SUBJECTS
+    phases = QUICK_START_PHASES if quick else START_PHASES
     cases, _skipped = acc.available([c for c in acc.CASES if c.name in names])
     subject_folders = acc.ensure_renders(cases, log=log)
     stoop_spread = _stoop_spread()
@@ -184,31 +224,32 @@ def run(*, quick: bool = False, log=print) -> dict:
         key = _key(_feature_values(features), case.studio)
         out = WORK / f"{case.name}-{key}"
         row["folder"], row["subject_measured"] = str(out), acc.measured_values(measured)
-        if not _is_built(out):
-            out.mkdir(parents=True, exist_ok=True)
-            measured.save(out / "subject_features.json", force=True)
-            jobs.append((case, out, None))
         own = own_rates(case)
+        builds = [(out, None)]
         if own is not None:
             own_key = _key({"features": _feature_values(features), "own": own}, case.studio)
             own_out = WORK / f"{case.name}.own-{own_key}"
             row["own_folder"] = str(own_out)
-            if not _is_built(own_out):
-                own_out.mkdir(parents=True, exist_ok=True)
-                measured.save(own_out / "subject_features.json", force=True)
-                jobs.append((case, own_out, own))
+            builds.append((own_out, own))
+        for top, rates in builds:
+            for phase, folder in enumerate(_phase_folders(top, phases)):
+                if not _is_built(folder):
+                    folder.mkdir(parents=True, exist_ok=True)
+                    measured.save(folder / "subject_features.json", force=True)
+                    jobs.append((case, folder, rates, phase / phases))
     if jobs:
-        log(f"  building and rendering {len(jobs)} character(s): "
-            + ", ".join(c.name + (" (own rates)" if own else "") for c, _, own in jobs))
+        log(f"  building and rendering {len(jobs)} character render(s): "
+            + ", ".join(c.name + (" (own rates)" if own else "") + (f" +{offset:.2f} stride" if offset else "")
+                        for c, _, own, offset in jobs))
 
     def render(job):
-        case, out, own = job
+        case, out, own, offset = job
         started = time.perf_counter()
         try:
             acc._run_worker(_WORKER, {"out_dir": str(out), "studio": case.studio, "own_rates": own,
-                                      "full_crossing": case.full_crossing}, out)
-            log(f"  {case.name}{' (own rates)' if own else ''}: built and rendered in "
-                f"{time.perf_counter() - started:.0f} s")
+                                      "full_crossing": case.full_crossing, "start_offset_strides": offset}, out)
+            log(f"  {case.name}{' (own rates)' if own else ''}{f' +{offset:.2f} stride' if offset else ''}: "
+                f"built and rendered in {time.perf_counter() - started:.0f} s")
         except RuntimeError as error:
             (out / "failed.txt").write_text(str(error))
             log(f"  {case.name}: {error}")
@@ -220,9 +261,11 @@ def run(*, quick: bool = False, log=print) -> dict:
         if "folder" not in row:
             continue
         out = Path(row.pop("folder"))
-        if not _is_built(out):
-            failed = out / "failed.txt"
-            row["error"] = failed.read_text() if failed.exists() else "character not rendered"
+        folders = _phase_folders(out, phases)
+        unbuilt = [f for f in folders if not _is_built(f)]
+        if unbuilt:
+            failed = unbuilt[0] / "failed.txt"
+            row["error"] = failed.read_text() if failed.exists() else f"character not rendered ({unbuilt[0]})"
             continue
         build = json.loads((out / "build.json").read_text())
         row["rates"] = {k: build["rates"][k]["rates"] for k in ("body", "motion")}
@@ -232,24 +275,24 @@ def run(*, quick: bool = False, log=print) -> dict:
                                                          "measured_speed_m_per_s", "notes")}
         row["build_s"] = build["build_s"]
         try:
-            remeasured = acc.measure_folder(out, sheet=acc.SHEETS / "closed_loop" / f"{row['subject']}.png")
+            row["character_measured"], row["character_phases"] = _measure_phases(
+                folders, sheet=acc.SHEETS / "closed_loop" / f"{row['subject']}.png")
         except Exception as error:
             row["error"] = f"character measurement failed: {type(error).__name__}: {error}"
             continue
-        row["character_measured"] = acc.measured_values(remeasured.features)
         row["compare"] = _compare(row["subject_measured"], row["character_measured"], stoop_spread)
         judged = [v["ok"] for v in row["compare"].values() if v["ok"] is not None]
         row["all_within"] = bool(judged) and all(judged)
         own_out = Path(row.pop("own_folder")) if "own_folder" in row else None
-        if own_out is not None and _is_built(own_out):
+        own_folders = [] if own_out is None else _phase_folders(own_out, phases)
+        if own_folders and all(_is_built(f) for f in own_folders):
             try:
-                own_measured = acc.measure_folder(own_out).features
-                row["own_compare"] = _compare(row["subject_measured"], acc.measured_values(own_measured),
-                                              stoop_spread)
+                own_mean, row["own_phases"] = _measure_phases(own_folders)
+                row["own_compare"] = _compare(row["subject_measured"], own_mean, stoop_spread)
             except Exception as error:
                 row["own_error"] = f"{type(error).__name__}: {error}"
     inside = [r for r in rows if r.get("inside")]
-    return {"rows": rows, "stoop_spread_deg": stoop_spread,
+    return {"rows": rows, "stoop_spread_deg": stoop_spread, "start_phases": phases,
             "inside_pass": bool(inside) and all(r.get("all_within") for r in inside),
             "inside_count": len(inside)}
 
@@ -263,7 +306,11 @@ def markdown(results: dict) -> str:
     lines = ["## Closed loop: subject → measure → solve → build (add-on pipeline) → render → measure", "",
              "The character is built by `addon.pipeline.solve` + `addon.pipeline.build` (bundled assets, walk "
              "time-scaled to the measured period, stride matched, asymmetry on) and rendered in the subject's own "
-             "studio camera. Difference = character − subject (height in cm, stoop in degrees, others in %). "
+             "studio camera, "
+             + (f"{results['start_phases']} times, its walk started 0, 1/3 and 2/3 of a stride later in the "
+                "cycle (re-measured = the mean of those renders; the subject is one render). "
+                if results.get("start_phases", 1) > 1 else "once. ")
+             + "Difference = character − subject (height in cm, stoop in degrees, others in %). "
              f"Target inside the standard models' range: every feature within {100 * RELATIVE_TARGET:.0f} % "
              f"(height {100 * HEIGHT_TARGET_M:.1f} cm; stoop {100 * RELATIVE_TARGET:.0f} % of the motion models' "
              f"spread = {_f(None if results['stoop_spread_deg'] is None else RELATIVE_TARGET * results['stoop_spread_deg'])}°). "
@@ -303,11 +350,28 @@ def markdown(results: dict) -> str:
         notes = "; ".join(r["walk"].get("notes") or []) or ""
         lines.append(f"| {r['subject']} | {r['describe']} | {body} | {motion} | {_f(r['build_s'])} | "
                      f"{_f(r['walk']['speed_scale'])} | {notes} |")
+    phase_rows = [r for r in rows if len(r.get("character_phases") or ()) > 1]
+    if phase_rows:
+        lines += ["", "### One render against another: the character at each start phase", "",
+                  "Arm swing (GSV px) and stoop (degrees) read on each render of the same character; spread = "
+                  "(max − min) / mean. What one render alone would have judged: the first value.", "",
+                  "| subject | arm swing left | arm swing right | stoop | arm spread L / R |",
+                  "|---|---|---|---|---:|"]
+        for r in phase_rows:
+            cells = []
+            for key, digits in (("arm_swing_left", 0), ("arm_swing_right", 0), ("stoop_back_slope_deg", 2)):
+                cells.append(" / ".join(_f(v.get(key), digits) for v in r["character_phases"]))
+            spreads = []
+            for key in ("arm_swing_left", "arm_swing_right"):
+                values = [v.get(key) for v in r["character_phases"]]
+                spreads.append("—" if None in values or not np.mean(values) else
+                               f"{100 * (max(values) - min(values)) / np.mean(values):.1f} %")
+            lines.append(f"| {r['subject']} | " + " | ".join(cells) + f" | {' / '.join(spreads)} |")
     own_rows = [r for r in rows if "own_compare" in r]
     if own_rows:
         lines += ["", "### The floor: the same chain with the subject's own rates (a perfect solve)", "",
                   "Each rate-defined subject's own body and motion rates and arm scales, built, rendered and "
-                  "measured exactly as above. What remains is what the measurement reads differently on two "
+                  "measured exactly as above (the mean over the same start phases). What remains is what the measurement reads differently on two "
                   "renders of the same walk (the pixel grid, the frames sampled, the walk time-scaled to the "
                   "measured period and stride): no solver can do better than this.", "",
                   "| feature | " + " | ".join(r["subject"] for r in own_rows) + " |",
