@@ -17,7 +17,7 @@ import numpy as np
 from .camera import ViewCamera
 from .dynamic_features import (ArmSwing, NearLeg, Stoop, arm_passing_frames, arm_swing, canonical_frames,
                                foot_moments, front_direction, front_leg_moment, front_reach_times, leg_phase_asymmetry,
-                               near_leg, stoop, view_weights, walking_velocity)
+                               near_leg, stoop, view_tangents, view_weights, walking_velocity)
 from .errors import NoPersonError
 from .keyframes import (ARM_BAND, LEG_BAND, KeyPhaseFrames, head_bob, key_phase_frames,
                         second_moment_about_vertical)
@@ -324,8 +324,12 @@ def analyse_side(volume: SilhouetteVolume, camera: ViewCamera) -> SideAnalysis:
 
     # Half cycles near the image's sides weigh less: there the arms' parallax is largest.
     weights = view_weights(sub.centroid_x_px, image_width_px=sub.image_width_px, focal_px=camera.focal_px)
+    # Walking left in the picture shows the walker's left side: the left arm is the near one.
+    near_arm = velocity.direction
+    tangents = None if near_arm is None else view_tangents(
+        sub.centroid_x_px, image_width_px=sub.image_width_px, focal_px=camera.focal_px, direction=near_arm)
     swing = arm_swing(frames, arm_keys=result.arm_keys, legs=legs_for_sides, period_frames=period.frames,
-                      coverage=coverage, view_weight=weights)
+                      coverage=coverage, view_weight=weights, view_tangent=tangents, near_arm=near_arm)
     result.arm_swing = swing
     for name in ("front_left", "front_right", "back_left", "back_right"):
         setattr(result, f"arm_swing_{name}", _finite(getattr(swing, name), f"arm_swing_{name}", warnings))

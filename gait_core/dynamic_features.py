@@ -38,7 +38,8 @@ __all__ = [
     "Velocity", "walking_velocity", "front_direction",
     "canonical_frames", "foot_moments", "NearLeg", "near_leg", "front_leg_moment", "front_reach_times",
     "Asymmetry", "leg_phase_asymmetry",
-    "ArmSwing", "HalfCycleSwing", "arm_swing", "arm_passing_frames", "view_weights", "front_back_lines",
+    "ArmSwing", "HalfCycleSwing", "arm_swing", "arm_passing_frames", "view_weights", "view_tangents",
+    "front_back_lines",
     "Stoop", "stoop", "k_curvature",
 ]
 
@@ -53,6 +54,13 @@ EDGE_WINDOW_PX = 4         # columns straddling an edge whose coverage places it
 # where the hands pass the hips, moved by up to 2 px between two renders of the same walk
 # (the sampled phase differs), and an arm's area by 10 %.
 ARM_LINE_WINDOW_PERIODS = 0.1
+# Parallax of the arms against the trunk's outline off the optical axis, GSV px of area per
+# reaching row per unit tan(phi) toward the walk's exit side, by (near/far arm, direction):
+# the near arm shows farther ahead, the far arm farther behind.  Half the slopes fitted on the
+# closed-loop benchmark's 9 characters rendered at 3 start phases (within-walk fit: 10.1,
+# -2.9, -10.4, +7.3): the full correction cut the walk-to-walk spread more but lowered the
+# rank correlation with the bones' swing (0.91 -> 0.86); half of it keeps it.
+ARM_PARALLAX_PX = {("near", "front"): 5.0, ("far", "front"): -1.5, ("near", "back"): -5.2, ("far", "back"): 3.6}
 
 
 # ---------------------------------------------------------------------- speed and direction
@@ -592,15 +600,17 @@ def _band_edges(frames: np.ndarray, band: slice, coverage: np.ndarray | None = N
 def view_weights(centroid_x_px, *, image_width_px: int, focal_px: float) -> np.ndarray:
     """Weight of each side-view frame for the arm swing: 1 on the optical axis, 0 at the image's side.
 
-    ``cos(π/2 · sin φ / sin φ_edge)``, where ``φ`` is the angle between the optical axis and the
+    ``sqrt(cos(π/2 · sin φ / sin φ_edge))``, where ``φ`` is the angle between the optical axis and the
     ray to the silhouette's centroid and ``φ_edge`` that of the image's left and right side
     (principal point at the image centre).  Off the axis the arms, which hang beside the
     trunk, shift along the walk relative to its outline, the near arm one way and the far arm
     the other: on the 23 studio renders a half cycle's swept area changed by up to 2× between
     the entry and the exit side of the picture, and a symmetric walker read its arms 12 %
-    apart (RMS over 14 renders; 7 % with these weights).  The weights do not correct the
-    shift: doing so per row reduced the rank correlation with the arms' true swing (0.92 →
-    0.87), and so did the squared cosine (0.88); this one keeps it (0.91).
+    apart (RMS over 14 renders; 7 % with the cosine as weight).  Most of the shift is taken
+    out by :func:`arm_swing`'s parallax correction (``view_tangent``); with it, these gentler
+    weights (the cosine's square root) gave the least walk-to-walk spread that kept the rank
+    correlation with the arms' true swing (closed-loop characters at three start phases:
+    6.0 % RMS, where the cosine alone gave 8.5 %; ρ 0.91 both).
 
     Parameters
     ----------
@@ -617,13 +627,44 @@ def view_weights(centroid_x_px, *, image_width_px: int, focal_px: float) -> np.n
     Examples
     --------
     >>> view_weights([320.0, 480.0, 640.0], image_width_px=640, focal_px=320.0).round(3)
-    array([1.   , 0.546, 0.   ])
+    array([1.   , 0.739, 0.   ])
     """
     half_width_px = image_width_px / 2.0
     offset_px = np.abs(np.asarray(centroid_x_px, dtype=float) - half_width_px)
     sine = offset_px / np.hypot(offset_px, float(focal_px))
     edge_sine = half_width_px / math.hypot(half_width_px, float(focal_px))
-    return np.cos(0.5 * np.pi * np.clip(sine / edge_sine, 0.0, 1.0))
+    return np.sqrt(np.cos(0.5 * np.pi * np.clip(sine / edge_sine, 0.0, 1.0)))
+
+
+def view_tangents(centroid_x_px, *, image_width_px: int, focal_px: float, direction: str) -> np.ndarray:
+    """tan φ of each side-view frame, positive where the walker is past the optical axis.
+
+    ``φ`` is the angle between the optical axis and the ray to the silhouette's centroid
+    (principal point at the image centre); the sign is + on the side of the picture the
+    walker is heading to (the left side for ``direction="left"``).
+
+    Parameters
+    ----------
+    centroid_x_px : (T,) float
+        Image pixels.
+    image_width_px : int
+    focal_px : float
+    direction : {"left", "right"}
+        Walking direction in the side image.
+
+    Returns
+    -------
+    (T,) float
+
+    Examples
+    --------
+    >>> view_tangents([160.0, 320.0, 480.0], image_width_px=640, focal_px=320.0, direction="left")
+    array([ 0.5,  0. , -0.5])
+    """
+    if direction not in ("left", "right"):
+        raise ValueError(f"direction must be 'left' or 'right', got {direction!r}")
+    ahead_px = image_width_px / 2.0 - np.asarray(centroid_x_px, dtype=float)
+    return (ahead_px if direction == "left" else -ahead_px) / float(focal_px)
 
 
 def arm_passing_frames(dsp, *, period_frames: float, n_frames: int) -> np.ndarray:
@@ -678,7 +719,8 @@ def _run_edge_weight(exact_start: float, end: int, *, n_frames: int, ramp_frames
 def arm_swing(frames, *, arm_keys: KeyPhaseFrames, legs: NearLeg | None, period_frames: float,
               band_top: float = ARM_BAND[0], band_bottom: float = ARM_BAND[1],
               align_on_head: bool = True, line_window_frames: int | None = None,
-              sweep_past_dsp_frames: int = 2, coverage=None, view_weight=None) -> ArmSwing:
+              sweep_past_dsp_frames: int = 2, coverage=None, view_weight=None, view_tangent=None,
+              near_arm: str | None = None) -> ArmSwing:
     """Forward and backward arm swing of each arm (section 2.5.2).
 
     For every arm DSP, the silhouettes from the frame where the arms pass the trunk up to the
@@ -690,6 +732,13 @@ def arm_swing(frames, *, arm_keys: KeyPhaseFrames, legs: NearLeg | None, period_
     those within a quarter period of where they would leave the run, which a walk sampled a
     fraction of a frame later may gain or lose (with a median of all-or-nothing half cycles
     such a walk read up to 22 % apart).
+
+    Off the optical axis the arms, which swing beside the trunk, shift against its outline:
+    the near arm ahead, the far arm behind, by ``tan φ`` times their distance from the
+    walking line.  Given ``view_tangent`` and ``near_arm``, each half cycle's areas are
+    corrected by ``ARM_PARALLAX_PX`` per reaching row per unit ``tan φ`` at its DSP.  Without
+    it the same character, its walk started a third of a stride apart, read its arms up to
+    27 % apart (8.5 % RMS over 9 characters); with it and the view weights, 6.0 %.
 
     Three changes to the published recipe, each measured on 23 studio renders with known
     arm angles (Spearman ρ of swept area against the bones' swing angle, both arms, 0.87
@@ -735,6 +784,11 @@ def arm_swing(frames, *, arm_keys: KeyPhaseFrames, legs: NearLeg | None, period_
     view_weight : (T,) float, optional
         Weight of each frame (:func:`view_weights`); a half cycle weighs what its DSP frame
         does.  None: all half cycles weigh the same.
+    view_tangent : (T,) float, optional
+        ``tan φ`` of each frame (:func:`view_tangents`).  None: no parallax correction.
+    near_arm : {"left", "right"}, optional
+        The arm nearer the camera (the left one for a walk to the left of the picture).
+        Needed for the parallax correction.
 
     Returns
     -------
@@ -746,6 +800,13 @@ def arm_swing(frames, *, arm_keys: KeyPhaseFrames, legs: NearLeg | None, period_
         if view_weight.shape != (len(frames),) or not np.all(np.isfinite(view_weight)) or np.any(view_weight < 0):
             raise ValueError(f"view_weight must hold one finite weight >= 0 per frame ({len(frames)}), "
                              f"got shape {view_weight.shape}")
+    if view_tangent is not None:
+        view_tangent = np.asarray(view_tangent, dtype=float)
+        if view_tangent.shape != (len(frames),) or not np.all(np.isfinite(view_tangent)):
+            raise ValueError(f"view_tangent must hold one finite value per frame ({len(frames)}), "
+                             f"got shape {view_tangent.shape}")
+    if near_arm not in (None, "left", "right"):
+        raise ValueError(f"near_arm must be 'left', 'right' or None, got {near_arm!r}")
     n_frames, height, width = frames.shape
     band = band_rows(height, band_top, band_bottom)
     if coverage is not None:
@@ -791,6 +852,14 @@ def arm_swing(frames, *, arm_keys: KeyPhaseFrames, legs: NearLeg | None, period_
             front_leg = legs.front_leg_at(end)
             if front_leg is not None:
                 forward = "right" if front_leg == "left" else "left"
+        if view_tangent is not None and near_arm is not None and forward is not None:
+            tangent = float(view_tangent[end])
+            forward_is = "near" if forward == near_arm else "far"
+            backward_is = "far" if forward_is == "near" else "near"
+            front_area = max(0.0, front_area - ARM_PARALLAX_PX[(forward_is, "front")]
+                             * int(front_mask.any(axis=1).sum()) * tangent)
+            back_area = max(0.0, back_area - ARM_PARALLAX_PX[(backward_is, "back")]
+                            * int(back_mask.any(axis=1).sum()) * tangent)
         weight = _run_edge_weight(exact_start, end, n_frames=n_frames, ramp_frames=0.25 * period_frames)
         if view_weight is not None:
             weight *= float(view_weight[end])

@@ -354,11 +354,41 @@ def test_arm_swing_does_not_depend_on_the_phase_the_frames_sample():
     assert np.all(spread <= 0.05), f"arm swing spread {spread} over {readings.tolist()}"
 
 
+def test_arm_swing_parallax_correction_steadies_walks_started_at_other_phases(monkeypatch):
+    """The same synthetic walk started a third of a cycle apart: off the optical axis the
+    arms shift against the trunk's outline (the near arm ahead, the far arm behind), so which
+    half cycles fall near the picture's sides changed each arm's reading by up to 11 %.  The
+    parallax correction brings both arms closer together, to within 10 %."""
+    from gait_core import dynamic_features
+
+    def walks():
+        return (SyntheticWalker(n_frames=80, start_x_m=1.8, phase0=k / 3) for k in range(3))
+
+    corrected, spread = _arm_swing_spread(walks())
+    monkeypatch.setattr(dynamic_features, "ARM_PARALLAX_PX", dict.fromkeys(dynamic_features.ARM_PARALLAX_PX, 0.0))
+    _, spread_uncorrected = _arm_swing_spread(walks())
+    assert np.all(spread <= 0.10), f"arm swing spread {spread} over {corrected.tolist()}"
+    assert np.all(spread < spread_uncorrected), (spread, spread_uncorrected)
+
+
+def test_view_tangents_point_the_way_the_walker_goes():
+    from gait_core.dynamic_features import view_tangents
+
+    centroids = np.array([100.0, 320.0, 540.0])
+    left = view_tangents(centroids, image_width_px=640, focal_px=560.0, direction="left")
+    right = view_tangents(centroids, image_width_px=640, focal_px=560.0, direction="right")
+    # Walking left, the left part of the picture lies ahead: positive there.
+    assert left[0] > 0 > left[2] and left[1] == 0.0 and np.allclose(right, -left)
+    assert left[0] == pytest.approx(220.0 / 560.0)
+    with pytest.raises(ValueError, match="direction"):
+        view_tangents(centroids, image_width_px=640, focal_px=560.0, direction="toward")
+
+
 def test_half_cycles_weigh_less_toward_the_image_sides_and_the_run_ends():
     from gait_core.dynamic_features import view_weights
 
     weights = view_weights(np.linspace(0.0, 640.0, 9), image_width_px=640, focal_px=560.0)
-    assert weights[4] == pytest.approx(1.0) and weights[0] == pytest.approx(0.0, abs=1e-12)
+    assert weights[4] == pytest.approx(1.0) and weights[0] == pytest.approx(0.0, abs=1e-6)
     assert np.all(np.diff(weights[:5]) > 0) and np.allclose(weights, weights[::-1])
     # This phase puts an arm DSP so early that its half cycle starts at the run's first frame.
     period_frames = SyntheticWalker(n_frames=80, start_x_m=1.8).period_frames
