@@ -15,10 +15,12 @@ asymmetry (frames, near 0) is shown but not judged.
 Each character is rendered ``START_PHASES`` times, its walk started a third of a stride
 further back each time (so a third of a cycle later at every point of the picture), and the
 re-measured features are the mean of those renders.  One render's arm swing depends on where
-its half cycles fall in the picture (parallax near the image's sides, where the usable run
-starts): two practically identical characters read their arms 4 % apart.  The subject is one
-render, as a visitor is one walk; what is judged is the character's walk, not one sample of
-it.  The spread over the start phases is reported beside the result.
+its half cycles fall in the picture (the arms' parallax near the image's sides): the same
+character read an arm up to 27 % apart at the three phases before the parallax correction,
+up to 19 % with it.  A single render of the character at the subject's own phase shares the
+subject's error and so made the chain look better than it is.  The subject is one render, as
+a visitor is one walk; what is judged is the character's walk, not one sample of it.  The
+spread over the start phases is reported beside the result.
 
 A second build per rate-defined subject takes the subject's *own* blend rates and arm
 scales (a perfect solve) through the same pipeline, render and measurement: its differences
