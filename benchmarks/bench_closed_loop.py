@@ -12,7 +12,7 @@ Targets (inside the range): every feature within 3 % (height within 1.5 cm).  St
 angle) is judged against 3 % of the standard motion models' spread in it; the leg-phase
 asymmetry (frames, near 0) is shown but not judged.
 
-Each character is rendered ``START_PHASES`` times, its walk started a third of a stride
+Each character is rendered ``START_PHASES`` (3) times, its walk started a third of a stride
 further back each time (so a third of a cycle later at every point of the picture), and the
 re-measured features are the mean of those renders.  One render's arm swing depends on where
 its half cycles fall in the picture (the arms' parallax near the image's sides): the same
@@ -47,7 +47,7 @@ from . import bench_accuracy as acc
 ROOT = Path(__file__).resolve().parents[1]
 WORK = ROOT / "build_tmp" / "bench" / "closed_loop"
 RENDER_VERSION = 1
-START_PHASES = 3        # renders per character, started 0, 1/3, 2/3 of a stride apart
+START_PHASES = 3        # renders per character, started k / START_PHASES of a stride apart
 QUICK_START_PHASES = 1
 SUBJECTS = ("default", "mix_a", "arms_left_big", "bandai_normal", "child_1.30", "tall_2.00")
 QUICK_SUBJECTS = ("default",)
@@ -305,13 +305,14 @@ def _f(value, digits=2):
 
 def markdown(results: dict) -> str:
     rows = results["rows"]
+    phases = results.get("start_phases", 1)
     lines = ["## Closed loop: subject → measure → solve → build (add-on pipeline) → render → measure", "",
              "The character is built by `addon.pipeline.solve` + `addon.pipeline.build` (bundled assets, walk "
              "time-scaled to the measured period, stride matched, asymmetry on) and rendered in the subject's own "
              "studio camera, "
-             + (f"{results['start_phases']} times, its walk started 0, 1/3 and 2/3 of a stride later in the "
-                "cycle (re-measured = the mean of those renders; the subject is one render). "
-                if results.get("start_phases", 1) > 1 else "once. ")
+             + (f"{phases} times, its walk started " + ", ".join(f"{k}/{phases}" for k in range(phases))
+                + " of a stride later in the cycle (re-measured = the mean of those renders; the subject is "
+                "one render). " if phases > 1 else "once. ")
              + "Difference = character − subject (height in cm, stoop in degrees, others in %). "
              f"Target inside the standard models' range: every feature within {100 * RELATIVE_TARGET:.0f} % "
              f"(height {100 * HEIGHT_TARGET_M:.1f} cm; stoop {100 * RELATIVE_TARGET:.0f} % of the motion models' "
