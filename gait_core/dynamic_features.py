@@ -606,8 +606,8 @@ def view_weights(centroid_x_px, *, image_width_px: int, focal_px: float) -> np.n
     trunk, shift along the walk relative to its outline, the near arm one way and the far arm
     the other: on the 23 studio renders a half cycle's swept area changed by up to 2× between
     the entry and the exit side of the picture, and a symmetric walker read its arms 12 %
-    apart (RMS over 14 renders; 7 % with the cosine as weight).  Most of the shift is taken
-    out by :func:`arm_swing`'s parallax correction (``view_tangent``); with it, these gentler
+    apart (RMS over 14 renders; 7 % with the cosine as weight).  :func:`arm_swing`'s parallax
+    correction (``view_tangent``) takes out part of the shift; with it, these gentler
     weights (the cosine's square root) gave the least walk-to-walk spread that kept the rank
     correlation with the arms' true swing (closed-loop characters at three start phases:
     6.0 % RMS, where the cosine alone gave 8.5 %; ρ 0.91 both).
@@ -716,6 +716,17 @@ def _run_edge_weight(exact_start: float, end: int, *, n_frames: int, ramp_frames
     return float(np.clip(margin / max(ramp_frames, 1e-9), 0.0, 1.0))
 
 
+def _per_frame(values, name: str, n_frames: int, *, non_negative: bool = False):
+    """``values`` as a (n_frames,) float array of finite numbers (>= 0 if asked), or None."""
+    if values is None:
+        return None
+    values = np.asarray(values, dtype=float)
+    if values.shape != (n_frames,) or not np.all(np.isfinite(values)) or (non_negative and np.any(values < 0)):
+        raise ValueError(f"{name} must hold one finite value{' >= 0' if non_negative else ''} per frame "
+                         f"({n_frames}), got shape {values.shape}")
+    return values
+
+
 def arm_swing(frames, *, arm_keys: KeyPhaseFrames, legs: NearLeg | None, period_frames: float,
               band_top: float = ARM_BAND[0], band_bottom: float = ARM_BAND[1],
               align_on_head: bool = True, line_window_frames: int | None = None,
@@ -795,16 +806,8 @@ def arm_swing(frames, *, arm_keys: KeyPhaseFrames, legs: NearLeg | None, period_
     ArmSwing
     """
     frames = np.asarray(frames, dtype=bool)
-    if view_weight is not None:
-        view_weight = np.asarray(view_weight, dtype=float)
-        if view_weight.shape != (len(frames),) or not np.all(np.isfinite(view_weight)) or np.any(view_weight < 0):
-            raise ValueError(f"view_weight must hold one finite weight >= 0 per frame ({len(frames)}), "
-                             f"got shape {view_weight.shape}")
-    if view_tangent is not None:
-        view_tangent = np.asarray(view_tangent, dtype=float)
-        if view_tangent.shape != (len(frames),) or not np.all(np.isfinite(view_tangent)):
-            raise ValueError(f"view_tangent must hold one finite value per frame ({len(frames)}), "
-                             f"got shape {view_tangent.shape}")
+    view_weight = _per_frame(view_weight, "view_weight", len(frames), non_negative=True)
+    view_tangent = _per_frame(view_tangent, "view_tangent", len(frames))
     if near_arm not in (None, "left", "right"):
         raise ValueError(f"near_arm must be 'left', 'right' or None, got {near_arm!r}")
     n_frames, height, width = frames.shape
