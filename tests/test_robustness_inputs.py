@@ -434,7 +434,7 @@ def test_ctrl_c_in_the_cli_exits_130_and_writes_nothing(long_videos, tmp_path):
     try:
         first = process.stderr.readline()          # "  side silhouettes ..." once decoding runs
         assert "side silhouettes" in first, first
-        time.sleep(0.3)
+        # At once: the whole measurement of these small frames can take under half a second.
         process.send_signal(signal.SIGINT)
         _, rest = process.communicate(timeout=30)
     finally:
