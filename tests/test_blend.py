@@ -520,3 +520,77 @@ def test_the_blends_own_arm_asymmetry_is_not_built_in_twice():
     assert (doubled.arm_swing_scale_left - doubled.arm_swing_scale_right) * own > 0
     with pytest.raises(FeaturesFileError, match="blend_arm_asymmetry"):
         asymmetry_controls(same, blend_arm_asymmetry=float("nan"))
+
+
+# --------------------------------------------------------------------------- body effects
+# The body models walking the average motion, as the asset build measures them: the large
+# builds hide a tenth of the arm area, height changes nothing.
+BODY_WALKS = {"tall_large": (0.9, 5.0), "tall_small": (1.1, 5.0), "short_large": (0.9, 5.0), "short_small": (1.1, 5.0)}
+TABLE_WITH_BODY_WALKS = {**TABLE, "measured": {"body": {
+    name: _motion(front=(120.0 * ratio, 120.0 * ratio), back=(80.0 * ratio, 80.0 * ratio), slope_deg=slope)
+    for name, (ratio, slope) in BODY_WALKS.items()}}}
+
+
+def test_body_effect_depends_on_the_height_and_build_shares_only():
+    effects = blend.body_effects
+    table = TABLE_WITH_BODY_WALKS
+    assert effects(table, {name: 0.25 for name in BODY_MODELS}) == {"arm_swing": pytest.approx(1.0)}
+    # Other rates with the same tall and large shares build the same body: same effect.
+    assert effects(table, {"tall_small": 0.5, "short_large": 0.5})["arm_swing"] == pytest.approx(1.0)
+    assert effects(table, {"tall_large": 0.5, "short_small": 0.5})["arm_swing"] == pytest.approx(1.0)
+    # A corner is that body model against the corners' mean; halfway, half of it.
+    assert effects(table, {"tall_large": 1.0})["arm_swing"] == pytest.approx(0.9)
+    assert effects(table, {"short_large": 1.0})["arm_swing"] == pytest.approx(0.9)
+    assert effects(table, {"tall_large": 0.5, "tall_small": 0.5})["arm_swing"] == pytest.approx(1.0)
+    assert effects(table, {"short_large": 0.75, "short_small": 0.25})["arm_swing"] == pytest.approx(0.95)
+    # A table without the body models' walks (hand-written, older) refers nothing.
+    assert effects(TABLE, {"tall_large": 1.0}) == {}
+
+
+@pytest.mark.parametrize("rates, match", [
+    ({"tall_large": -0.5, "short_small": 1.5}, ">= 0"),
+    ({"tall_large": float("nan")}, "body rate 'tall_large'"),
+    ({name: 0.0 for name in BODY_MODELS}, "positive sum"),
+    ([0.25, 0.25, 0.25, 0.25], "mapping"),
+])
+def test_bad_body_rates_are_refused_by_name(rates, match):
+    with pytest.raises(FeaturesFileError, match=match):
+        blend.body_effects(TABLE_WITH_BODY_WALKS, rates)
+
+
+def test_a_large_body_walking_the_average_motion_gets_the_average_motion():
+    # What the measurement reads of the average walk on the tall_large body: a tenth less arm.
+    on_large_body = person(**_motion(front=(108.0, 108.0), back=(72.0, 72.0)))
+    plain = motion_blend_rates(TABLE_WITH_BODY_WALKS, on_large_body)
+    referred = motion_blend_rates(TABLE_WITH_BODY_WALKS, on_large_body, body_rates={"tall_large": 1.0})
+    assert_valid(referred, MOTION_MODELS)
+    # Unreferred, the missing arm area is taken for a smaller swing ...
+    assert plain.rates["arm_swing_small"] > 0.1
+    # ... referred to the motion models' body, it is the average walk, reproduced exactly.
+    assert referred.rates["average"] == pytest.approx(1.0, abs=1e-6)
+    assert referred.body_effects == {"arm_swing": pytest.approx(0.9)}
+    assert referred.measured["arm_swing"] == pytest.approx(200.0)
+    assert referred.reconstructed["arm_swing"] * referred.body_effects["arm_swing"] == pytest.approx(180.0)
+    assert json.loads(json.dumps(referred.to_dict(), allow_nan=False))["body_effects"]["arm_swing"] == \
+        pytest.approx(0.9)
+    # Without the body models' walks, body rates change nothing.
+    same = motion_blend_rates(TABLE, on_large_body, body_rates={"tall_large": 1.0})
+    assert same.rates == pytest.approx(motion_blend_rates(TABLE, on_large_body).rates, abs=1e-9)
+    assert same.body_effects == {}
+
+
+def test_referring_divides_the_arm_areas_and_copies_the_rest():
+    walker = person(height_m=1.8, arm_swing_front_left=90.0, arm_swing_back_left=45.0, arm_swing_front_right=81.0,
+                    arm_swing_back_right=36.0, stoop_back_slope_deg=6.0, leg_phase_asymmetry_frames=1.5)
+    referred = blend.refer_to_motion_body(walker, {"arm_swing": 0.9})
+    assert referred["arm_swing_front_left"] == pytest.approx(100.0)
+    assert referred["arm_swing_back_right"] == pytest.approx(40.0)
+    assert (referred["height_m"], referred["stoop_back_slope_deg"], referred["leg_phase_asymmetry_frames"]) == \
+        (1.8, 6.0, 1.5)
+    # Asymmetry is a ratio of the two arms: referring keeps it.
+    before, after = asymmetry_controls(walker), asymmetry_controls(referred)
+    assert after.arm_swing_scale_left == pytest.approx(before.arm_swing_scale_left)
+    assert after.arm_swing_scale_right == pytest.approx(before.arm_swing_scale_right)
+    assert blend.refer_to_motion_body(walker, {}) == walker.to_dict()
+    with pytest.raises(FeaturesFileError, match="arm_swing ratio"):
+        blend.refer_to_motion_body(walker, {"arm_swing": 0.0})

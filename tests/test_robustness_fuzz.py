@@ -332,15 +332,19 @@ def standard_table():
     "arm_swing_front_right", "arm_swing_back_left", "arm_swing_back_right", "stoop_back_slope_deg",
     "stoop_back_curvature", "leg_phase_asymmetry_frames")}))
 def test_blend_rates_of_random_people_on_the_standard_models(standard_table, values):
+    body_rates = None
     for solve, models in ((body_blend_rates, BODY_MODELS), (motion_blend_rates, MOTION_MODELS)):
         try:
-            result = solve(standard_table, values)
+            result = (solve(standard_table, values) if body_rates is None
+                      else solve(standard_table, values, body_rates=body_rates))
         except GaitInputError as error:
             assert error.message and "\n" not in error.message
             continue
         assert set(result.rates) == set(models)
         assert sum(result.rates.values()) == pytest.approx(1.0, abs=1e-6)
         assert_finite(result.to_dict(), solve.__name__)
+        if solve is body_blend_rates:   # the motion solve refers the arm swing to the motion models' body
+            body_rates = result.rates
     try:
         controls = asymmetry_controls(values)
     except GaitInputError:

@@ -112,6 +112,19 @@ def test_solver_recovers_a_model_from_its_own_features(table):
     assert motion.rates["stoop_large"] == pytest.approx(1.0, abs=1e-6), motion.rates
 
 
+def test_each_body_models_own_average_walk_keeps_its_arm_swing_once_referred(table):
+    # The body models walk the average motion; their bodies hide more or less of the arms
+    # than the motion models' body.  Referred to that body, the solve finds no arm-swing change.
+    for name in BODY_MODELS:
+        walk = table["measured"]["body"][name]
+        plain = motion_blend_rates(table, walk)
+        referred = motion_blend_rates(table, walk, body_rates={name: 1.0})
+        arm_models = ("arm_swing_large", "arm_swing_small")
+        assert sum(referred.rates[m] for m in arm_models) <= 0.05, (name, referred.rates)
+        assert sum(referred.rates[m] for m in arm_models) < sum(plain.rates[m] for m in arm_models), name
+        assert referred.reconstructed["arm_swing"] == pytest.approx(referred.measured["arm_swing"], rel=0.01)
+
+
 def test_incomplete_table_fails_naming_model_and_feature(table):
     results = []
     for kind, models in (("body", BODY_MODELS), ("motion", MOTION_MODELS)):

@@ -56,8 +56,13 @@ def solve_features(features, *, table: dict | None = None) -> dict:
     asymmetry = core.backend_function("gait_core.blend", ("asymmetry_controls",), feature=feature,
                                       owner="the blend solver")
     table = standard_models() if table is None else table
+    refer = core.backend_function("gait_core.blend", ("refer_to_motion_body",), feature=feature,
+                                  owner="the blend solver")
     body = body_rates(table, features)
-    motion = motion_rates(table, features)
+    # The motion models are measured on one body: the person's arm swing is referred to it,
+    # so that the motion built on the person's body reads what the person read.
+    motion = motion_rates(table, features, body_rates=body.rates)
+    referred = refer(features, motion.body_effects)
     rec = motion.reconstructed
     # The blend's own swept area of one arm: the scales then also make up for swing the
     # blend could not reach (see gait_core.blend.asymmetry_controls).
@@ -69,7 +74,7 @@ def solve_features(features, *, table: dict | None = None) -> dict:
     own_asymmetry = core.backend_function("gait_core.blend", ("blend_arm_asymmetry",), feature=feature,
                                           owner="the blend solver")
     blended = own_asymmetry(table, motion.rates, direction=getattr(features, "walking_direction_side", None))
-    controls = asymmetry(features, reference_arm_swing=reference, enabled=True,
+    controls = asymmetry(referred, reference_arm_swing=reference, enabled=True,
                          arm_swing_response=response_of(table), arm_asymmetry_noise=noise_of(table) or 0.0,
                          blend_arm_asymmetry=blended)
     return {"schema": "gait-blend-rates/1", "body": body.to_dict(), "motion": motion.to_dict(),
