@@ -430,11 +430,14 @@ def test_ctrl_c_in_the_cli_exits_130_and_writes_nothing(long_videos, tmp_path):
     out, sheet = tmp_path / "features.json", tmp_path / "sheet.png"
     process = subprocess.Popen([sys.executable, "-m", "gait_core", "measure", "--side", str(paths[3000]),
                                 "--camera", str(tmp_path / "camera.json"), "--out", str(out), "--sheet", str(sheet)],
-                               cwd=ROOT, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+                               cwd=ROOT, stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                               # As in a terminal: a suite started as a background job (`cmd &`)
+                               # hands its children SIGINT ignored, and Python then keeps it so.
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         first = process.stderr.readline()          # "  side silhouettes ..." once decoding runs
         assert "side silhouettes" in first, first
-        # At once: the whole measurement of these small frames can take under half a second.
+        time.sleep(0.3)
         process.send_signal(signal.SIGINT)
         _, rest = process.communicate(timeout=30)
     finally:
