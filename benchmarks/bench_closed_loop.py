@@ -291,12 +291,30 @@ def run(*, quick: bool = False, log=print) -> dict:
             try:
                 own_mean, row["own_phases"] = _measure_phases(own_folders)
                 row["own_compare"] = _compare(row["subject_measured"], own_mean, stoop_spread)
+                # Both sides the mean of the same start phases: the solve and transfer alone.
+                row["against_floor"] = _compare(own_mean, row["character_measured"], stoop_spread)
             except Exception as error:
                 row["own_error"] = f"{type(error).__name__}: {error}"
     inside = [r for r in rows if r.get("inside")]
     return {"rows": rows, "stoop_spread_deg": stoop_spread, "start_phases": phases,
             "inside_pass": bool(inside) and all(r.get("all_within") for r in inside),
             "inside_count": len(inside)}
+
+
+def _difference_table(rows, key_of_compare) -> list[str]:
+    """Markdown rows: one column per subject, the judged features' differences with marks."""
+    lines = ["| feature | " + " | ".join(r["subject"] for r in rows) + " |", "|---|" + "---:|" * len(rows)]
+    for key, label, how in FEATURES:
+        if how == "shown":
+            continue
+        cells = []
+        for r in rows:
+            c = r[key_of_compare][key]
+            unit = {"abs_cm": " cm", "rel": " %", "stoop": "°"}[how]
+            mark = "" if c["ok"] is None else (" ✓" if c["ok"] else " ✗")
+            cells.append("—" if c["diff"] is None else f"{c['diff']:+.2f}{unit}{mark}")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return lines
 
 
 def _f(value, digits=2):
@@ -377,18 +395,13 @@ def markdown(results: dict) -> str:
                   "measured exactly as above (the mean over the same start phases). What remains is what the measurement reads differently on two "
                   "renders of the same walk (the pixel grid, the frames sampled, the walk time-scaled to the "
                   "measured period and stride): no solver can do better than this.", "",
-                  "| feature | " + " | ".join(r["subject"] for r in own_rows) + " |",
-                  "|---|" + "---:|" * len(own_rows)]
-        for key, label, how in FEATURES:
-            if how == "shown":
-                continue
-            cells = []
-            for r in own_rows:
-                c = r["own_compare"][key]
-                unit = {"abs_cm": " cm", "rel": " %", "stoop": "°"}[how]
-                mark = "" if c["ok"] is None else (" ✓" if c["ok"] else " ✗")
-                cells.append("—" if c["diff"] is None else f"{c['diff']:+.2f}{unit}{mark}")
-            lines.append(f"| {label} | " + " | ".join(cells) + " |")
+                  ] + _difference_table(own_rows, "own_compare")
+        floor_rows = [r for r in own_rows if "against_floor" in r]
+        if floor_rows:
+            lines += ["", "### The character against the floor (not judged)", "",
+                      "Character − floor, both the mean over the same start phases: what the solve and the "
+                      "transfer to the character add, with the subject's one-render noise taken out (the "
+                      "marks apply the same targets).", ""] + _difference_table(floor_rows, "against_floor")
     lines += ["", f"Inside the range: {results['inside_count']} subject(s); "
               f"**{'PASS' if results['inside_pass'] else 'FAIL'}** (every judged feature within target).", ""]
     return "\n".join(lines)
