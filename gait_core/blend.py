@@ -95,7 +95,7 @@ __all__ = [
     "solve_blend_rates", "body_blend_rates", "motion_blend_rates",
     "motion_feature_values", "body_feature_values", "asymmetry_controls",
     "arm_swing_response", "arm_scale_for_area", "arm_asymmetry_noise", "blend_arm_asymmetry",
-    "body_effects", "refer_to_motion_body", "BODY_EFFECT_FEATURES",
+    "body_effects", "refer_to_motion_body",
     "BODY_MODELS", "MOTION_MODELS", "BODY_FEATURES", "MOTION_FEATURES", "TYPICAL_SCALES",
     "QP_SOLVERS", "LP_BAND", "LP_RESIDUAL_SLACK",
 ]
@@ -775,12 +775,6 @@ def motion_blend_rates(models_json: Mapping, features, *, body_rates: Mapping[st
 
 
 # --------------------------------------------------------------------------- body effects
-# Motion features that are referred to the motion models' body (see body_effects), as a
-# factor: arm swing is an area the trunk partly hides.  The step length is already relative
-# to body height; the stoop features are not referred (see body_effects).
-BODY_EFFECT_FEATURES = ("arm_swing",)
-
-
 def body_effects(models_json: Mapping, body_rates: Mapping[str, float], *,
                  source: str = "standard_models.json") -> dict[str, float]:
     """How much more of a walk's arm swing a body shows than the motion models' body does.
@@ -854,15 +848,14 @@ def body_effects(models_json: Mapping, body_rates: Mapping[str, float], *,
     large = (rates["tall_large"] + rates["short_large"]) / total
     corner_weights = {"tall_large": tall * large, "tall_small": tall * (1 - large),
                       "short_large": (1 - tall) * large, "short_small": (1 - tall) * (1 - large)}
-    effects = {}
-    for feature in BODY_EFFECT_FEATURES:
-        corners = {name: motion_feature_values(rows[name], default_height_m=MODEL_REST_HEIGHT_M,
-                                               source=source)[feature] for name in BODY_MODELS}
-        if any(value is None or not value > 0 for value in corners.values()):
-            continue
-        centre = sum(corners.values()) / len(corners)
-        effects[feature] = sum(corner_weights[name] * corners[name] for name in BODY_MODELS) / centre
-    return effects
+    # Only the arm swing is referred: the step length is already relative to body height, and
+    # the stoop features are left as measured (see above).
+    corners = {name: motion_feature_values(rows[name], default_height_m=MODEL_REST_HEIGHT_M,
+                                           source=source)["arm_swing"] for name in BODY_MODELS}
+    if any(value is None or not value > 0 for value in corners.values()):
+        return {}
+    centre = sum(corners.values()) / len(corners)
+    return {"arm_swing": sum(corner_weights[name] * corners[name] for name in BODY_MODELS) / centre}
 
 
 def refer_to_motion_body(features, effects: Mapping[str, float]) -> dict[str, Any]:
