@@ -36,6 +36,7 @@ Run through ``python3 build.py bench``; standalone: ``python -m benchmarks.bench
 from __future__ import annotations
 
 import ast
+import dataclasses
 import hashlib
 import json
 import math
@@ -102,6 +103,10 @@ class StudioCase:
         camera sees.
     group : str
         ``'model'`` (standard motions) or ``'mocap'``.
+    start_offset_strides : float
+        A longer run-up by this many of the walk's strides: the same walk, reaching every
+        point of the section that much later in its cycle (another walk of the same person,
+        for the closed loop).  0 leaves the case's render key as it was.
     """
 
     name: str
@@ -115,9 +120,13 @@ class StudioCase:
     studio: dict = field(default_factory=dict)
     full_crossing: bool = False
     group: str = "model"
+    start_offset_strides: float = 0.0
 
     def to_dict(self) -> dict:
-        return json.loads(json.dumps(asdict(self), sort_keys=True))
+        data = json.loads(json.dumps(asdict(self), sort_keys=True))
+        if not data["start_offset_strides"]:   # the renders cached before the field existed
+            del data["start_offset_strides"]
+        return data
 
     @property
     def fps(self) -> float:
@@ -137,6 +146,8 @@ class StudioCase:
         s = self.studio
         parts.append(f"{s.get('side_distance_m', 3.5):g} m, {s.get('side_focal_px', 560):g} px, "
                      f"{self.fps:g} fps" + (", walks left→right" if s.get("side_on_walker_left") is False else ""))
+        if self.start_offset_strides:
+            parts.append(f"started {self.start_offset_strides:.2f} stride later")
         return "; ".join(parts)
 
 
@@ -393,6 +404,10 @@ def _build_case_character(case: dict):
         motion.assign_action(rig, action)
     info.update(action_speed_m_per_s=float(action["gait_speed_mps"]) * case["scale"],
                 action_skate_m=float(action.get("gait_skate_m", 0.0)) * case["scale"])
+    if "gait_stride_m" in action:
+        info["action_stride_m"] = float(action["gait_stride_m"]) * case["scale"]
+    elif (info.get("retarget") or {}).get("period_s"):
+        info["action_stride_m"] = info["action_speed_m_per_s"] * float(info["retarget"]["period_s"])
     if case["scale"] != 1.0:
         rig.scale = (case["scale"],) * 3
         bpy.context.view_layer.update()
@@ -411,6 +426,12 @@ def _worker(params_path) -> int:
     started = time.perf_counter()
     rig, _body, config, info = _build_case_character(case)
     frames = None if case["full_crossing"] else frames_in_view(config, info["action_speed_m_per_s"])
+    offset_strides = float(case.get("start_offset_strides", 0.0))
+    if offset_strides:   # a longer run-up: every point of the section reached later in the cycle
+        if "action_stride_m" not in info:
+            raise RuntimeError(f"case {case['name']}: the walk's stride is unknown, cannot offset its start")
+        config = dataclasses.replace(config, acceleration_m=config.acceleration_m
+                                     + offset_strides * info["action_stride_m"])
     result = studio.render_walk(out, character=rig, config=config, frames=frames)
     info.update(frames_requested=frames, render_timing=result["timing"],
                 worker_s=time.perf_counter() - started, blender=bpy.app.version_string)

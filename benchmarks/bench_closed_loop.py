@@ -12,15 +12,18 @@ Targets (inside the range): every feature within 3 % (height within 1.5 cm).  St
 angle) is judged against 3 % of the standard motion models' spread in it; the leg-phase
 asymmetry (frames, near 0) is shown but not judged.
 
-Each character is rendered ``START_PHASES`` (3) times, its walk started a third of a stride
-further back each time (so a third of a cycle later at every point of the picture), and the
-re-measured features are the mean of those renders.  One render's arm swing depends on where
-its half cycles fall in the picture (the arms' parallax near the image's sides): the same
-character read an arm up to 27 % apart at the three phases before the parallax correction,
-up to 19 % with it.  A single render of the character at the subject's own phase shares the
-subject's error and so made the chain look better than it is.  The subject is one render, as
-a visitor is one walk; what is judged is the character's walk, not one sample of it.  The
-spread over the start phases is reported beside the result.
+The subject walks ``START_PHASES`` (3) times: the same walk started a third of a stride
+further back each time (so a third of a cycle later at every point of the picture), and its
+features are those walks combined (:func:`gait_core.combine_walks`, the mean), as a kiosk
+that lets a visitor walk past several times would measure them.  The character is solved
+from them, rendered at the same three start phases and re-measured the same way.  One walk
+is not enough to judge a character by: one render's arm swing depends on where its half
+cycles fall in the picture (the arms' parallax near the image's sides), and the same walk
+read an arm 6 % RMS, up to 19 %, apart from one start phase to the next.  With a one-walk
+subject (the protocol up to December 2026) that error went into the solve and, again, into
+the comparison: two characters read their arms up to 8 % from the subject where, against
+the same chain run with the subject's own rates, they were within 1 %.  What one walk would
+have read is reported beside the result (each walk against the mean of the walks).
 
 A second build per rate-defined subject takes the subject's *own* blend rates and arm
 scales (a perfect solve) through the same pipeline, render and measurement: its differences
@@ -154,24 +157,6 @@ def _phase_folders(out: Path, phases: int) -> list[Path]:
     return [out] + [out / f"phase-{k}" for k in range(1, phases)]
 
 
-def _mean_values(values: list[dict]) -> dict:
-    """Feature by feature mean of several renders' measured values (None if any lacks it)."""
-    out = {}
-    for key, _label, _how in FEATURES:
-        numbers = [v.get(key) for v in values]
-        out[key] = None if any(n is None for n in numbers) else float(np.mean(numbers))
-    return out
-
-
-def _measure_phases(folders: list[Path], *, sheet=None) -> tuple[dict, list[dict]]:
-    """Measure each start phase's render; return (mean values, per-render values)."""
-    each = []
-    for index, folder in enumerate(folders):
-        features = acc.measure_folder(folder, sheet=sheet if index == 0 else None).features
-        each.append(acc.measured_values(features))
-    return _mean_values(each), each
-
-
 def _compare(subject: dict, character: dict, stoop_spread: float | None) -> dict:
     out = {}
     for key, _label, how in FEATURES:
@@ -202,26 +187,43 @@ def _stoop_spread() -> float | None:
         return None
 
 
+def subject_walks(case, phases: int) -> list:
+    """The subject's walks: the case itself and, for k = 1 .. phases - 1, the same walk started
+    k / phases of a stride later (rendered and cached as accuracy cases of their own)."""
+    return [case] + [dataclasses.replace(case, name=f"{case.name}.walk{k + 1}", start_offset_strides=k / phases)
+                     for k in range(1, phases)]
+
+
+def _combined(folders: list[Path], *, sheet=None):
+    """Measure each render and combine them as one person's walks: (GaitFeatures, per-walk values)."""
+    from gait_core import combine_walks
+
+    each = [acc.measure_folder(folder, sheet=sheet if index == 0 else None).features
+            for index, folder in enumerate(folders)]
+    return combine_walks(each, names=[f.name for f in folders]), [acc.measured_values(f) for f in each]
+
+
 def run(*, quick: bool = False, log=print) -> dict:
     names = QUICK_SUBJECTS if quick else SUBJECTS
     phases = QUICK_START_PHASES if quick else START_PHASES
     cases, _skipped = acc.available([c for c in acc.CASES if c.name in names])
-    subject_folders = acc.ensure_renders(cases, log=log)
+    walks_of = {case.name: subject_walks(case, phases) for case in cases}
+    subject_folders = acc.ensure_renders([w for walks in walks_of.values() for w in walks], log=log)
     stoop_spread = _stoop_spread()
     jobs, rows = [], []
     for case in cases:
         row = {"subject": case.name, "describe": case.describe()}
         rows.append(row)
-        folder = subject_folders.get(case.name)
-        if folder is None:
+        folders = [subject_folders.get(w.name) for w in walks_of[case.name]]
+        if None in folders:
             row["error"] = "subject not rendered"
             continue
         try:
-            measured = acc.measure_folder(folder).features
+            measured, row["subject_walks"] = _combined(folders)
         except Exception as error:
             row["error"] = f"subject measurement failed: {type(error).__name__}: {error}"
             continue
-        row["truth"] = acc.load_truth(folder)
+        row["truth"] = acc.load_truth(folders[0])
         features = measured.to_dict()
         key = _key(_feature_values(features), case.studio)
         out = WORK / f"{case.name}-{key}"
@@ -271,25 +273,31 @@ def run(*, quick: bool = False, log=print) -> dict:
             continue
         build = json.loads((out / "build.json").read_text())
         row["rates"] = {k: build["rates"][k]["rates"] for k in ("body", "motion")}
+        row["asymmetry"] = {k: build["rates"]["asymmetry"].get(k) for k in
+                            ("arm_swing_scale_left", "arm_swing_scale_right", "leg_phase_offset_cycles")}
         row["outside_range"] = build["rates"]["body"]["outside_range"] + build["rates"]["motion"]["outside_range"]
         row["inside"] = not row["outside_range"]
         row["walk"] = {k: build["walk"].get(k) for k in ("period_s", "stride_m", "speed_m_per_s", "speed_scale",
                                                          "measured_speed_m_per_s", "notes")}
         row["build_s"] = build["build_s"]
         try:
-            row["character_measured"], row["character_phases"] = _measure_phases(
+            character, row["character_phases"] = _combined(
                 folders, sheet=acc.SHEETS / "closed_loop" / f"{row['subject']}.png")
+            row["character_measured"] = acc.measured_values(character)
         except Exception as error:
             row["error"] = f"character measurement failed: {type(error).__name__}: {error}"
             continue
         row["compare"] = _compare(row["subject_measured"], row["character_measured"], stoop_spread)
         judged = [v["ok"] for v in row["compare"].values() if v["ok"] is not None]
         row["all_within"] = bool(judged) and all(judged)
+        # What one walk of the subject alone reads against the mean of its walks.
+        row["one_walk"] = [_compare(row["subject_measured"], walk, stoop_spread) for walk in row["subject_walks"]]
         own_out = Path(row.pop("own_folder")) if "own_folder" in row else None
         own_folders = [] if own_out is None else _phase_folders(own_out, phases)
         if own_folders and all(_is_built(f) for f in own_folders):
             try:
-                own_mean, row["own_phases"] = _measure_phases(own_folders)
+                own_features, row["own_phases"] = _combined(own_folders)
+                own_mean = acc.measured_values(own_features)
                 row["own_compare"] = _compare(row["subject_measured"], own_mean, stoop_spread)
                 # Both sides the mean of the same start phases: the solve and transfer alone.
                 row["against_floor"] = _compare(own_mean, row["character_measured"], stoop_spread)
@@ -328,9 +336,10 @@ def markdown(results: dict) -> str:
              "The character is built by `addon.pipeline.solve` + `addon.pipeline.build` (bundled assets, walk "
              "time-scaled to the measured period, stride matched, asymmetry on) and rendered in the subject's own "
              "studio camera, "
-             + (f"{phases} times, its walk started " + ", ".join(f"{k}/{phases}" for k in range(phases))
-                + " of a stride later in the cycle (re-measured = the mean of those renders; the subject is "
-                "one render). " if phases > 1 else "once. ")
+             + (f"at the same {phases} start phases as the subject's walks (started "
+                + ", ".join(f"{k}/{phases}" for k in range(phases))
+                + " of a stride later in the cycle); each side's features are its walks combined "
+                "(`gait_core.combine_walks`: the mean). " if phases > 1 else "once, as the subject walked once. ")
              + "Difference = character − subject (height in cm, stoop in degrees, others in %). "
              f"Target inside the standard models' range: every feature within {100 * RELATIVE_TARGET:.0f} % "
              f"(height {100 * HEIGHT_TARGET_M:.1f} cm; stoop {100 * RELATIVE_TARGET:.0f} % of the motion models' "
@@ -360,17 +369,34 @@ def markdown(results: dict) -> str:
             mark = "" if c["ok"] is None else (" ✓" if c["ok"] else " ✗")
             cells.append(f"{_f(c['subject'], 3)} → {_f(c['character'], 3)} ({c['diff']:+.2f}{unit}){mark}")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    lines += ["", "| subject | setting | body rates | motion rates | build s | walk speed scale | notes |",
-              "|---|---|---|---|---:|---:|---|"]
+    lines += ["", "| subject | setting | body rates | motion rates | arm scales L / R | build s | walk speed scale | notes |",
+              "|---|---|---|---|---|---:|---:|---|"]
     for r in rows:
         if "rates" not in r:
-            lines.append(f"| {r['subject']} | {r['describe']} | {r.get('error', '')[:200]} | | | | |")
+            lines.append(f"| {r['subject']} | {r['describe']} | {r.get('error', '')[:200]} | | | | | |")
             continue
         body = ", ".join(f"{k} {v:.2f}" for k, v in r["rates"]["body"].items() if v > 0.005)
         motion = ", ".join(f"{k} {v:.2f}" for k, v in r["rates"]["motion"].items() if v > 0.005)
         notes = "; ".join(r["walk"].get("notes") or []) or ""
-        lines.append(f"| {r['subject']} | {r['describe']} | {body} | {motion} | {_f(r['build_s'])} | "
+        scales = r.get("asymmetry") or {}
+        arms = f"{_f(scales.get('arm_swing_scale_left'))} / {_f(scales.get('arm_swing_scale_right'))}"
+        lines.append(f"| {r['subject']} | {r['describe']} | {body} | {motion} | {arms} | {_f(r['build_s'])} | "
                      f"{_f(r['walk']['speed_scale'])} | {notes} |")
+    walk_rows = [r for r in rows if len(r.get("one_walk") or ()) > 1]
+    if walk_rows:
+        lines += ["", "### What one walk reads: each of the subject's walks against the mean of its walks", "",
+                  "The subject's walk k − the combined subject (arm swing in %, stoop in degrees). A one-walk "
+                  "measurement carries this into the solve, and a one-walk comparison carries it again.", "",
+                  "| subject | arm swing left | arm swing right | stoop | largest arm difference |",
+                  "|---|---|---|---|---:|"]
+        for r in walk_rows:
+            cells, largest = [], 0.0
+            for key, unit in (("arm_swing_left", " %"), ("arm_swing_right", " %"), ("stoop_back_slope_deg", "°")):
+                diffs = [w[key]["diff"] for w in r["one_walk"]]
+                cells.append(" / ".join("—" if d is None else f"{d:+.1f}{unit}" for d in diffs))
+                if unit == " %":
+                    largest = max([largest] + [abs(d) for d in diffs if d is not None])
+            lines.append(f"| {r['subject']} | " + " | ".join(cells) + f" | {largest:.1f} % |")
     phase_rows = [r for r in rows if len(r.get("character_phases") or ()) > 1]
     if phase_rows:
         lines += ["", "### One render against another: the character at each start phase", "",
@@ -399,9 +425,8 @@ def markdown(results: dict) -> str:
         floor_rows = [r for r in own_rows if "against_floor" in r]
         if floor_rows:
             lines += ["", "### The character against the floor (not judged)", "",
-                      "Character − floor, both the mean over the same start phases: what the solve and the "
-                      "transfer to the character add, with the subject's one-render noise taken out (the "
-                      "marks apply the same targets).", ""] + _difference_table(floor_rows, "against_floor")
+                      "Character − floor, both over the same start phases: what the solve and the transfer "
+                      "to the character add beyond the chain itself (the marks apply the same targets).", ""] + _difference_table(floor_rows, "against_floor")
     lines += ["", f"Inside the range: {results['inside_count']} subject(s); "
               f"**{'PASS' if results['inside_pass'] else 'FAIL'}** (every judged feature within target).", ""]
     return "\n".join(lines)

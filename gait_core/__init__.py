@@ -11,7 +11,8 @@ registers without paying for them).
 0.00625
 
 Main entry points: :func:`measure` (videos → :class:`GaitFeatures`), :func:`measure_walk`
-(the same with the intermediate results), :func:`save_sheet`, :func:`solve_blend_rates`.
+(the same with the intermediate results), :func:`combine_walks` (several walks of one
+person → one :class:`GaitFeatures`), :func:`save_sheet`, :func:`solve_blend_rates`.
 """
 from importlib import import_module
 
@@ -31,7 +32,7 @@ _LAZY = {
     "estimate_gait_period": "period", "key_phase_frames": "keyframes",
     "second_moment_about_vertical": "keyframes", "analyse_side": "analysis", "analyse_front": "analysis",
     "solve_blend_rates": "blend", "body_blend_rates": "blend", "motion_blend_rates": "blend",
-    "asymmetry_controls": "blend", "BlendResult": "blend",
+    "asymmetry_controls": "blend", "BlendResult": "blend", "combine_walks": "combine",
 }
 
 __all__ = ["CameraSetup", "ViewCamera", "focal_px_from_mm", "GaitFeatures", "FEATURES_SCHEMA",

@@ -1,4 +1,4 @@
-"""Command line: ``python -m gait_core measure ...``.
+"""Command line: ``python -m gait_core measure ...`` and ``python -m gait_core combine ...``.
 
 Exit codes: 0 success, 2 bad input (one line on stderr naming the file or parameter, what is
 wrong and what to do), 130 cancelled with Ctrl-C.  Anything else is a bug: please report it.
@@ -18,6 +18,7 @@ import sys
 from pathlib import Path
 
 from .errors import CameraParameterError, GaitInputError, OutputFileError
+from .features import GaitFeatures
 
 __all__ = ["main", "build_parser", "quiet_video_decoders"]
 
@@ -75,6 +76,15 @@ def build_parser() -> argparse.ArgumentParser:
     out.add_argument("--sheet", type=Path, help="measurement sheet PNG to write")
     out.add_argument("--force", action="store_true", help="replace existing output files")
     out.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+    c = commands.add_parser(
+        "combine", help="combine the features of several walks of one person",
+        description="Average the features files of several walks of one person (same cameras and frame "
+                    "rates) into one: a steadier measurement than any one walk.")
+    c.add_argument("walks", type=Path, nargs="+", metavar="WALK.json", help="features files written by 'measure'")
+    c.add_argument("--out", type=Path, required=True, help="combined features JSON to write")
+    c.add_argument("--force", action="store_true", help="replace an existing output file")
+    c.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return parser
 
 
@@ -215,6 +225,38 @@ def run_measure(args) -> int:
     return 0
 
 
+def run_combine(args) -> int:
+    from .combine import combine_walks
+    from .features import write_json_atomic
+
+    if len(args.walks) < 2:
+        raise GaitInputError("combine needs two or more walks.", source="command line",
+                             hint="Pass the features files of several walks: combine a.json b.json --out person.json.")
+    if args.out.is_dir():
+        raise OutputFileError("is a folder; --out needs a file name.", source=str(args.out),
+                              hint=f"E.g. --out {args.out / 'person.features.json'}.")
+    if args.out.exists() and not args.force:
+        raise OutputFileError("exists already; not overwritten.", source=str(args.out),
+                              hint="Choose another name, or pass --force to replace it.")
+    if any(args.out.absolute() == walk.absolute() for walk in args.walks):
+        raise OutputFileError("is one of the walks; it would be replaced by the combination.", source=str(args.out),
+                              hint="Give the combined features their own name.")
+    walks = [GaitFeatures.load(path) for path in args.walks]
+    combined = combine_walks(walks, names=[str(p) for p in args.walks])
+    write_json_atomic(args.out, combined.to_json(), force=args.force)
+    if not args.quiet:
+        spread = combined.details.get("walk_spread", {})
+        shown = ", ".join(f"{name} {100 * cv:.1f} %" for name, cv in spread.items()
+                          if name in ("gait_period_s", "speed_m_per_s", "height_m", "arm_swing_front_left",
+                                      "arm_swing_front_right"))
+        print(f"combined {len(walks)} walks" + (f"; spread walk to walk: {shown}" if shown else ""))
+        for warning in combined.warnings:
+            if not warning.startswith(tuple(f"{p}: " for p in args.walks)):
+                print(f"note: {warning}")
+        print(f"wrote {args.out}")
+    return 0
+
+
 def main(argv=None) -> int:
     quiet_video_decoders()
     parser = build_parser()
@@ -222,6 +264,8 @@ def main(argv=None) -> int:
     try:
         if args.command == "measure":
             return run_measure(args)
+        if args.command == "combine":
+            return run_combine(args)
         parser.error(f"unknown command {args.command!r}")
     except GaitInputError as error:
         print(f"error: {error.message}", file=sys.stderr)
