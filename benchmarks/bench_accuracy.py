@@ -414,6 +414,12 @@ def _build_case_character(case: dict):
     return rig, body, config, info
 
 
+def started_later(config, strides: float, *, stride_m: float):
+    """``config`` with a run-up ``strides`` strides longer: the same walk reaches every point of the
+    section that much later in its cycle (another walk of the same person)."""
+    return dataclasses.replace(config, acceleration_m=config.acceleration_m + strides * stride_m)
+
+
 def _worker(params_path) -> int:
     """Render one case (runs in its own process, with bpy)."""
     params = json.loads(Path(params_path).read_text())
@@ -427,11 +433,10 @@ def _worker(params_path) -> int:
     rig, _body, config, info = _build_case_character(case)
     frames = None if case["full_crossing"] else frames_in_view(config, info["action_speed_m_per_s"])
     offset_strides = float(case.get("start_offset_strides", 0.0))
-    if offset_strides:   # a longer run-up: every point of the section reached later in the cycle
+    if offset_strides:
         if "action_stride_m" not in info:
             raise RuntimeError(f"case {case['name']}: the walk's stride is unknown, cannot offset its start")
-        config = dataclasses.replace(config, acceleration_m=config.acceleration_m
-                                     + offset_strides * info["action_stride_m"])
+        config = started_later(config, offset_strides, stride_m=info["action_stride_m"])
     result = studio.render_walk(out, character=rig, config=config, frames=frames)
     info.update(frames_requested=frames, render_timing=result["timing"],
                 worker_s=time.perf_counter() - started, blender=bpy.app.version_string)

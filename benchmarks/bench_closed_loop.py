@@ -117,9 +117,8 @@ def _worker(params_path) -> int:
     speed = float(built.walk["speed_m_per_s"])
     frames = None if params["full_crossing"] else acc.frames_in_view(config, speed)
     start_offset_strides = float(params.get("start_offset_strides", 0.0))
-    if start_offset_strides:   # a longer run-up: every point of the section reached later in the cycle
-        config = dataclasses.replace(config, acceleration_m=config.acceleration_m
-                                     + start_offset_strides * float(built.walk["stride_m"]))
+    if start_offset_strides:
+        config = acc.started_later(config, start_offset_strides, stride_m=float(built.walk["stride_m"]))
     result = studio.render_walk(out, character=built.rig, config=config, frames=frames)
     (out / "build.json").write_text(json.dumps({"rates": rates, "walk": built.walk, "solve_s": solve_s,
                                                 "build_s": build_s, "render_timing": result["timing"],
