@@ -205,6 +205,8 @@ def _combined(folders: list[Path], *, sheet=None):
 def run(*, quick: bool = False, log=print) -> dict:
     names = QUICK_SUBJECTS if quick else SUBJECTS
     phases = QUICK_START_PHASES if quick else START_PHASES
+    # A quick run keeps its renders apart: pruning would otherwise delete the full run's.
+    work = WORK / "quick" if quick else WORK
     cases, _skipped = acc.available([c for c in acc.CASES if c.name in names])
     walks_of = {case.name: subject_walks(case, phases) for case in cases}
     subject_folders = acc.ensure_renders([w for walks in walks_of.values() for w in walks], log=log)
@@ -225,13 +227,13 @@ def run(*, quick: bool = False, log=print) -> dict:
         row["truth"] = acc.load_truth(folders[0])
         features = measured.to_dict()
         key = _key(_feature_values(features), case.studio)
-        out = WORK / f"{case.name}-{key}"
+        out = work / f"{case.name}-{key}"
         row["folder"], row["subject_measured"] = str(out), acc.measured_values(measured)
         own = own_rates(case)
         builds = [(out, None)]
         if own is not None:
             own_key = _key({"features": _feature_values(features), "own": own}, case.studio)
-            own_out = WORK / f"{case.name}.own-{own_key}"
+            own_out = work / f"{case.name}.own-{own_key}"
             row["own_folder"] = str(own_out)
             builds.append((own_out, own))
         for top, rates in builds:
@@ -259,7 +261,7 @@ def run(*, quick: bool = False, log=print) -> dict:
 
     with ThreadPoolExecutor(max_workers=acc.jobs()) as pool:
         list(pool.map(render, jobs))
-    acc.prune(WORK, [Path(r[k]) for r in rows for k in ("folder", "own_folder") if k in r])
+    acc.prune(work, [Path(r[k]) for r in rows for k in ("folder", "own_folder") if k in r])
     for row in rows:
         if "folder" not in row:
             continue
