@@ -171,20 +171,25 @@ def _check_options(args) -> None:
     if len(targets) == 2 and targets[0].absolute() == targets[1].absolute():
         raise OutputFileError("is given for both --out and --sheet.", source=str(args.out),
                               hint="Give the sheet its own name, e.g. sheet.png.")
-    for option, target in (("--out", args.out), ("--sheet", args.sheet)):
-        if target is None:
-            continue
-        if target.is_dir():
-            raise OutputFileError(f"is a folder; {option} needs a file name.", source=str(target),
-                                  hint=f"E.g. {option} {target / ('features.json' if option == '--out' else 'sheet.png')}.")
-        if target.exists() and not args.force:
-            raise OutputFileError("exists already; not overwritten.", source=str(target),
-                                  hint="Choose another name, or pass --force to replace it.")
-        folder = target.parent if str(target.parent) else Path(".")
-        existing = next((p for p in (folder, *folder.parents) if p.exists()), None)
-        if existing is not None and not existing.is_dir():
-            raise OutputFileError(f"cannot be written: {existing} is a file, not a folder.", source=str(target),
-                                  hint=f"Choose another {option} path.")
+    for option, target, example in (("--out", args.out, "features.json"), ("--sheet", args.sheet, "sheet.png")):
+        if target is not None:
+            _check_output(option, target, example=example, force=args.force)
+
+
+def _check_output(option: str, target: Path, *, example: str, force: bool) -> None:
+    """An output path that can be written: not a folder, not an existing file (unless
+    ``force``), not under a file."""
+    if target.is_dir():
+        raise OutputFileError(f"is a folder; {option} needs a file name.", source=str(target),
+                              hint=f"E.g. {option} {target / example}.")
+    if target.exists() and not force:
+        raise OutputFileError("exists already; not overwritten.", source=str(target),
+                              hint="Choose another name, or pass --force to replace it.")
+    folder = target.parent if str(target.parent) else Path(".")
+    existing = next((p for p in (folder, *folder.parents) if p.exists()), None)
+    if existing is not None and not existing.is_dir():
+        raise OutputFileError(f"cannot be written: {existing} is a file, not a folder.", source=str(target),
+                              hint=f"Choose another {option} path.")
 
 
 def run_measure(args) -> int:
@@ -232,12 +237,7 @@ def run_combine(args) -> int:
     if len(args.walks) < 2:
         raise GaitInputError("combine needs two or more walks.", source="command line",
                              hint="Pass the features files of several walks: combine a.json b.json --out person.json.")
-    if args.out.is_dir():
-        raise OutputFileError("is a folder; --out needs a file name.", source=str(args.out),
-                              hint=f"E.g. --out {args.out / 'person.features.json'}.")
-    if args.out.exists() and not args.force:
-        raise OutputFileError("exists already; not overwritten.", source=str(args.out),
-                              hint="Choose another name, or pass --force to replace it.")
+    _check_output("--out", args.out, example="person.features.json", force=args.force)
     if any(args.out.absolute() == walk.absolute() for walk in args.walks):
         raise OutputFileError("is one of the walks; it would be replaced by the combination.", source=str(args.out),
                               hint="Give the combined features their own name.")
