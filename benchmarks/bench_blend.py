@@ -35,6 +35,31 @@ def run(*, quick: bool = False) -> dict:
             times.append(time.perf_counter() - started)
         out[kind] = {"first_solve_s": first_s, "median_s": float(np.median(times)),
                      "p95_s": float(np.percentile(times, 95)), "people": people}
+    # What a person's motion solve costs with the bundled table: its measured mixes as more
+    # columns, solved for each of the 8 choices of one end per opposite pair of models.
+    import json
+    from pathlib import Path
+
+    from gait_core.blend import MOTION_FEATURES, motion_blend_rates, motion_feature_values
+
+    table = json.loads((Path(__file__).resolve().parents[1] / "blend_assets" / "standard_models.json").read_text())
+    rows = [motion_feature_values(row, default_height_m=1.7) for row in table["motion"].values()]
+    low = {f: min(r[f] for r in rows) for f in MOTION_FEATURES}
+    high = {f: max(r[f] for r in rows) for f in MOTION_FEATURES}
+    body = {"tall_large": 0.3, "short_small": 0.7}
+    started = time.perf_counter()
+    motion_blend_rates(table, {f: (low[f] + high[f]) / 2 for f in MOTION_FEATURES}, body_rates=body)
+    first_s = time.perf_counter() - started
+    times = []
+    for _ in range(people // 3):
+        measured = {f: float(rng.uniform(low[f], high[f])) for f in MOTION_FEATURES}
+        started = time.perf_counter()
+        motion_blend_rates(table, measured, body_rates=body)
+        times.append(time.perf_counter() - started)
+    columns = len(table["motion"]) + len(table.get("motion_mix") or {})
+    out[f"motion, bundled table ({columns} columns, 8 candidate solves)"] = {
+        "first_solve_s": first_s, "median_s": float(np.median(times)), "p95_s": float(np.percentile(times, 95)),
+        "people": people // 3}
     return out
 
 

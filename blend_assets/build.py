@@ -10,9 +10,14 @@
    default set-up: 640x480, 30 fps, the frames in which the walker crosses the side view):
    each **body** model (its shape key 1, the others 0) walking the ``average`` action, and
    each **motion** model on the average body (all four shape keys 0.25, which is the Basis
-   body, see ``blend_assets.character_data``) walking its own action; into
-   ``build_tmp/assets/<kind>/<model>/`` (``side.mp4``, ``front.mp4``, ``camera.json``,
-   ``truth.json``, ``mesh.json``);
+   body, see ``blend_assets.character_data``) walking its own action; besides the models,
+   the equal **mixes** of :data:`MOTION_MIXES` on the Basis body (kind ``motion_mix``: a
+   blend's arm swing is not the blend of its models') and each body model walking
+   :data:`LEAN_MODEL` (kind ``body_lean``: how much of a leaning walk's arms a body hides).
+   Each of them walks :data:`WALKS` times, each walk started a third of a stride later, and
+   the table holds the mean (``gait_core.combine_walks``; one walk reads the arm swing ~6 %
+   RMS from the next).  Into ``build_tmp/assets/<kind>/<model>[.walk<k>]/`` (``side.mp4``,
+   ``front.mp4``, ``camera.json``, ``truth.json``, ``mesh.json``);
 3. measures every render with ``gait_core.measure_walk`` exactly as a person is measured
    (method section 3.1: "for each model the static / dynamic features are extracted as in
    the previous section"), writes ``features.json`` and the measurement sheet ``sheet.png``
@@ -51,7 +56,7 @@ import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from gait_core.blend import BODY_FEATURES, BODY_MODELS, MOTION_MODELS
@@ -62,6 +67,7 @@ __all__ = [
     "build_character_blend", "render_model", "measure_model", "build_model", "assemble_table",
     "missing_features", "changed_inputs", "render_digest", "StandardModelError", "main", "STUDIO_OVERRIDES",
     "BLEND_PATH", "JSON_PATH", "WORK_DIR", "MOTION_TABLE_KEYS", "AVERAGE_BODY_RATES",
+    "WALKS", "MOTION_MIXES", "LEAN_MODEL", "mix_name", "combine_model_walks",
 ]
 
 SCHEMA = "gait-standard-models/1"
@@ -82,8 +88,10 @@ GENERATOR_SOURCES = (
     "blend_assets/studio_config.py", "blend_assets/studio.py",
 )
 # The measurement: gait_core.pipeline and every gait_core module it imports (found by
-# reading the imports, so a new stage module is covered without editing any list).
+# reading the imports, so a new stage module is covered without editing any list); and
+# gait_core.combine, which makes each model's row of its walks.
 MEASURE_ENTRY = "gait_core/pipeline.py"
+COMBINE_ENTRY = "gait_core/combine.py"
 # Packages whose version can change a render or a measurement (all pinned in requirements).
 VERSIONED_PACKAGES = ("bpy", "numpy", "opencv-python-headless", "scipy")
 
@@ -119,22 +127,34 @@ class StandardModelError(RuntimeError):
 
 @dataclass(frozen=True)
 class ModelJob:
-    """One standard model to render and measure.
+    """One walk of one standard model to render and measure.
 
     Attributes
     ----------
-    kind : {'body', 'motion'}
+    kind : {'body', 'motion', 'motion_mix', 'body_lean'}
+        ``body``: a body model walking the average motion; ``motion``: a motion model on
+        the Basis body; ``motion_mix``: an equal mix of two motion models on the Basis body
+        (:data:`MOTION_MIXES`); ``body_lean``: a body model walking the stoop_large motion
+        (:data:`LEAN_ACTION`).
     model : str
-        Model name, e.g. ``'tall_large'`` or ``'stoop_small'``.
+        Model name, e.g. ``'tall_large'``, ``'stoop_small'`` or
+        ``'arm_swing_large+stoop_large'``.
     body_rates : dict of str to float
         Shape-key values of the four body models.
     action : str
-        Walk action played, ``'gait.<motion model>'``.
+        Walk action played, ``'gait.<motion model>'`` (the mix's name for ``motion_mix``).
     fit_to_body : bool
         Solve the action's root motion again for this body's rest bones
         (``motion.mix_walk_actions`` with the action's model at rate 1) instead of playing
         the stored action, whose root motion fits the Basis body: a taller or shorter body
         then walks the same motion without its feet sliding or sinking.
+    motion_rates : dict of str to float or None
+        Motion blend rates to mix (``motion.mix_walk_actions``) instead of playing ``action``.
+    walk : int
+        Which of the model's :data:`WALKS` walks: walk ``k`` starts ``(k - 1) / WALKS`` of a
+        stride later (a longer run-up), so the 3 walks' half cycles fall at different places
+        in the picture, and the table holds their mean (one walk reads the arm swing ~6 %
+        RMS from the next).
     """
 
     kind: str
@@ -142,42 +162,82 @@ class ModelJob:
     body_rates: dict
     action: str
     fit_to_body: bool = False
+    motion_rates: dict | None = None
+    walk: int = 1
 
     @property
     def key(self) -> str:
-        return f"{self.kind}/{self.model}"
+        return f"{self.kind}/{self.model}" + (f".walk{self.walk}" if self.walk > 1 else "")
+
+    @property
+    def start_offset_strides(self) -> float:
+        return (self.walk - 1) / WALKS
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        data = asdict(self)
+        # Omitted at their defaults: the digests of walk 1 of the original models stay as they were.
+        if data["motion_rates"] is None:
+            del data["motion_rates"]
+        if data["walk"] == 1:
+            del data["walk"]
+        return data
+
+
+# Walks per model, each started 1/WALKS of a stride later than the one before.
+WALKS = 3
+# Equal mixes of two motion models, measured as models of their own: a blend's arm swing is
+# not the blend of its models' (the stoop mixed with a large or a small arm swing reads 10 %
+# and 8 % less than the mean of the two, 3 walks each), so the motion solve also has these
+# mixes to choose from.
+MOTION_MIXES = (("average", "stoop_large"), ("arm_swing_large", "stoop_large"), ("arm_swing_small", "stoop_large"))
+# The body models also walk this motion: a leaning trunk hides less of the arms' swing on a
+# large body than an upright one does (tall_large reads 0.97 of the Basis walking stoop_large,
+# 0.89 walking the average motion).
+LEAN_MODEL = "stoop_large"
+LEAN_ACTION = f"gait.{LEAN_MODEL}"
+
+
+def mix_name(pair) -> str:
+    """Table name of an equal mix of two motion models: ``'arm_swing_large+stoop_large'``."""
+    return "+".join(pair)
 
 
 def model_jobs(models=None) -> list[ModelJob]:
-    """The 4 body and 7 motion standard models, or those named in ``models``.
+    """Every walk of the standard models, or of those named in ``models``.
+
+    The 4 body and 7 motion models, the :data:`MOTION_MIXES` and the body models walking
+    :data:`LEAN_MODEL` (kind ``body_lean``), :data:`WALKS` walks each.
 
     Parameters
     ----------
     models : iterable of str, optional
-        Model names (``'tall_large'``) or ``kind/model`` (``'motion/average'``); ``average``
-        alone is the motion model.
+        Model names (``'tall_large'``) or ``kind/model`` (``'motion/average'``,
+        ``'body_lean/tall_large'``); ``average`` alone is the motion model and a body name
+        alone the body model.  All walks of each named model.
 
     Returns
     -------
     list of ModelJob
-        Body models first, in ``gait_core.blend`` order.
+        Body models first, in ``gait_core.blend`` order; walk 1 of every model before walk 2.
     """
-    jobs = [ModelJob("body", name, {m: (1.0 if m == name else 0.0) for m in BODY_MODELS}, AVERAGE_ACTION,
-                     fit_to_body=True) for name in BODY_MODELS]
-    jobs += [ModelJob("motion", name, dict(AVERAGE_BODY_RATES), f"gait.{name}") for name in MOTION_MODELS]
-    if models is None:
-        return jobs
-    wanted = list(models)
-    known = {job.key: job for job in jobs} | {job.model: job for job in jobs}
-    unknown = [name for name in wanted if name not in known]
-    if unknown:
-        raise StandardModelError(f"unknown standard model {unknown[0]!r}; known: "
-                                 f"{', '.join(job.model for job in jobs)}")
-    picked = {known[name].key for name in wanted}
-    return [job for job in jobs if job.key in picked]
+    bases = [ModelJob("body", name, {m: (1.0 if m == name else 0.0) for m in BODY_MODELS}, AVERAGE_ACTION,
+                      fit_to_body=True) for name in BODY_MODELS]
+    bases += [ModelJob("motion", name, dict(AVERAGE_BODY_RATES), f"gait.{name}") for name in MOTION_MODELS]
+    bases += [ModelJob("motion_mix", mix_name(pair), dict(AVERAGE_BODY_RATES), f"gait.mix.{mix_name(pair)}",
+                       motion_rates={name: 0.5 for name in pair}) for pair in MOTION_MIXES]
+    bases += [ModelJob("body_lean", name, {m: (1.0 if m == name else 0.0) for m in BODY_MODELS}, LEAN_ACTION,
+                       fit_to_body=True) for name in BODY_MODELS]
+    if models is not None:
+        wanted = list(models)
+        known = {f"{job.kind}/{job.model}": job for job in reversed(bases)} | {
+            job.model: job for job in reversed(bases) if job.kind in ("body", "motion", "motion_mix")}
+        unknown = [name for name in wanted if name not in known]
+        if unknown:
+            raise StandardModelError(f"unknown standard model {unknown[0]!r}; known: "
+                                     f"{', '.join(sorted(known))}")
+        picked = {id(known[name]) for name in wanted}
+        bases = [job for job in bases if id(job) in picked]
+    return [replace(job, walk=walk) for walk in range(1, WALKS + 1) for job in bases]
 
 
 # =============================================================================================
@@ -234,11 +294,11 @@ def generator_sources(root: Path = ROOT, *, measurement: bool = True) -> list[st
     Returns
     -------
     list of str
-        Paths relative to ``root`` (sorted): :data:`GENERATOR_SOURCES` (those that exist) and
-        ``gait_core/pipeline.py``, with every ``blend_assets`` / ``gait_core`` module they
-        import, transitively.
+        Paths relative to ``root`` (sorted): :data:`GENERATOR_SOURCES` (those that exist),
+        ``gait_core/pipeline.py`` and ``gait_core/combine.py``, with every ``blend_assets`` /
+        ``gait_core`` module they import, transitively.
     """
-    entries = (*GENERATOR_SOURCES, MEASURE_ENTRY) if measurement else GENERATOR_SOURCES
+    entries = (*GENERATOR_SOURCES, MEASURE_ENTRY, COMBINE_ENTRY) if measurement else GENERATOR_SOURCES
     return _source_closure(entries, Path(root))
 
 
@@ -382,8 +442,9 @@ def render_model(job: ModelJob, *, blend_path, out_dir, frames_margin: int = 0) 
 
     Sets the body's shape keys (and rest bones) to ``job.body_rates`` with
     ``character.apply_body_rates``, plays ``job.action`` on the rig (re-solved for the body
-    when ``job.fit_to_body``), and renders with ``studio.render_walk`` (default studio
-    with :data:`STUDIO_OVERRIDES`, ``margin_frames = frames_margin``).
+    when ``job.fit_to_body``; ``job.motion_rates`` mixed instead when given), and renders with
+    ``studio.render_walk`` (default studio with :data:`STUDIO_OVERRIDES`, ``margin_frames =
+    frames_margin``, the run-up ``job.start_offset_strides`` strides longer).
 
     Returns
     -------
@@ -405,15 +466,24 @@ def render_model(job: ModelJob, *, blend_path, out_dir, frames_margin: int = 0) 
     if rig is None or body is None:
         raise StandardModelError(f"{blend_path} has no {RIG_NAME} / {BODY_NAME}; rebuild it")
     apply_body_rates(rig, body, job.body_rates)
-    action = bpy.data.actions.get(job.action)
-    if action is None:
-        raise StandardModelError(f"{blend_path} has no action {job.action!r}; rebuild it")
-    if job.fit_to_body:
-        model = action.get("gait_model") or job.action.removeprefix(motion.ACTION_PREFIX)
-        action = motion.mix_walk_actions(rig, {model: 1.0}, name=job.action, cycles=1)
+    if job.motion_rates:
+        action = motion.mix_walk_actions(rig, job.motion_rates, name=job.action, cycles=1)
+    else:
+        action = bpy.data.actions.get(job.action)
+        if action is None:
+            raise StandardModelError(f"{blend_path} has no action {job.action!r}; rebuild it")
+        if job.fit_to_body:
+            model = action.get("gait_model") or job.action.removeprefix(motion.ACTION_PREFIX)
+            action = motion.mix_walk_actions(rig, {model: 1.0}, name=job.action, cycles=1)
     motion.assign_action(rig, action)
     mesh = _rest_mesh_measure(rig, body)
     config = StudioConfig(**STUDIO_OVERRIDES, margin_frames=int(frames_margin))
+    if job.start_offset_strides:
+        if "gait_stride_m" not in action:
+            raise StandardModelError(f"action {action.name!r} has no gait_stride_m; cannot start walk {job.walk} later")
+        # A longer run-up: the same walk reaches every point of the section later in its cycle.
+        config = replace(config, acceleration_m=config.acceleration_m
+                         + job.start_offset_strides * float(action["gait_stride_m"]))
     result = render_walk(out_dir, character=rig, config=config, force=True)
     (out_dir / "mesh.json").write_text(json.dumps(mesh, indent=1, sort_keys=True) + "\n", encoding="utf-8")
     return {"mesh": mesh, "timing": result["timing"], "blender": bpy.app.version_string}
@@ -515,7 +585,7 @@ def build_model(job: ModelJob, *, blend_path, work_dir, frames_margin: int = 0,
     blend_path : path
         The character ``.blend`` with the walk actions.
     work_dir : path
-        The render goes to ``work_dir/<kind>/<model>/``.
+        The render goes to ``work_dir/<job.key>/`` (``motion/average``, ``motion/average.walk2``).
     frames_margin : int
         Extra frames before and after the studio's range.
     render_sha256 : str, optional
@@ -532,7 +602,7 @@ def build_model(job: ModelJob, *, blend_path, work_dir, frames_margin: int = 0,
         ``{"job", "features", "truth", "camera", "mesh", "blender", "dir", "render_s",
         "measure_s", "reused"}``.
     """
-    out_dir = Path(work_dir) / job.kind / job.model
+    out_dir = Path(work_dir) / job.key
     stamp = out_dir / "render.json"
     started = time.perf_counter()
     rendered = None
@@ -584,13 +654,46 @@ def missing_features(kind: str, features: dict) -> list[str]:
     return bad
 
 
-def assemble_table(results: list[dict], *, inputs: dict, versions: dict, build_seconds: float) -> dict:
-    """The standard-models table from the per-model results of :func:`build_model`.
+def combine_model_walks(results: list[dict]) -> list[dict]:
+    """One result per model from the results of its walks: the features are their mean.
 
     Parameters
     ----------
     results : list of dict
-        One per model, from :func:`build_model`.
+        :func:`build_model` results, any number of walks per model.
+
+    Returns
+    -------
+    list of dict
+        In the order of the models' first walks: walk 1's ``job``, ``dir``, ``truth``,
+        ``camera`` and ``mesh``; ``features`` from ``gait_core.combine_walks`` over the walks
+        (one walk: its own); ``walks`` the walks' own features, in walk order.
+    """
+    from gait_core import GaitFeatures, combine_walks
+
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for result in results:
+        groups.setdefault((result["job"]["kind"], result["job"]["model"]), []).append(result)
+    combined = []
+    for (kind, model), walks in groups.items():
+        walks = sorted(walks, key=lambda r: r["job"].get("walk", 1))
+        names = [ModelJob(**r["job"]).key for r in walks]
+        features = combine_walks([GaitFeatures.from_dict(r["features"], source=name) for r, name in zip(walks, names)],
+                                 names=names)
+        first = walks[0]
+        combined.append({**first, "features": features.to_dict(), "walks": [r["features"] for r in walks],
+                         "render_s": sum(r["render_s"] for r in walks),
+                         "measure_s": sum(r["measure_s"] for r in walks)})
+    return combined
+
+
+def assemble_table(results: list[dict], *, inputs: dict, versions: dict, build_seconds: float) -> dict:
+    """The standard-models table from the per-model results of :func:`combine_model_walks`.
+
+    Parameters
+    ----------
+    results : list of dict
+        One per model (its walks combined), from :func:`combine_model_walks`.
     inputs : dict
         :func:`input_fingerprints` of the build; stored as ``"inputs"``, and its hash as
         ``"inputs_sha256"``.
@@ -618,8 +721,10 @@ def assemble_table(results: list[dict], *, inputs: dict, versions: dict, build_s
     if len(cameras) != 1:
         raise StandardModelError("the renders wrote different camera.json files; the studio set-up must "
                                  "be the same for every model")
-    table = {"schema": SCHEMA, "body": {}, "motion": {}, "measured": {"body": {}, "motion": {}},
-             "truth": {"body": {}, "motion": {}}, "mesh": {"body": {}, "motion": {}},
+    kinds = sorted({r["job"]["kind"] for r in results} | {"body", "motion"})
+    table = {"schema": SCHEMA, **{kind: {} for kind in kinds},
+             "measured": {kind: {} for kind in kinds}, "measured_walks": {kind: {} for kind in kinds},
+             "truth": {kind: {} for kind in kinds}, "mesh": {kind: {} for kind in kinds},
              "camera": results[0]["camera"], "versions": versions, "inputs": inputs,
              "inputs_sha256": hashlib.sha256(json.dumps(inputs, sort_keys=True).encode()).hexdigest(),
              "build_seconds": float(build_seconds)}
@@ -627,7 +732,10 @@ def assemble_table(results: list[dict], *, inputs: dict, versions: dict, build_s
         kind, model = result["job"]["kind"], result["job"]["model"]
         features = result["features"]
         table[kind][model] = {key: features[key] for key in _table_keys(kind)}
+        if kind == "motion_mix":
+            table[kind][model]["rates"] = dict(result["job"]["motion_rates"])
         table["measured"][kind][model] = features
+        table["measured_walks"][kind][model] = list(result.get("walks") or [features])
         table["truth"][kind][model] = result["truth"]
         table["mesh"][kind][model] = result["mesh"]
     # The arm models' swing-angle scales (data of the motion generator): with their measured
@@ -654,24 +762,24 @@ def _fmt(value, digits=3) -> str:
 
 def features_table(results: list[dict]) -> str:
     """Plain-text table of the models' main features (and the rest-pose mesh's, for the body)."""
-    lines = [f"{'model':<22}{'H m':>7}{'W m':>7}{'D m':>7}{'mesh H/W/D m':>21}",]
+    lines = [f"{'model':<40}{'H m':>7}{'W m':>7}{'D m':>7}{'mesh H/W/D m':>21}",]
     for r in results:
         if r["job"]["kind"] != "body":
             continue
         f, m = r["features"], r["mesh"]
-        lines.append(f"{'body/' + r['job']['model']:<22}{_fmt(f['height_m']):>7}{_fmt(f['width_m']):>7}"
+        lines.append(f"{'body/' + r['job']['model']:<40}{_fmt(f['height_m']):>7}{_fmt(f['width_m']):>7}"
                      f"{_fmt(f['thickness_m']):>7}   {m['height_m']:.3f}/{m['width_m']:.3f}/{m['thickness_m']:.3f}")
     lines.append("")
-    lines.append(f"{'model':<22}{'H m':>7}{'step m':>8}{'v m/s':>7}{'T s':>7}{'arm F L/R':>12}"
+    lines.append(f"{'model':<40}{'H m':>7}{'step m':>8}{'v m/s':>7}{'T s':>7}{'arm F L/R':>12}"
                  f"{'arm B L/R':>12}{'arm sum':>9}{'slope°':>8}{'curv':>8}{'asym f':>8}")
     for r in results:
-        if r["job"]["kind"] != "motion":
+        if r["job"]["kind"] == "body":
             continue
         f = r["features"]
         swing = [f.get(f"arm_swing_{p}_{s}") for p in ("front", "back") for s in ("left", "right")]
         total = sum(swing) if all(v is not None for v in swing) else None
         lines.append(
-            f"{'motion/' + r['job']['model']:<22}{_fmt(f['height_m']):>7}{_fmt(f['step_length_m']):>8}"
+            f"{r['job']['kind'] + '/' + r['job']['model']:<40}{_fmt(f['height_m']):>7}{_fmt(f['step_length_m']):>8}"
             f"{_fmt(f['speed_m_per_s']):>7}{_fmt(f['gait_period_s']):>7}"
             f"{_fmt(swing[0], 0) + '/' + _fmt(swing[1], 0):>12}{_fmt(swing[2], 0) + '/' + _fmt(swing[3], 0):>12}"
             f"{_fmt(total, 0):>9}{_fmt(f['stoop_back_slope_deg'], 2):>8}{_fmt(f['stoop_back_curvature'], 3):>8}"
@@ -740,22 +848,23 @@ def main(argv=None) -> int:
 
         with ThreadPoolExecutor(max_workers=min(args.jobs, len(jobs))) as pool:
             results = list(pool.map(one, jobs))
-        steps.append((f"render + measure, {len(jobs)} models, --jobs {args.jobs} (wall)", time.perf_counter() - t0))
+        steps.append((f"render + measure, {len(jobs)} walks, --jobs {args.jobs} (wall)", time.perf_counter() - t0))
         steps.append(("  render (sum over models)", sum(r["render_s"] for r in results)))
         steps.append(("  measure (sum over models)", sum(r["measure_s"] for r in results)))
         changed = changed_inputs(inputs, input_fingerprints(frames_margin=args.frames_margin))
         if changed:
             raise StandardModelError(f"{', '.join(changed)} changed while the models were being built, so "
                                      "they were not all built from the same sources; run the build again")
+        models = combine_model_walks(results)
         print()
-        print(features_table(results))
+        print(features_table(models))
         print()
         if args.models is not None:
             print(f"--models given: renders and features in {work_dir}; no table written")
         else:
             t0 = time.perf_counter()
             versions = {"blender": character["blender"], "gait_core": package_versions()["gait_core"]}
-            table = assemble_table(results, inputs=inputs, versions=versions,
+            table = assemble_table(models, inputs=inputs, versions=versions,
                                    build_seconds=time.perf_counter() - started)
             from gait_core.features import write_bytes_atomic, write_json_atomic
 

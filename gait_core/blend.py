@@ -56,7 +56,12 @@ as ``"schema"`` are ignored)::
 A motion entry holds either the blended features of ``MOTION_FEATURES`` directly, or raw
 measured keys as in :class:`~gait_core.features.GaitFeatures` (``step_length_m``,
 ``height_m``, ``arm_swing_front_left`` ...), from which they are derived exactly as for the
-person (:func:`motion_feature_values`).
+person (:func:`motion_feature_values`).  Optional, as the asset build writes them:
+``"motion_mix"`` (measured mixes, a motion entry plus its ``"rates"``, e.g.
+``{"arm_swing_large+stoop_large": {"rates": {"arm_swing_large": 0.5, "stoop_large": 0.5},
+...}}``), ``"measured"`` ``"body"`` / ``"body_lean"`` (the body models walking the average
+motion / :data:`LEAN_MODEL`, for :func:`body_effects`) and ``"measured_walks"`` (each
+model's walks, for :func:`arm_asymmetry_noise`).
 
 Motion features.  The step length is blended relative to body height
 (``step_length_per_height = step_length_m / height_m``): all motion models are measured on
@@ -74,11 +79,17 @@ subject with a strong forward swing got a blend predicted 0.86° more stooped th
 blended: every standard motion has the same cycle (32 frames at 30 fps), so it carries no
 information for the rates; it is applied by time-scaling the blended action.  The motions are
 measured on one body, and the trunk hides part of each arm's swept area, more on a larger
-body: given the person's body rates, :func:`motion_blend_rates` first refers the person's arm
-swing to the motion models' body (:func:`body_effects`, :func:`refer_to_motion_body`).
+body and less when it leans: given the person's body rates, :func:`motion_blend_rates` scales
+each model's arm swing to what the person's body would show of it (:func:`body_effects`), and
+refers the measurement to the motion models' body by the blend's overall effect for the
+asymmetry transfer (:func:`refer_to_motion_body`).  A blend's arm swing is not the blend of
+its models' (stoop_large mixed half and half with the average, the large or the small arm
+swing reads 6–10 % less than the mean of the two): the table's measured mixes
+(``"motion_mix"``) are columns of the motion solve beside the 7 models.
 """
 from __future__ import annotations
 
+import itertools
 import math
 import threading
 import time
@@ -95,8 +106,10 @@ __all__ = [
     "solve_blend_rates", "body_blend_rates", "motion_blend_rates",
     "motion_feature_values", "body_feature_values", "asymmetry_controls",
     "arm_swing_response", "arm_scale_for_area", "arm_asymmetry_noise", "blend_arm_asymmetry",
+    "left_walk_share",
     "body_effects", "refer_to_motion_body",
-    "BODY_MODELS", "MOTION_MODELS", "BODY_FEATURES", "MOTION_FEATURES", "TYPICAL_SCALES",
+    "BODY_MODELS", "MOTION_MODELS", "BODY_FEATURES", "MOTION_FEATURES", "TYPICAL_SCALES", "LEAN_MODEL",
+    "OPPOSITE_MOTION_MODELS",
     "QP_SOLVERS", "LP_BAND", "LP_RESIDUAL_SLACK",
 ]
 
@@ -118,6 +131,15 @@ TYPICAL_SCALES = {
 
 # Rest height of the character, on which the motion models are measured (team conventions).
 MODEL_REST_HEIGHT_M = 1.70
+# The leaning motion model, which the asset build also measures on the body models
+# (body_effects).
+LEAN_MODEL = "stoop_large"
+# Motion models at the two ends of one generator parameter (arm swing, trunk lean, stride):
+# a motion blend uses one end of each (motion_blend_rates).
+OPPOSITE_MOTION_MODELS = (("arm_swing_large", "arm_swing_small"), ("stoop_large", "stoop_small"),
+                          ("stride_large", "stride_small"))
+# Candidate blends whose residuals differ by less than this (standardized) fit alike.
+_CANDIDATE_TIE = 1e-4
 
 # Solvers tried in order for Eq. 17.
 QP_SOLVERS = ("CLARABEL", "OSQP")
@@ -169,8 +191,14 @@ class BlendResult:
         ``{"qp": solver name, "qp_status", "lp": "highs" or None, "lp_status", "rates_from":
         "lp" or "qp", "solve_time_s"}``.
     body_effects : dict of str to float
-        Motion solve with the person's body rates: the :func:`body_effects` by which
-        ``measured`` was referred to the motion models' body (empty otherwise).
+        Motion solve with the person's body rates: ``"arm_swing"``, the effect of the
+        person's body on the blend's arm swing (:func:`body_effects`, weighted over the
+        blend), by which ``measured``, ``reconstructed`` and ``residual_per_feature`` are
+        referred to the motion models' body (empty without body rates).
+    columns : dict of str to float
+        Motion solve: the rates of the solve's columns, the motion models and the measured
+        mixes of two (``"arm_swing_large+stoop_large"``), whose rates ``rates`` splits
+        between their models (empty for other solves).
     """
 
     rates: dict[str, float]
@@ -185,6 +213,7 @@ class BlendResult:
     warnings: list[str] = field(default_factory=list)
     solver: dict[str, Any] = field(default_factory=dict)
     body_effects: dict[str, float] = field(default_factory=dict)
+    columns: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON dictionary (all numbers finite)."""
@@ -201,6 +230,7 @@ class BlendResult:
             "warnings": list(self.warnings),
             "solver": dict(self.solver),
             "body_effects": dict(self.body_effects),
+            "columns": dict(self.columns),
         }
 
 
@@ -739,18 +769,29 @@ def motion_blend_rates(models_json: Mapping, features, *, body_rates: Mapping[st
                        source: str = "standard_models.json") -> BlendResult:
     """Action weights of the 7 motion models matching a person's dynamic features.
 
+    A blend's arm swing is not the blend of its models' arm swings: the arms swing beyond
+    the trunk lines, which the models' lean moves, so an equal mix of arm_swing_large and
+    stoop_large reads less than the mean of the two.  The asset build measures such mixes
+    (the table's ``"motion_mix"`` rows), and the solve has them as columns of their own
+    beside the 7 models (``BlendResult.columns``); a mix's rate is then split between its two
+    models in ``BlendResult.rates``.
+
     Parameters
     ----------
     models_json : dict
-        The standard-models table (module docstring); its ``"motion"`` object is used.  A
-        motion entry without ``height_m`` is taken as measured at the rest height (1.70 m).
+        The standard-models table (module docstring); its ``"motion"`` object is used, and
+        its ``"motion_mix"`` rows when present.  A motion entry without ``height_m`` is taken
+        as measured at the rest height (1.70 m).
     features : GaitFeatures or mapping
         The person's measurement; see :func:`motion_feature_values` for what is matched.
     body_rates : mapping of str to float, optional
-        The person's body blend rates (``body_blend_rates(...).rates``).  Given, the
-        measurement is first referred to the motion models' body (:func:`body_effects`,
-        :func:`refer_to_motion_body`), so that the motion built on the person's body reads
-        what the person read; ``BlendResult.measured`` then holds the referred values.
+        The person's body blend rates (``body_blend_rates(...).rates``).  Given, each
+        column's arm swing is scaled to what the person's body would read of it
+        (:func:`body_effects`, between the average and the leaning walk by the column's
+        share of :data:`LEAN_MODEL`), so that the motion built on the person's body reads
+        what the person read.  ``BlendResult.measured`` and ``reconstructed`` then hold the
+        values referred to the motion models' body by the blend's overall effect
+        (``body_effects["arm_swing"]``, see :func:`refer_to_motion_body`).
     scales : mapping of str to float, optional
         See :func:`solve_blend_rates`.
     source : str, optional
@@ -762,16 +803,110 @@ def motion_blend_rates(models_json: Mapping, features, *, body_rates: Mapping[st
         Rates keyed by ``MOTION_MODELS``, features ``MOTION_FEATURES``.
     """
     table = _standard_table(models_json, "motion", MOTION_MODELS, source)
-    models = {name: _complete(motion_feature_values(table[name], default_height_m=MODEL_REST_HEIGHT_M,
-                                                    source=source), kind="motion", name=name, source=source)
-              for name in MOTION_MODELS}
+    columns = _motion_columns(models_json, table, source=source)
     effects = {} if body_rates is None else body_effects(models_json, body_rates, source=source)
-    if effects:
-        features = refer_to_motion_body(features, effects)
+    # Each column's arm swing as the person's body would read it: the body's effect
+    # interpolated between the average walk's and the leaning walk's by the column's share of
+    # the leaning model (a leaning trunk hides less of the arms on a large body).
+    ratio_average = effects.get("arm_swing", 1.0)
+    ratio_lean = effects.get("arm_swing_lean", ratio_average)
+    ratios = {}
+    models = {}
+    for name, (values, rates) in columns.items():
+        lean_share = rates.get(LEAN_MODEL, 0.0)
+        ratios[name] = (1.0 - lean_share) * ratio_average + lean_share * ratio_lean
+        models[name] = dict(values, arm_swing=values["arm_swing"] * ratios[name])
     measured = motion_feature_values(features, source="measured features")
-    result = solve_blend_rates(models, measured, feature_names=MOTION_FEATURES, scales=scales, source=source)
-    result.body_effects = dict(effects)
+    result = _one_end_each(models, columns, measured, scales=scales, source=source)
+    column_rates = dict(result.rates)
+    # The mixes' rates go to their two models: the rates are of the 7 motion models.
+    result.rates = {name: 0.0 for name in MOTION_MODELS}
+    for name, rate in column_rates.items():
+        for model, share in columns[name][1].items():
+            result.rates[model] += rate * share
+    result.columns = column_rates
+    if effects:
+        # The effect of the blend as a whole (the columns' arm swing weighted), by which the
+        # measurement is referred to the motion models' body for the asymmetry transfer.
+        plain = sum(rate * columns[name][0]["arm_swing"] for name, rate in column_rates.items())
+        seen = sum(rate * models[name]["arm_swing"] for name, rate in column_rates.items())
+        overall = seen / plain if plain > 0 else ratio_average
+        result.body_effects = {"arm_swing": overall}
+        if "arm_swing_lean" in effects:
+            result.body_effects.update(arm_swing_average=ratio_average, arm_swing_lean=ratio_lean)
+        for attribute in ("measured", "reconstructed", "residual_per_feature"):
+            values = getattr(result, attribute)
+            if "arm_swing" in values:
+                values["arm_swing"] /= overall
     return result
+
+
+def _one_end_each(models: dict, columns: dict, measured: dict, *, scales, source: str) -> BlendResult:
+    """The motion solve over the columns that use one end of each opposite pair of models.
+
+    In the linear model of Eq. 16 a large and a small arm swing mixed read like the average
+    one, but in the built character their arm-swing angles blend, and the swept area does not
+    follow the angle linearly: the blends the linear table reached that way (the closed-loop
+    subject mix_a: arm_swing_large 0.24 + arm_swing_small 0.13 + stoop_large 0.62) read 10 %
+    less arm swing than it predicted.  So the solve is run for each choice of one end per
+    pair of :data:`OPPOSITE_MOTION_MODELS` (8 candidates; a measured mix counts with both of
+    its models), all standardized alike (the whole table's spread), and the candidate that
+    fits best is taken; among those that fit alike, the one whose models lie nearest the
+    measurement (the weights of Eq. 18).  Its warnings speak of its own models' range.
+    """
+    everything = solve_blend_rates(models, measured, feature_names=MOTION_FEATURES, scales=scales,
+                                   tie_break=False, source=source)
+    common = dict(everything.scales)
+    used = everything.features_used
+    best, best_key = None, None
+    for ends in itertools.product(*OPPOSITE_MOTION_MODELS):
+        banned = {model for pair in OPPOSITE_MOTION_MODELS for model in pair} - set(ends)
+        allowed = {name: values for name, values in models.items() if not banned & set(columns[name][1])}
+        result = solve_blend_rates(allowed, measured, feature_names=MOTION_FEATURES, scales=common, source=source)
+        # Eq. 18's weights: the standardized distance of each model used from the measurement.
+        distance = sum(rate * math.sqrt(sum(((allowed[name][f] - result.measured[f]) / common[f]) ** 2
+                                            for f in used))
+                       for name, rate in result.rates.items())
+        key = (result.residual, distance)
+        if best is None or key[0] < best_key[0] - _CANDIDATE_TIE or (
+                key[0] <= best_key[0] + _CANDIDATE_TIE and key[1] < best_key[1]):
+            best, best_key = result, key
+    full = {name: best.rates.get(name, 0.0) for name in models}
+    best.rates = full
+    return best
+
+
+def _motion_columns(models_json: Mapping, table: Mapping, *, source: str) -> dict[str, tuple[dict, dict]]:
+    """The motion solve's columns: ``{name: (features, rates of the motion models)}``.
+
+    The 7 motion models, then the table's ``"motion_mix"`` rows (measured mixes of motion
+    models, each with its ``"rates"``), if any.
+    """
+    def values_of(row, name, kind):
+        return _complete(motion_feature_values(row, default_height_m=MODEL_REST_HEIGHT_M, source=source),
+                         kind=kind, name=name, source=source)
+
+    columns = {name: (values_of(table[name], name, "motion"), {name: 1.0}) for name in MOTION_MODELS}
+    mixes = models_json.get("motion_mix")
+    if mixes is None:
+        return columns
+    if not isinstance(mixes, Mapping):
+        raise FeaturesFileError("its 'motion_mix' must be an object of measured mixes.", source=source,
+                                hint="Rebuild it with: python3 build.py assets")
+    for name, row in mixes.items():
+        rates = row.get("rates") if isinstance(row, Mapping) else None
+        if not isinstance(rates, Mapping) or not rates or any(model not in MOTION_MODELS for model in rates):
+            raise FeaturesFileError(f"motion mix {name!r} needs 'rates' of the motion models "
+                                    f"({', '.join(MOTION_MODELS)}).", source=source,
+                                    hint="Rebuild it with: python3 build.py assets")
+        rates = {model: _finite_number(rate, what=f"rate of {model!r} in mix {name!r}", source=source,
+                                       allow_missing=False) for model, rate in rates.items()}
+        total = sum(rates.values())
+        if not (total > 0 and all(rate >= 0 for rate in rates.values())):
+            raise FeaturesFileError(f"motion mix {name!r} has rates {rates!r}; they must be >= 0 with a "
+                                    "positive sum.", source=source)
+        columns[name] = (values_of(row, name, "motion mix"), {model: rate / total for model, rate in rates.items()})
+    return columns
 
 
 # --------------------------------------------------------------------------- body effects
@@ -816,11 +951,18 @@ def body_effects(models_json: Mapping, body_rates: Mapping[str, float], *,
     source : str, optional
         Name of the table in error messages.
 
+    The same holds for the body models walking the leaning motion (:data:`LEAN_MODEL`, the
+    table's ``"measured"`` ``"body_lean"`` rows), whose effect is weaker: a leaning trunk
+    hides less of the arms (tall_large read 0.97 of the Basis walking stoop_large, 0.89
+    walking the average motion, mean of 3 walks each).  :func:`motion_blend_rates`
+    interpolates between the two by each model's share of the leaning model.
+
     Returns
     -------
     dict of str to float
-        ``{"arm_swing": r}`` (dimensionless).  Empty when the table has no measured body rows
-        (a hand-written or older table): then nothing is referred.
+        ``{"arm_swing": r}`` (dimensionless), and ``"arm_swing_lean"`` when the table has
+        the leaning rows.  Empty when the table has no measured body rows (a hand-written or
+        older table): then nothing is referred.
 
     Examples
     --------
@@ -855,7 +997,15 @@ def body_effects(models_json: Mapping, body_rates: Mapping[str, float], *,
     if any(value is None or not value > 0 for value in corners.values()):
         return {}
     centre = sum(corners.values()) / len(corners)
-    return {"arm_swing": sum(corner_weights[name] * corners[name] for name in BODY_MODELS) / centre}
+    effects = {"arm_swing": sum(corner_weights[name] * corners[name] for name in BODY_MODELS) / centre}
+    lean_rows = measured.get("body_lean")
+    if isinstance(lean_rows, Mapping) and all(isinstance(lean_rows.get(name), Mapping) for name in BODY_MODELS):
+        lean = {name: motion_feature_values(lean_rows[name], default_height_m=MODEL_REST_HEIGHT_M,
+                                            source=source)["arm_swing"] for name in BODY_MODELS}
+        if all(value is not None and value > 0 for value in lean.values()):
+            lean_centre = sum(lean.values()) / len(lean)
+            effects["arm_swing_lean"] = sum(corner_weights[name] * lean[name] for name in BODY_MODELS) / lean_centre
+    return effects
 
 
 def refer_to_motion_body(features, effects: Mapping[str, float]) -> dict[str, Any]:
@@ -982,6 +1132,10 @@ def arm_swing_response(table) -> list[tuple[float, float]] | None:
 def arm_asymmetry_noise(table) -> float | None:
     """RMS arm asymmetry ``(left − right) / mean`` the measurement reads on symmetric walks.
 
+    One walk's: the table's ``"measured_walks"`` of the motion models when it has them (its
+    rows are means over several walks, which spread less than the one walk a person is
+    usually measured on), else its motion rows.
+
     Parameters
     ----------
     table : dict
@@ -992,8 +1146,13 @@ def arm_asymmetry_noise(table) -> float | None:
     float or None
         None without at least two models with both arms measured.
     """
+    rows = list(((table.get("motion") or {}).values() if isinstance(table, dict) else ()))
+    walks = ((table.get("measured_walks") or {}).get("motion") if isinstance(table, dict) else None)
+    if isinstance(walks, Mapping) and walks:
+        rows = [walk for model_walks in walks.values() if isinstance(model_walks, (list, tuple))
+                for walk in model_walks if isinstance(walk, Mapping)]
     values = []
-    for row in ((table.get("motion") or {}).values() if isinstance(table, dict) else ()):
+    for row in rows:
         areas = _arm_areas(row)
         if areas is not None and sum(areas) > 0:
             values.append((areas[0] - areas[1]) / (0.5 * sum(areas)))
@@ -1002,7 +1161,45 @@ def arm_asymmetry_noise(table) -> float | None:
     return float(np.sqrt(np.mean(np.square(values))))
 
 
-def blend_arm_asymmetry(table, motion_rates, *, direction: str | None) -> float:
+def left_walk_share(features) -> float | None:
+    """Share of a person's side-view walks that went to the left of the picture.
+
+    1 for one walk to the left, 0 for one to the right.  Features combined from several walks
+    (:func:`~gait_core.combine_walks`) whose directions differ have no
+    ``walking_direction_side``; their ``details["walks"]`` then give the share (2 walks left
+    and 1 right: 2/3).
+
+    Parameters
+    ----------
+    features : GaitFeatures or mapping
+
+    Returns
+    -------
+    float or None
+        In [0, 1]; None when no walk's direction is known.
+
+    Examples
+    --------
+    >>> left_walk_share({"walking_direction_side": "right"})
+    0.0
+    >>> walks = [{"walking_direction_side": d} for d in ("left", "right", "left", None)]
+    >>> round(left_walk_share({"walking_direction_side": None, "details": {"walks": walks}}), 3)
+    0.667
+    """
+    direction = _get(features, "walking_direction_side")
+    if direction in ("left", "right"):
+        return 1.0 if direction == "left" else 0.0
+    details = _get(features, "details")
+    walks = details.get("walks") if isinstance(details, Mapping) else None
+    known = [w.get("walking_direction_side") for w in walks if isinstance(w, Mapping)] \
+        if isinstance(walks, (list, tuple)) else []
+    known = [d for d in known if d in ("left", "right")]
+    if not known:
+        return None
+    return known.count("left") / len(known)
+
+
+def blend_arm_asymmetry(table, motion_rates, *, direction) -> float:
     """Arm asymmetry ``(left − right) / mean`` that the blended motion itself reads.
 
     The standard motions are symmetric, yet each reads its near and far arm a little
@@ -1010,7 +1207,8 @@ def blend_arm_asymmetry(table, motion_rates, *, direction: str | None) -> float:
     as the blend solve mixes every feature, this is what a character built with equal arm
     scales would read; on the closed-loop subject mix_a it predicted +7.0 % where that walk,
     rendered twice, read +7.9 % and +7 %.  The table's models walk to the left of the side
-    image (the left arm near the camera); for a walk to the right the sides swap.
+    image (the left arm near the camera); for a walk to the right the sides swap, and over
+    walks both ways the difference averages out.
 
     Parameters
     ----------
@@ -1018,8 +1216,10 @@ def blend_arm_asymmetry(table, motion_rates, *, direction: str | None) -> float:
         The standard-models table (its ``motion`` rows' per-arm areas).
     motion_rates : mapping of str to float
         Blend rates of the motion models (:attr:`BlendResult.rates`).
-    direction : {"left", "right"} or None
-        The person's walking direction in the side image; None counts as "left".
+    direction : {"left", "right"}, float or None
+        The person's walking direction in the side image, or the share of their walks that
+        went to the left (:func:`left_walk_share`; 0.5: as many each way).  None (not
+        known): 0 is returned, as no arm is known to be the near one.
 
     Returns
     -------
@@ -1034,7 +1234,19 @@ def blend_arm_asymmetry(table, motion_rates, *, direction: str | None) -> float:
     0.1053
     >>> round(blend_arm_asymmetry(table, {"a": 1.0}, direction="right"), 4)
     -0.1053
+    >>> blend_arm_asymmetry(table, {"a": 1.0}, direction=0.5)
+    0.0
     """
+    if direction is None:
+        return 0.0
+    if direction in ("left", "right"):
+        left_share = 1.0 if direction == "left" else 0.0
+    else:
+        left_share = _finite_number(direction, what="direction", source="blend_arm_asymmetry",
+                                    allow_missing=False)
+        if not 0.0 <= left_share <= 1.0:
+            raise FeaturesFileError(f"direction must be 'left', 'right' or a share of walks in [0, 1], "
+                                    f"got {direction!r}.", source="blend_arm_asymmetry")
     rows = (table.get("motion") or {}) if isinstance(table, dict) else {}
     left = right = 0.0
     for model, rate in dict(motion_rates).items():
@@ -1046,7 +1258,8 @@ def blend_arm_asymmetry(table, motion_rates, *, direction: str | None) -> float:
     if not left + right > 0:
         return 0.0
     asymmetry = (left - right) / (0.5 * (left + right))
-    return -asymmetry if direction == "right" else asymmetry
+    # +0.0: a walk each way gives 0.0, not -0.0.
+    return asymmetry * (2.0 * left_share - 1.0) + 0.0
 
 
 def asymmetry_controls(features, *, reference_arm_swing: float | None = None, enabled: bool = True,

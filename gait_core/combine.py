@@ -56,7 +56,7 @@ def combine_walks(walks: Sequence[GaitFeatures], *, names: Sequence[str] | None 
         length are recomputed from the mean period and speed, as a single measurement
         derives them.  ``key_frames`` is empty (the frames of no one video);
         ``frames_used_*`` are the walks' totals; the walking directions are kept when all
-        walks agree.  ``details["walks"]`` holds each walk's values and
+        walks agree.  ``details["walks"]`` holds each walk's values (and walking directions) and
         ``details["walk_spread"]`` the coefficient of variation of each positive quantity
         over the walks.
 
@@ -97,7 +97,11 @@ def combine_walks(walks: Sequence[GaitFeatures], *, names: Sequence[str] | None 
                                     hint="Combine walks of one camera set-up only: periods and the leg-phase "
                                          "asymmetry are counted in frames.")
         values[fps_name] = float(np.mean([r for _, r in rates])) if rates else None
-    per_walk = [{name: getattr(w, name) for name in _OPTIONAL_FLOATS} for w in walks]
+    # Directions per walk too: walks both ways see each arm near the camera in some of them
+    # (gait_core.blend.left_walk_share).
+    per_walk = [{**{name: getattr(w, name) for name in _OPTIONAL_FLOATS},
+                 "walking_direction_side": w.walking_direction_side,
+                 "walking_direction_front": w.walking_direction_front} for w in walks]
     spread = {}
     for name in _MEANS:
         present = [v for v in (getattr(w, name) for w in walks) if v is not None]

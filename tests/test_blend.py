@@ -579,6 +579,102 @@ def test_a_large_body_walking_the_average_motion_gets_the_average_motion():
     assert same.body_effects == {}
 
 
+# --------------------------------------------------------------------------- opposite models
+def test_a_motion_blend_uses_one_end_of_each_opposite_pair():
+    from gait_core.blend import OPPOSITE_MOTION_MODELS
+
+    # Half large, half small arm swing reads 210 in the linear table, like the average walk
+    # with a little more swing: the solve takes the latter (in the built character the two
+    # arm swings' angles blend, and their areas do not add up linearly).
+    walker = person(**_motion(front=(125.0, 125.0), back=(85.0, 85.0)))
+    result = motion_blend_rates(TABLE, walker)
+    assert_valid(result, MOTION_MODELS)
+    assert result.rates["arm_swing_small"] == 0.0
+    assert result.rates["arm_swing_large"] == pytest.approx(10.0 / 140.0, abs=1e-6)
+    assert result.rates["average"] == pytest.approx(1 - 10.0 / 140.0, abs=1e-6)
+    assert result.residual < 1e-6
+    # Whatever the walk, no blend mixes both ends of a pair.
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        walker = person(**_motion(step_m=rng.uniform(0.5, 0.9), front=(rng.uniform(40, 210),) * 2,
+                                  back=(rng.uniform(25, 145),) * 2, slope_deg=rng.uniform(-2, 16),
+                                  curvature=rng.uniform(0, 0.16)))
+        rates = motion_blend_rates(TABLE_WITH_MIX, walker).rates
+        for pair in OPPOSITE_MOTION_MODELS:
+            assert min(rates[m] for m in pair) == 0.0, (pair, rates)
+
+
+# --------------------------------------------------------------------------- measured mixes
+# An equal mix of arm_swing_large (area 340) and stoop_large (200) that reads 250, not 270:
+# the lean hides part of the large swing.
+MIX = {"rates": {"arm_swing_large": 0.5, "stoop_large": 0.5},
+       **_motion(front=(160.0, 160.0), back=(90.0, 90.0), slope_deg=10.0, curvature=0.10)}
+TABLE_WITH_MIX = {**TABLE, "motion_mix": {"arm_swing_large+stoop_large": MIX}}
+
+
+def test_a_measured_mix_is_a_column_of_its_own_whose_rate_goes_to_its_two_models():
+    walker = person(**{k: v for k, v in MIX.items() if k != "rates"})
+    result = motion_blend_rates(TABLE_WITH_MIX, walker)
+    assert_valid(result, MOTION_MODELS)
+    assert result.columns["arm_swing_large+stoop_large"] == pytest.approx(1.0, abs=1e-6)
+    assert result.rates["arm_swing_large"] == pytest.approx(0.5, abs=1e-6)
+    assert result.rates["stoop_large"] == pytest.approx(0.5, abs=1e-6)
+    assert result.reconstructed["arm_swing"] == pytest.approx(250.0)
+    assert json.loads(json.dumps(result.to_dict()))["columns"]["arm_swing_large+stoop_large"] == \
+        pytest.approx(1.0, abs=1e-6)
+    # Without the measured mix, the same walk is taken for less arm swing than the mix has.
+    linear = motion_blend_rates(TABLE, walker)
+    assert linear.rates["arm_swing_large"] < 0.45
+    assert set(linear.columns) == set(MOTION_MODELS)
+
+
+@pytest.mark.parametrize("mix, match", [
+    ({**MIX, "rates": None}, "needs 'rates'"),
+    ({**MIX, "rates": {"arm_swing_large": 0.5, "moonwalk": 0.5}}, "needs 'rates'"),
+    ({**MIX, "rates": {"arm_swing_large": -0.5, "stoop_large": 1.5}}, ">= 0"),
+    ({**MIX, "stoop_back_slope_deg": None}, "motion mix .* no value for 'stoop_back_slope_deg'"),
+])
+def test_a_bad_measured_mix_is_refused_by_name(mix, match):
+    with pytest.raises(FeaturesFileError, match=match) as caught:
+        motion_blend_rates({**TABLE, "motion_mix": {"arm_swing_large+stoop_large": mix}}, person(**_motion()))
+    assert "standard_models.json" in str(caught.value)
+
+
+def test_the_asymmetry_noise_is_one_walks_when_the_table_keeps_the_walks():
+    # Rows that are means of two walks reading +10 % and -10 %: symmetric on average.
+    walks = {name: [_motion(front=(126.0, 114.0)), _motion(front=(114.0, 126.0))] for name in MOTION}
+    assert arm_asymmetry_noise(TABLE) == 0.0
+    assert arm_asymmetry_noise({**TABLE, "measured_walks": {"motion": walks}}) == pytest.approx(0.06)
+
+
+# The body models walking the leaning model: the large builds hide only 3 % of its arms.
+TABLE_WITH_LEAN_WALKS = {**TABLE_WITH_BODY_WALKS, "measured": {
+    **TABLE_WITH_BODY_WALKS["measured"],
+    "body_lean": {name: _motion(front=(120.0 * r, 120.0 * r), back=(80.0 * r, 80.0 * r), slope_deg=15.0)
+                  for name, r in (("tall_large", 0.97), ("tall_small", 1.03), ("short_large", 0.97),
+                                  ("short_small", 1.03))}}}
+
+
+def test_a_large_body_hides_less_of_a_leaning_walks_arms():
+    effects = blend.body_effects(TABLE_WITH_LEAN_WALKS, {"tall_large": 1.0})
+    assert effects == {"arm_swing": pytest.approx(0.9), "arm_swing_lean": pytest.approx(0.97)}
+    # The stoop_large walk on the tall_large body: 3 % less arm, not 10 % ...
+    leaning = person(**_motion(front=(116.4, 116.4), back=(77.6, 77.6), slope_deg=15.0, curvature=0.15))
+    result = motion_blend_rates(TABLE_WITH_LEAN_WALKS, leaning, body_rates={"tall_large": 1.0})
+    assert_valid(result, MOTION_MODELS)
+    assert result.rates["stoop_large"] == pytest.approx(1.0, abs=1e-6)
+    assert result.body_effects["arm_swing"] == pytest.approx(0.97)
+    assert result.measured["arm_swing"] == pytest.approx(200.0)
+    # ... which the average walk's effect alone took for a larger swing.
+    average_only = motion_blend_rates(TABLE_WITH_BODY_WALKS, leaning, body_rates={"tall_large": 1.0})
+    assert average_only.rates["arm_swing_large"] > 0.02
+    # The average walk on that body keeps the average walk's effect.
+    upright = person(**_motion(front=(108.0, 108.0), back=(72.0, 72.0)))
+    result = motion_blend_rates(TABLE_WITH_LEAN_WALKS, upright, body_rates={"tall_large": 1.0})
+    assert result.rates["average"] == pytest.approx(1.0, abs=1e-6)
+    assert result.body_effects["arm_swing"] == pytest.approx(0.9)
+
+
 def test_referring_divides_the_arm_areas_and_copies_the_rest():
     walker = person(height_m=1.8, arm_swing_front_left=90.0, arm_swing_back_left=45.0, arm_swing_front_right=81.0,
                     arm_swing_back_right=36.0, stoop_back_slope_deg=6.0, leg_phase_asymmetry_frames=1.5)

@@ -88,6 +88,52 @@ def test_walks_in_opposite_directions_keep_no_direction_and_say_so():
     assert any("side walking direction differs" in w for w in person.warnings)
 
 
+def test_walks_both_ways_keep_each_walks_direction_and_cancel_the_blends_near_far_difference(tmp_path):
+    from gait_core.blend import blend_arm_asymmetry, left_walk_share
+
+    arms = dict(arm_swing_front_left=200.0, arm_swing_back_left=90.0, arm_swing_front_right=180.0,
+                arm_swing_back_right=100.0)
+    walks = [GaitFeatures(walking_direction_side=d, fps_side=30.0, **arms) for d in ("left", "right", "left")]
+    person = GaitFeatures.load(combine_walks(walks).save(tmp_path / "person.json"))
+    assert person.walking_direction_side is None
+    assert [w["walking_direction_side"] for w in person.details["walks"]] == ["left", "right", "left"]
+    assert left_walk_share(person) == pytest.approx(2 / 3)
+    table = {"motion": {"a": {"arm_swing_front_left": 150.0, "arm_swing_back_left": 50.0,
+                              "arm_swing_front_right": 130.0, "arm_swing_back_right": 50.0}}}
+    one_way = blend_arm_asymmetry(table, {"a": 1.0}, direction="left")
+    # Each arm was the near one in some walks: only the surplus of walks to the left counts.
+    assert blend_arm_asymmetry(table, {"a": 1.0}, direction=left_walk_share(person)) == pytest.approx(one_way / 3)
+    assert blend_arm_asymmetry(table, {"a": 1.0}, direction=0.5) == 0.0
+    assert blend_arm_asymmetry(table, {"a": 1.0}, direction=None) == 0.0
+    with pytest.raises(FeaturesFileError, match="share of walks"):
+        blend_arm_asymmetry(table, {"a": 1.0}, direction=1.5)
+
+
+def test_the_solve_of_walks_both_ways_builds_the_persons_asymmetry_alone(three_walks, tmp_path):
+    from addon.services.blend import solve_features, standard_models
+    from gait_core.blend import (arm_asymmetry_noise, arm_swing_response, asymmetry_controls,
+                                 refer_to_motion_body)
+
+    walker = SyntheticWalker(height_m=1.66, speed_m_per_s=1.25, arm_forward_left_deg=34.0,
+                             arm_forward_right_deg=22.0, direction="right")
+    walker.write_videos(tmp_path / "back")
+    back = gait_core.measure(side=tmp_path / "back" / "side.mp4", front=tmp_path / "back" / "front.mp4",
+                             camera=walker.camera_setup())
+    assert back.walking_direction_side == "right"
+    person = combine_walks([GaitFeatures.load(three_walks[0]), back])
+    result = solve_features(person)
+    scales = result["asymmetry"]
+    assert scales["arm_swing_scale_left"] > scales["arm_swing_scale_right"]
+    # The blend's own near/far difference cancels over a walk each way: nothing is taken off.
+    table = standard_models()
+    expected = asymmetry_controls(refer_to_motion_body(person, result["motion"]["body_effects"]),
+                                  reference_arm_swing=result["motion"]["reconstructed"]["arm_swing"],
+                                  arm_swing_response=arm_swing_response(table),
+                                  arm_asymmetry_noise=arm_asymmetry_noise(table) or 0.0, blend_arm_asymmetry=0.0)
+    assert scales["arm_swing_scale_left"] == pytest.approx(expected.arm_swing_scale_left)
+    assert scales["arm_swing_scale_right"] == pytest.approx(expected.arm_swing_scale_right)
+
+
 def test_nothing_to_combine_is_refused():
     with pytest.raises(FeaturesFileError, match="no walks"):
         combine_walks([])

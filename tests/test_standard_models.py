@@ -50,10 +50,46 @@ def test_table_has_every_model_and_feature(table):
             measured = GaitFeatures.from_dict(table["measured"][kind][model], source=f"{kind}/{model}")
             assert all(getattr(measured, k) == v for k, v in entry.items())
             assert table["truth"][kind][model]["schema"] == "gait-studio-truth/1"
+    # The measured mixes and the body models' leaning walks, complete too.
+    assert sorted(table["motion_mix"]) == sorted(build.mix_name(pair) for pair in build.MOTION_MIXES)
+    for name, entry in table["motion_mix"].items():
+        assert sorted(entry) == sorted((*build.MOTION_TABLE_KEYS, "rates")), name
+        assert entry["rates"] == {model: 0.5 for model in name.split("+")}
+        assert all(_is_number(entry[k]) for k in build.MOTION_TABLE_KEYS), name
+    assert sorted(table["measured"]["body_lean"]) == sorted(BODY_MODELS)
     camera = CameraSetup.from_dict(table["camera"])
     assert (camera.side.width_px, camera.side.height_px, camera.side.fps) == (640, 480, 30.0)
     assert set(table["versions"]) == {"blender", "gait_core"}
     assert table["build_seconds"] > 0
+
+
+def test_each_model_is_the_mean_of_its_walks_started_apart(table):
+    for kind in ("body", "motion", "motion_mix", "body_lean"):
+        for model, walks in table["measured_walks"][kind].items():
+            assert len(walks) == build.WALKS, f"{kind}/{model}"
+            for key in ("height_m", "arm_swing_front_left", "stoop_back_slope_deg"):
+                mean = sum(w[key] for w in walks) / len(walks)
+                assert table["measured"][kind][model][key] == pytest.approx(mean), f"{kind}/{model} {key}"
+            # Started a third of a stride apart, the walks are not copies of one another.
+            assert len({w["arm_swing_front_left"] for w in walks}) == len(walks), f"{kind}/{model}"
+
+
+def test_every_model_walks_three_times_and_named_models_keep_their_walks():
+    jobs = build.model_jobs()
+    bases = len(BODY_MODELS) * 2 + len(MOTION_MODELS) + len(build.MOTION_MIXES)
+    assert len(jobs) == build.WALKS * bases
+    assert len({job.key for job in jobs}) == len(jobs)
+    walks = [job for job in jobs if job.kind == "motion" and job.model == "average"]
+    assert [(job.key, job.start_offset_strides) for job in walks] == [
+        ("motion/average", 0.0), ("motion/average.walk2", 1 / 3), ("motion/average.walk3", 2 / 3)]
+    # Walk 1 describes itself as before the walks existed (its cached render stays valid).
+    assert set(walks[0].to_dict()) == {"kind", "model", "body_rates", "action", "fit_to_body"}
+    picked = build.model_jobs(["tall_large", "body_lean/tall_large", "average+stoop_large"])
+    assert sorted({(job.kind, job.model) for job in picked}) == [
+        ("body", "tall_large"), ("body_lean", "tall_large"), ("motion_mix", "average+stoop_large")]
+    assert len(picked) == 3 * build.WALKS
+    with pytest.raises(build.StandardModelError, match="unknown standard model 'moonwalk'"):
+        build.model_jobs(["moonwalk"])
 
 
 def test_table_is_up_to_date_with_its_generator(table):
@@ -120,9 +156,13 @@ def test_each_body_models_own_average_walk_keeps_its_arm_swing_once_referred(tab
         plain = motion_blend_rates(table, walk)
         referred = motion_blend_rates(table, walk, body_rates={name: 1.0})
         arm_models = ("arm_swing_large", "arm_swing_small")
-        assert sum(referred.rates[m] for m in arm_models) <= 0.05, (name, referred.rates)
-        assert sum(referred.rates[m] for m in arm_models) < sum(plain.rates[m] for m in arm_models), name
+        # (A little of an arm model may come with a measured mix that has it.)
+        assert sum(referred.rates[m] for m in arm_models) <= 0.1, (name, referred.rates)
         assert referred.reconstructed["arm_swing"] == pytest.approx(referred.measured["arm_swing"], rel=0.01)
+        # The blend swings its arms as the average model does, which unreferred it did not.
+        average = _arm_swing_sum(table["motion"]["average"]) / 2
+        assert referred.measured["arm_swing"] == pytest.approx(average, rel=0.03), (name, referred.measured)
+        assert abs(plain.measured["arm_swing"] - average) > abs(referred.measured["arm_swing"] - average), name
 
 
 def test_incomplete_table_fails_naming_model_and_feature(table):
@@ -176,7 +216,8 @@ def test_rebuilding_a_model_gives_the_committed_features(table, tmp_path):
     job = build.model_jobs(["motion/average"])[0]
     result = build.build_model(job, blend_path=build.BLEND_PATH, work_dir=tmp_path,
                                frames_margin=table["inputs"]["build"]["frames_margin"])
-    committed = table["measured"]["motion"]["average"]
+    assert job.walk == 1
+    committed = table["measured_walks"]["motion"]["average"][0]
     for key, value in committed.items():
         if _is_number(value):
             assert result["features"][key] == pytest.approx(value, abs=1e-6), key

@@ -73,7 +73,10 @@ def solve_features(features, *, table: dict | None = None) -> dict:
                                      owner="the blend solver")
     own_asymmetry = core.backend_function("gait_core.blend", ("blend_arm_asymmetry",), feature=feature,
                                           owner="the blend solver")
-    blended = own_asymmetry(table, motion.rates, direction=getattr(features, "walking_direction_side", None))
+    share_of = core.backend_function("gait_core.blend", ("left_walk_share",), feature=feature,
+                                     owner="the blend solver")
+    # Combined walks both ways: each arm was the near one in some of them.
+    blended = own_asymmetry(table, motion.rates, direction=share_of(features))
     controls = asymmetry(referred, reference_arm_swing=reference, enabled=True,
                          arm_swing_response=response_of(table), arm_asymmetry_noise=noise_of(table) or 0.0,
                          blend_arm_asymmetry=blended)
