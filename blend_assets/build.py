@@ -186,9 +186,9 @@ class ModelJob:
 # Walks per model, each started 1/WALKS of a stride later than the one before.
 WALKS = 3
 # Equal mixes of two motion models, measured as models of their own: a blend's arm swing is
-# not the blend of its models' (the stoop mixed with a large or a small arm swing reads 10 %
-# and 8 % less than the mean of the two, 3 walks each), so the motion solve also has these
-# mixes to choose from.
+# not the blend of its models' (stoop_large mixed with the average, the large or the small arm
+# swing reads 6 %, 10 % and 8 % less than the mean of the two, 3 walks each), so the motion
+# solve also has these mixes to choose from.
 MOTION_MIXES = (("average", "stoop_large"), ("arm_swing_large", "stoop_large"), ("arm_swing_small", "stoop_large"))
 # The body models also walk this motion: a leaning trunk hides less of the arms' swing on a
 # large body than an upright one does (tall_large reads 0.97 of the Basis walking stoop_large,
