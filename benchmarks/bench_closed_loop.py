@@ -330,6 +330,12 @@ def _f(value, digits=2):
     return "—" if value is None else f"{value:.{digits}f}"
 
 
+def _section(title: str, intro: str, last_column: str) -> list[str]:
+    """Lines opening a per-subject table of arm swing left / right and stoop, walk by walk."""
+    return ["", f"### {title}", "", intro, "",
+            f"| subject | arm swing left | arm swing right | stoop | {last_column} |", "|---|---|---|---|---:|"]
+
+
 def markdown(results: dict) -> str:
     rows = results["rows"]
     phases = results.get("start_phases", 1)
@@ -385,11 +391,10 @@ def markdown(results: dict) -> str:
                      f"{_f(r['walk']['speed_scale'])} | {notes} |")
     walk_rows = [r for r in rows if len(r.get("one_walk") or ()) > 1]
     if walk_rows:
-        lines += ["", "### What one walk reads: each of the subject's walks against the mean of its walks", "",
-                  "The subject's walk k − the combined subject (arm swing in %, stoop in degrees). A one-walk "
-                  "measurement carries this into the solve, and a one-walk comparison carries it again.", "",
-                  "| subject | arm swing left | arm swing right | stoop | largest arm difference |",
-                  "|---|---|---|---|---:|"]
+        lines += _section("What one walk reads: each of the subject's walks against the mean of its walks",
+                          "The subject's walk k − the combined subject (arm swing in %, stoop in degrees). A "
+                          "one-walk measurement carries this into the solve, and a one-walk comparison carries "
+                          "it again.", "largest arm difference")
         for r in walk_rows:
             cells, largest = [], 0.0
             for key, unit in (("arm_swing_left", " %"), ("arm_swing_right", " %"), ("stoop_back_slope_deg", "°")):
@@ -400,11 +405,10 @@ def markdown(results: dict) -> str:
             lines.append(f"| {r['subject']} | " + " | ".join(cells) + f" | {largest:.1f} % |")
     phase_rows = [r for r in rows if len(r.get("character_phases") or ()) > 1]
     if phase_rows:
-        lines += ["", "### One render against another: the character at each start phase", "",
-                  "Arm swing (GSV px) and stoop (degrees) read on each render of the same character; spread = "
-                  "(max − min) / mean. What one render alone would have judged: the first value.", "",
-                  "| subject | arm swing left | arm swing right | stoop | arm spread L / R |",
-                  "|---|---|---|---|---:|"]
+        lines += _section("One render against another: the character at each start phase",
+                          "Arm swing (GSV px) and stoop (degrees) read on each render of the same character; "
+                          "spread = (max − min) / mean. What one render alone would have judged: the first value.",
+                          "arm spread L / R")
         for r in phase_rows:
             cells = []
             for key, digits in (("arm_swing_left", 0), ("arm_swing_right", 0), ("stoop_back_slope_deg", 2)):

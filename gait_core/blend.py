@@ -810,12 +810,11 @@ def motion_blend_rates(models_json: Mapping, features, *, body_rates: Mapping[st
     # the leaning model (a leaning trunk hides less of the arms on a large body).
     ratio_average = effects.get("arm_swing", 1.0)
     ratio_lean = effects.get("arm_swing_lean", ratio_average)
-    ratios = {}
     models = {}
     for name, (values, rates) in columns.items():
         lean_share = rates.get(LEAN_MODEL, 0.0)
-        ratios[name] = (1.0 - lean_share) * ratio_average + lean_share * ratio_lean
-        models[name] = dict(values, arm_swing=values["arm_swing"] * ratios[name])
+        ratio = (1.0 - lean_share) * ratio_average + lean_share * ratio_lean
+        models[name] = dict(values, arm_swing=values["arm_swing"] * ratio)
     measured = motion_feature_values(features, source="measured features")
     result = _one_end_each(models, columns, measured, scales=scales, source=source)
     column_rates = dict(result.rates)
@@ -854,10 +853,13 @@ def _one_end_each(models: dict, columns: dict, measured: dict, *, scales, source
     fits best is taken; among those that fit alike, the one whose models lie nearest the
     measurement (the weights of Eq. 18).  Its warnings speak of its own models' range.
     """
-    everything = solve_blend_rates(models, measured, feature_names=MOTION_FEATURES, scales=scales,
-                                   tie_break=False, source=source)
-    common = dict(everything.scales)
-    used = everything.features_used
+    # The whole table's standardization, for every candidate (a candidate's own spread would
+    # make their residuals incomparable).  Nothing measured: the first solve says so.
+    _, matrix, _ = _model_matrix(models, MOTION_FEATURES, source=source)
+    values = _measured_values(measured, MOTION_FEATURES, source="measured features")
+    used = [f for f in MOTION_FEATURES if values[f] is not None]
+    rows = [MOTION_FEATURES.index(f) for f in used]
+    common = dict(zip(used, _feature_scales(matrix[rows], np.array([values[f] for f in used]), used, scales)))
     best, best_key = None, None
     for ends in itertools.product(*OPPOSITE_MOTION_MODELS):
         banned = {model for pair in OPPOSITE_MOTION_MODELS for model in pair} - set(ends)
