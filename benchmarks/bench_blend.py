@@ -35,8 +35,9 @@ def run(*, quick: bool = False) -> dict:
             times.append(time.perf_counter() - started)
         out[kind] = {"first_solve_s": first_s, "median_s": float(np.median(times)),
                      "p95_s": float(np.percentile(times, 95)), "people": people}
-    # What a person's motion solve costs with the bundled table: its measured mixes as more
-    # columns, solved for each of the 8 choices of one end per opposite pair of models.
+    # What a person's motion solve costs with the bundled table: the quadratic surface through
+    # its measured mixes, fitted for each of the 8 choices of one end per opposite pair of
+    # models (Gauss-Newton steps), then Eq. 17-18 once at the rates reached.
     import json
     from pathlib import Path
 
@@ -50,14 +51,15 @@ def run(*, quick: bool = False) -> dict:
     started = time.perf_counter()
     motion_blend_rates(table, {f: (low[f] + high[f]) / 2 for f in MOTION_FEATURES}, body_rates=body)
     first_s = time.perf_counter() - started
-    times = []
+    times, steps = [], []
     for _ in range(people // 3):
         measured = {f: float(rng.uniform(low[f], high[f])) for f in MOTION_FEATURES}
         started = time.perf_counter()
-        motion_blend_rates(table, measured, body_rates=body)
+        result = motion_blend_rates(table, measured, body_rates=body)
         times.append(time.perf_counter() - started)
-    columns = len(table["motion"]) + len(table.get("motion_mix") or {})
-    out[f"motion, bundled table ({columns} columns, 8 candidate solves)"] = {
+        steps.append(result.solver.get("gauss_newton_steps", 0))
+    mixes = len(table.get("motion_mix") or {})
+    out[f"motion, bundled table ({mixes} measured mixes, 8 candidates, median {np.median(steps):.0f} steps)"] = {
         "first_solve_s": first_s, "median_s": float(np.median(times)), "p95_s": float(np.percentile(times, 95)),
         "people": people // 3}
     return out

@@ -25,10 +25,14 @@ the comparison: two characters read their arms up to 8 % from the subject where,
 the same chain run with the subject's own rates, they were within 1 %.  What one walk would
 have read is reported beside the result (each walk against the mean of the walks).
 
-A second build per rate-defined subject takes the subject's *own* blend rates and arm
-scales (a perfect solve) through the same pipeline, render and measurement: its differences
-are the floor that the instrument and the pipeline (time scaling, stride matching) set,
-whatever the solver does.
+The subjects made to lie outside the range (:data:`OUTSIDE_BY_DESIGN`) walk once, and their
+characters are rendered once: they are reported, not judged.
+
+With ``floor=True`` (``python3 build.py bench --floor``) a second build per rate-defined
+subject takes the subject's *own* blend rates and arm scales (a perfect solve) through the
+same pipeline, render and measurement: its differences are the floor that the instrument and
+the pipeline (time scaling, stride matching) set, whatever the solver does.  It doubles the
+in-range renders (about 5 min on a cold cache) for a diagnosis, so it is not run by default.
 
 Renders are cached under ``build_tmp/bench/closed_loop/`` by a hash of the subject's
 measured features, the add-on and generator sources and the bundled assets.
@@ -54,6 +58,11 @@ START_PHASES = 3        # renders per character, started k / START_PHASES of a s
 QUICK_START_PHASES = 1
 SUBJECTS = ("default", "mix_a", "arms_left_big", "bandai_normal", "child_1.30", "tall_2.00")
 QUICK_SUBJECTS = ("default",)
+# Subjects made to lie outside the standard models' range (a height beyond the body models',
+# a real walk swinging its arms beyond the motion models'): reported, not judged, so they walk
+# once (3 start phases would add 12 renders, about 6 min on a cold cache, to numbers nobody
+# judges).  One walk reads an arm ~6 % RMS off the mean of three.
+OUTSIDE_BY_DESIGN = ("bandai_normal", "child_1.30", "tall_2.00")
 ADDON_SOURCES = ("addon/pipeline.py", "addon/services/character.py", "addon/services/walk.py",
                  "addon/services/assets.py", "addon/services/blend.py", "blend_assets/gait_character.blend",
                  "blend_assets/standard_models.json", "gait_core/blend.py")  # the solver decides the character
@@ -202,18 +211,20 @@ def _combined(folders: list[Path], *, sheet=None):
     return combine_walks(each, names=[f.name for f in folders]), [acc.measured_values(f) for f in each]
 
 
-def run(*, quick: bool = False, log=print) -> dict:
+def run(*, quick: bool = False, floor: bool = False, log=print) -> dict:
     names = QUICK_SUBJECTS if quick else SUBJECTS
-    phases = QUICK_START_PHASES if quick else START_PHASES
+    start_phases = QUICK_START_PHASES if quick else START_PHASES
     # A quick run keeps its renders apart: pruning would otherwise delete the full run's.
     work = WORK / "quick" if quick else WORK
     cases, _skipped = acc.available([c for c in acc.CASES if c.name in names])
-    walks_of = {case.name: subject_walks(case, phases) for case in cases}
+    phases_of = {case.name: 1 if case.name in OUTSIDE_BY_DESIGN else start_phases for case in cases}
+    walks_of = {case.name: subject_walks(case, phases_of[case.name]) for case in cases}
     subject_folders = acc.ensure_renders([w for walks in walks_of.values() for w in walks], log=log)
     stoop_spread = _stoop_spread()
     jobs, rows = [], []
     for case in cases:
-        row = {"subject": case.name, "describe": case.describe()}
+        phases = phases_of[case.name]
+        row = {"subject": case.name, "describe": case.describe(), "phases": phases}
         rows.append(row)
         folders = [subject_folders.get(w.name) for w in walks_of[case.name]]
         if None in folders:
@@ -229,7 +240,7 @@ def run(*, quick: bool = False, log=print) -> dict:
         key = _key(_feature_values(features), case.studio)
         out = work / f"{case.name}-{key}"
         row["folder"], row["subject_measured"] = str(out), acc.measured_values(measured)
-        own = own_rates(case)
+        own = own_rates(case) if floor else None
         builds = [(out, None)]
         if own is not None:
             own_key = _key({"features": _feature_values(features), "own": own}, case.studio)
@@ -266,6 +277,7 @@ def run(*, quick: bool = False, log=print) -> dict:
         if "folder" not in row:
             continue
         out = Path(row.pop("folder"))
+        phases = row["phases"]
         folders = _phase_folders(out, phases)
         unbuilt = [f for f in folders if not _is_built(f)]
         if unbuilt:
@@ -305,9 +317,9 @@ def run(*, quick: bool = False, log=print) -> dict:
             except Exception as error:
                 row["own_error"] = f"{type(error).__name__}: {error}"
     inside = [r for r in rows if r.get("inside")]
-    return {"rows": rows, "stoop_spread_deg": stoop_spread, "start_phases": phases,
+    return {"rows": rows, "stoop_spread_deg": stoop_spread, "start_phases": start_phases,
             "inside_pass": bool(inside) and all(r.get("all_within") for r in inside),
-            "inside_count": len(inside)}
+            "inside_count": len(inside), "floor": floor}
 
 
 def _difference_table(rows, key_of_compare) -> list[str]:
@@ -346,7 +358,10 @@ def markdown(results: dict) -> str:
              + (f"at the same {phases} start phases as the subject's walks (started "
                 + ", ".join(f"{k}/{phases}" for k in range(phases))
                 + " of a stride later in the cycle); each side's features are its walks combined "
-                "(`gait_core.combine_walks`: the mean). " if phases > 1 else "once, as the subject walked once. ")
+                "(`gait_core.combine_walks`: the mean); the subjects made to lie outside the range ("
+                + ", ".join(s for s in OUTSIDE_BY_DESIGN if any(r["subject"] == s for r in rows))
+                + ") walk once, and so does their character (reported, not judged). "
+                if phases > 1 else "once, as the subject walked once. ")
              + "Difference = character − subject (height in cm, stoop in degrees, others in %). "
              f"Target inside the standard models' range: every feature within {100 * RELATIVE_TARGET:.0f} % "
              f"(height {100 * HEIGHT_TARGET_M:.1f} cm; stoop {100 * RELATIVE_TARGET:.0f} % of the motion models' "
@@ -360,7 +375,8 @@ def markdown(results: dict) -> str:
             status.append("error")
         else:
             where = "inside" if r["inside"] else "outside: " + ", ".join(r["outside_range"])
-            status.append(f"{where}; **{'PASS' if r['all_within'] else 'FAIL'}**")
+            walks = "" if r.get("phases", phases) == phases else f" ({r['phases']} walk)"
+            status.append(f"{where}; **{'PASS' if r['all_within'] else 'FAIL'}**{walks}")
     lines.append("| range; result | " + " | ".join(status) + " |")
     for key, label, how in FEATURES:
         cells = []
@@ -432,6 +448,9 @@ def markdown(results: dict) -> str:
             lines += ["", "### The character against the floor (not judged)", "",
                       "Character − floor, both over the same start phases: what the solve and the transfer "
                       "to the character add beyond the chain itself (the marks apply the same targets).", ""] + _difference_table(floor_rows, "against_floor")
+    if not results.get("floor"):
+        lines += ["", "The floor (each rate-defined subject built with its own rates: what no solver can beat) "
+                  "is run with `python3 build.py bench --floor`."]
     lines += ["", f"Inside the range: {results['inside_count']} subject(s); "
               f"**{'PASS' if results['inside_pass'] else 'FAIL'}** (every judged feature within target).", ""]
     return "\n".join(lines)
@@ -439,4 +458,4 @@ def markdown(results: dict) -> str:
 
 if __name__ == "__main__":
     sys.path.insert(0, str(ROOT))
-    print(markdown(run(quick="--quick" in sys.argv)))
+    print(markdown(run(quick="--quick" in sys.argv, floor="--floor" in sys.argv)))

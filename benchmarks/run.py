@@ -51,6 +51,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="build.py bench", description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a smoke run: fewer repeats and cases")
     parser.add_argument("--only", action="append", help="run only the sections whose name contains this")
+    parser.add_argument("--floor", action="store_true",
+                        help="closed loop: also build each rate-defined subject with its own rates (the floor)")
     args = parser.parse_args(argv)
     sys.path.insert(0, str(ROOT))
     results, texts = {"machine": machine(), "quick": args.quick}, []
@@ -61,7 +63,8 @@ def main(argv=None) -> int:
         print(f"bench: {name} ...", flush=True)
         try:
             module = importlib.import_module(name)
-            section = module.run(quick=args.quick)
+            options = {"floor": True} if args.floor and name.endswith("closed_loop") else {}
+            section = module.run(quick=args.quick, **options)
             text = module.markdown(section)
         except Exception:  # one broken section must not hide the others' numbers
             error = traceback.format_exc()

@@ -12,7 +12,7 @@
    each **motion** model on the average body (all four shape keys 0.25, which is the Basis
    body, see ``blend_assets.character_data``) walking its own action; besides the models,
    the equal **mixes** of :data:`MOTION_MIXES` on the Basis body (kind ``motion_mix``: a
-   blend's arm swing is not the blend of its models') and each body model walking
+   blend's features are not the blend of its models') and each body model walking
    :data:`LEAN_MODEL` (kind ``body_lean``: how much of a leaning walk's arms a body hides).
    Each of them walks :data:`WALKS` times, each walk started a third of a stride later, and
    the table holds the mean (``gait_core.combine_walks``; one walk reads the arm swing ~6 %
@@ -48,6 +48,7 @@ from __future__ import annotations
 import argparse
 import ast
 import hashlib
+import itertools
 import importlib.metadata
 import json
 import math
@@ -59,7 +60,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-from gait_core.blend import BODY_FEATURES, BODY_MODELS, MOTION_MODELS
+from gait_core.blend import BODY_FEATURES, BODY_MODELS, MOTION_MODELS, OPPOSITE_MOTION_MODELS
 
 __all__ = [
     "SCHEMA", "ModelJob", "model_jobs", "generator_sources", "input_fingerprints", "inputs_digest",
@@ -185,11 +186,14 @@ class ModelJob:
 
 # Walks per model, each started 1/WALKS of a stride later than the one before.
 WALKS = 3
-# Equal mixes of two motion models, measured as models of their own: a blend's arm swing is
-# not the blend of its models' (stoop_large mixed with the average, the large or the small arm
-# swing reads 6 %, 10 % and 8 % less than the mean of the two, 3 walks each), so the motion
-# solve also has these mixes to choose from.
-MOTION_MIXES = (("average", "stoop_large"), ("arm_swing_large", "stoop_large"), ("arm_swing_small", "stoop_large"))
+# Equal mixes of two motion models, measured as models of their own: a blend's features are
+# not the blend of its models' (3 walks each: stoop_large mixed with arm_swing_large reads 9.9 %
+# less arm swing than the mean of the two, 1.0 deg more back slope; average with
+# arm_swing_small 5.4 % less), so the motion solve knows each pair's departure from linear
+# mixing (gait_core.blend).  Every pair a blend can use: all pairs of the 7 models except the
+# two ends of one opposite pair, which a blend never mixes (OPPOSITE_MOTION_MODELS), 18 mixes.
+MOTION_MIXES = tuple(pair for pair in itertools.combinations(MOTION_MODELS, 2)
+                     if tuple(sorted(pair)) not in {tuple(sorted(p)) for p in OPPOSITE_MOTION_MODELS})
 # The body models also walk this motion: a leaning trunk hides less of the arms' swing on a
 # large body than an upright one does (tall_large reads 0.97 of the Basis walking stoop_large,
 # 0.89 walking the average motion).

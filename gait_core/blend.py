@@ -84,11 +84,14 @@ each model's arm swing to what the person's body would show of it (:func:`body_e
 refers the measurement to the motion models' body by the blend's overall effect for the
 asymmetry transfer (:func:`refer_to_motion_body`).  A blend's arm swing is not the blend of
 its models' (stoop_large mixed half and half with the average, the large or the small arm
-swing reads 6–10 % less than the mean of the two): the table's measured mixes
-(``"motion_mix"``) are columns of the motion solve beside the 7 models.
+swing reads 6–10 % less than the mean of the two): with the table's measured equal mixes of
+two models (``"motion_mix"``), the motion solve extends Eq. 16 to the quadratic through the
+models and the mixes, and solves Eq. 17–18 on its linearization until the rates settle
+(:func:`motion_blend_rates`).
 """
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 import threading
@@ -195,10 +198,6 @@ class BlendResult:
         person's body on the blend's arm swing (:func:`body_effects`, weighted over the
         blend), by which ``measured``, ``reconstructed`` and ``residual_per_feature`` are
         referred to the motion models' body (empty without body rates).
-    columns : dict of str to float
-        Motion solve: the rates of the solve's columns, the motion models and the measured
-        mixes of two (``"arm_swing_large+stoop_large"``), whose rates ``rates`` splits
-        between their models (empty for other solves).
     """
 
     rates: dict[str, float]
@@ -213,7 +212,6 @@ class BlendResult:
     warnings: list[str] = field(default_factory=list)
     solver: dict[str, Any] = field(default_factory=dict)
     body_effects: dict[str, float] = field(default_factory=dict)
-    columns: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON dictionary (all numbers finite)."""
@@ -230,7 +228,6 @@ class BlendResult:
             "warnings": list(self.warnings),
             "solver": dict(self.solver),
             "body_effects": dict(self.body_effects),
-            "columns": dict(self.columns),
         }
 
 
@@ -769,12 +766,13 @@ def motion_blend_rates(models_json: Mapping, features, *, body_rates: Mapping[st
                        source: str = "standard_models.json") -> BlendResult:
     """Action weights of the 7 motion models matching a person's dynamic features.
 
-    A blend's arm swing is not the blend of its models' arm swings: the arms swing beyond
-    the trunk lines, which the models' lean moves, so an equal mix of arm_swing_large and
-    stoop_large reads less than the mean of the two.  The asset build measures such mixes
-    (the table's ``"motion_mix"`` rows), and the solve has them as columns of their own
-    beside the 7 models (``BlendResult.columns``); a mix's rate is then split between its two
-    models in ``BlendResult.rates``.
+    A blend's features are not the blend of its models' features (Eq. 16): the arm swing is
+    an area beyond the trunk lines, which grows faster than the swing angle and which the
+    models' lean moves, so an equal mix of arm_swing_large and stoop_large reads 10 % less
+    arm swing than the mean of the two.  The asset build measures the equal mix of every
+    pair of models a blend can use (the table's ``"motion_mix"`` rows), and the solve uses
+    the quadratic that passes through them (``_MotionSurface``, fitted by Gauss–Newton
+    steps of Eq. 17, then Eq. 17–18 at the rates reached, ``_one_end_each``); without mix rows it is Eq. 16–18 as they stand.
 
     Parameters
     ----------
@@ -786,11 +784,11 @@ def motion_blend_rates(models_json: Mapping, features, *, body_rates: Mapping[st
         The person's measurement; see :func:`motion_feature_values` for what is matched.
     body_rates : mapping of str to float, optional
         The person's body blend rates (``body_blend_rates(...).rates``).  Given, each
-        column's arm swing is scaled to what the person's body would read of it
-        (:func:`body_effects`, between the average and the leaning walk by the column's
-        share of :data:`LEAN_MODEL`), so that the motion built on the person's body reads
-        what the person read.  ``BlendResult.measured`` and ``reconstructed`` then hold the
-        values referred to the motion models' body by the blend's overall effect
+        model's and mix's arm swing is scaled to what the person's body would read of it
+        (:func:`body_effects`, between the average and the leaning walk by its share of
+        :data:`LEAN_MODEL`), so that the motion built on the person's body reads what the
+        person read.  ``BlendResult.measured`` and ``reconstructed`` then hold the values
+        referred to the motion models' body by the blend's overall effect
         (``body_effects["arm_swing"]``, see :func:`refer_to_motion_body`).
     scales : mapping of str to float, optional
         See :func:`solve_blend_rates`.
@@ -800,36 +798,33 @@ def motion_blend_rates(models_json: Mapping, features, *, body_rates: Mapping[st
     Returns
     -------
     BlendResult
-        Rates keyed by ``MOTION_MODELS``, features ``MOTION_FEATURES``.
+        Rates keyed by ``MOTION_MODELS``, features ``MOTION_FEATURES``;
+        ``solver["gauss_newton_steps"]``: the steps the chosen candidate took on the surface.
     """
     table = _standard_table(models_json, "motion", MOTION_MODELS, source)
-    columns = _motion_columns(models_json, table, source=source)
+    rows = _motion_rows(models_json, table, source=source)
     effects = {} if body_rates is None else body_effects(models_json, body_rates, source=source)
-    # Each column's arm swing as the person's body would read it: the body's effect
-    # interpolated between the average walk's and the leaning walk's by the column's share of
-    # the leaning model (a leaning trunk hides less of the arms on a large body).
+    # Each row's arm swing as the person's body would read it: the body's effect interpolated
+    # between the average walk's and the leaning walk's by the row's share of the leaning
+    # model (a leaning trunk hides less of the arms on a large body).
     ratio_average = effects.get("arm_swing", 1.0)
     ratio_lean = effects.get("arm_swing_lean", ratio_average)
-    models = {}
-    for name, (values, rates) in columns.items():
+
+    def seen(values, rates):
         lean_share = rates.get(LEAN_MODEL, 0.0)
         ratio = (1.0 - lean_share) * ratio_average + lean_share * ratio_lean
-        models[name] = dict(values, arm_swing=values["arm_swing"] * ratio)
+        return dict(values, arm_swing=values["arm_swing"] * ratio)
+
+    surface = _MotionSurface([(seen(values, rates), rates) for values, rates in rows])
     measured = motion_feature_values(features, source="measured features")
-    result = _one_end_each(models, columns, measured, scales=scales, source=source)
-    column_rates = dict(result.rates)
-    # The mixes' rates go to their two models: the rates are of the 7 motion models.
-    result.rates = {name: 0.0 for name in MOTION_MODELS}
-    for name, rate in column_rates.items():
-        for model, share in columns[name][1].items():
-            result.rates[model] += rate * share
-    result.columns = column_rates
+    result = _one_end_each(surface, measured, scales=scales, source=source)
     if effects:
-        # The effect of the blend as a whole (the columns' arm swing weighted), by which the
-        # measurement is referred to the motion models' body for the asymmetry transfer.
-        plain = sum(rate * columns[name][0]["arm_swing"] for name, rate in column_rates.items())
-        seen = sum(rate * models[name]["arm_swing"] for name, rate in column_rates.items())
-        overall = seen / plain if plain > 0 else ratio_average
+        # The effect of the blend as a whole, by which the measurement is referred to the
+        # motion models' body for the asymmetry transfer.
+        alpha = np.array([result.rates[name] for name in MOTION_MODELS])
+        arm = MOTION_FEATURES.index("arm_swing")
+        plain = _MotionSurface(rows).features(alpha)[arm]
+        overall = float(surface.features(alpha)[arm] / plain) if plain > 0 else ratio_average
         result.body_effects = {"arm_swing": overall}
         if "arm_swing_lean" in effects:
             result.body_effects.update(arm_swing_average=ratio_average, arm_swing_lean=ratio_lean)
@@ -840,75 +835,240 @@ def motion_blend_rates(models_json: Mapping, features, *, body_rates: Mapping[st
     return result
 
 
-def _one_end_each(models: dict, columns: dict, measured: dict, *, scales, source: str) -> BlendResult:
-    """The motion solve over the columns that use one end of each opposite pair of models.
+class _MotionSurface:
+    """The motion models' features as a quadratic function of the blend rates.
+
+    Eq. 16 takes a blend's features as linear in the rates, ``V α``.  The quadratic on the
+    simplex through the models and their measured equal mixes is::
+
+        F(α) = V α − ½ αᵀ E α,       E_ij = 2 (v_i + v_j) − 4 v_ij
+
+    per feature, ``v_ij`` the measured equal mix of models ``i`` and ``j`` (a mix of rates
+    ``w, 1 − w``: ``E_ij = (w v_i + (1 − w) v_j − v_ij) / (w (1 − w))``; two mixes of one pair
+    are averaged): ``E_ij`` is how far the mix falls short of linear mixing, times 4, and
+    ``E = 0`` (a pair not measured) is Eq. 16.  Linearized at ``α₀`` (with ``Σα = 1``) it is
+    Eq. 16 again, with the tangent columns ``m_i = v_i − (E α₀)_i + ½ α₀ᵀ E α₀``, on which
+    Eq. 17–18 are solved.
+
+    Parameters
+    ----------
+    rows : list of (dict, dict)
+        ``(features of MOTION_FEATURES, {model: rate})``: first each of the 7 models with
+        ``{model: 1.0}``, then the mixes of two.
+    """
+
+    def __init__(self, rows):
+        index = {name: i for i, name in enumerate(MOTION_MODELS)}
+        self.values = np.array([[rows[index[name]][0][f] for name in MOTION_MODELS] for f in MOTION_FEATURES])
+        n = len(MOTION_MODELS)
+        sums = np.zeros((len(MOTION_FEATURES), n, n))
+        counts = np.zeros((n, n))
+        for values, rates in rows[n:]:
+            (a, w), (b, _) = ((index[m], r) for m, r in rates.items())
+            mix = np.array([values[f] for f in MOTION_FEATURES])
+            excess = (w * self.values[:, a] + (1 - w) * self.values[:, b] - mix) / (w * (1 - w))
+            sums[:, a, b] += excess
+            sums[:, b, a] += excess
+            counts[a, b] += 1
+            counts[b, a] += 1
+        self.excess = np.divide(sums, counts, out=np.zeros_like(sums), where=counts > 0)  # (m, n, n)
+
+    def features(self, alpha: np.ndarray) -> np.ndarray:
+        """``F(α)``, shape ``(m,)``, for rates ``alpha`` of shape ``(n,)`` summing to 1."""
+        return self.values @ alpha - 0.5 * np.einsum("fij,i,j->f", self.excess, alpha, alpha)
+
+    def tangent(self, alpha: np.ndarray) -> np.ndarray:
+        """The tangent columns at ``alpha``, shape ``(m, n)``: ``tangent(α₀) @ α₀ == features(α₀)``."""
+        bent = np.einsum("fij,j->fi", self.excess, alpha)                        # (m, n)
+        return self.values - bent + 0.5 * (bent @ alpha)[:, None]
+
+    @property
+    def curved(self) -> bool:
+        return bool(np.any(self.excess))
+
+
+SURFACE_MAX_STEPS = 30       # Gauss-Newton steps per candidate (2–6 usually reach the tolerance)
+SURFACE_RATE_TOL = 1e-7      # largest change of a rate that counts as converged
+
+
+def _simplex_least_squares(matrix: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """``argmin ‖A α − b‖`` subject to ``Σα = 1, α ≥ 0`` (Eq. 17) for a handful of models, exactly.
+
+    The optimum is the equality-constrained least-squares solution on its own support, so
+    every support is tried (2ⁿ − 1 of them; n = 4 in the motion solve's candidates) and the
+    best one with all rates ≥ 0 is kept; a single model is always such a one.  A few hundred
+    microseconds, where one cvxpy solve costs milliseconds of set-up.
+    """
+    n = matrix.shape[1]
+    gram, projection = matrix.T @ matrix, matrix.T @ target
+    best, best_error = None, np.inf
+    for support in _supports(n):
+        size = len(support)
+        # KKT of min xᵀGx − 2cᵀx subject to Σx = 1 on the support.
+        system = np.ones((size + 1, size + 1))
+        system[:size, :size] = 2.0 * gram[np.ix_(support, support)]
+        system[size, size] = 0.0
+        rhs = np.append(2.0 * projection[support], 1.0)
+        try:
+            solution = np.linalg.solve(system, rhs)[:size]
+        except np.linalg.LinAlgError:   # a degenerate support: a smaller one reaches its optimum
+            continue
+        if np.any(solution < -1e-12):
+            continue
+        solution = np.clip(solution, 0.0, None)
+        error = float(solution @ gram[np.ix_(support, support)] @ solution - 2.0 * projection[support] @ solution)
+        if error < best_error - 1e-15:
+            best_error = error
+            best = np.zeros(n)
+            best[support] = solution
+    return best
+
+
+@functools.lru_cache(maxsize=None)
+def _supports(n: int) -> tuple[list[int], ...]:
+    """Every non-empty subset of ``range(n)``, smallest first."""
+    return tuple(list(c) for size in range(1, n + 1) for c in itertools.combinations(range(n), size))
+
+
+def _surface_fit(surface: _MotionSurface, allowed: list[int], target: np.ndarray, weights: np.ndarray):
+    """Least squares on the quadratic surface by Gauss–Newton: ``(rates (7,), error, steps)``.
+
+    ``target`` and ``weights`` (1 / scale, 0 for a feature not measured) per feature of
+    ``MOTION_FEATURES``.  From Eq. 17's solution on the plain model rows, each step solves
+    Eq. 17 on the tangent columns at the current rates (whose fixed points are the
+    stationary points of the surface's squared error) and keeps the new rates when they fit
+    the surface better (else half the step, up to 4 times), until no rate moves by more
+    than ``SURFACE_RATE_TOL``.
+    """
+    rows = weights > 0
+    b = (target * weights)[rows]
+
+    def full(part):
+        alpha = np.zeros(len(MOTION_MODELS))
+        alpha[allowed] = part
+        return alpha
+
+    def error_of(part):
+        return float(np.linalg.norm((surface.features(full(part)) * weights)[rows] - b))
+
+    def step_to(matrix):
+        return _simplex_least_squares((matrix[:, allowed] * weights[:, None])[rows], b)
+
+    alpha = step_to(surface.values)
+    error = error_of(alpha)
+    steps = 0
+    while surface.curved and steps < SURFACE_MAX_STEPS:
+        steps += 1
+        step = step_to(surface.tangent(full(alpha))) - alpha
+        for _ in range(4):
+            if error_of(alpha + step) <= error + 1e-12:
+                break
+            step = 0.5 * step
+        else:
+            break
+        alpha, error = alpha + step, error_of(alpha + step)
+        if np.max(np.abs(step)) <= SURFACE_RATE_TOL:
+            break
+    return full(alpha), error, steps
+
+
+def _one_end_each(surface: _MotionSurface, measured: dict, *, scales, source: str) -> BlendResult:
+    """The motion solve over the models that use one end of each opposite pair of models.
 
     In the linear model of Eq. 16 a large and a small arm swing mixed read like the average
     one, but in the built character their arm-swing angles blend, and the swept area does not
     follow the angle linearly: the blends the linear table reached that way (the closed-loop
     subject mix_a: arm_swing_large 0.24 + arm_swing_small 0.13 + stoop_large 0.62) read 10 %
     less arm swing than it predicted.  So the solve is run for each choice of one end per
-    pair of :data:`OPPOSITE_MOTION_MODELS` (8 candidates; a measured mix counts with both of
-    its models), all standardized alike (the whole table's spread), and the candidate that
-    fits best is taken; among those that fit alike, the one whose models lie nearest the
-    measurement (the weights of Eq. 18).  Its warnings speak of its own models' range.
+    pair of :data:`OPPOSITE_MOTION_MODELS` (8 candidates of 4 models), all standardized alike
+    (the whole table's spread, mixes included), on the quadratic surface
+    (:func:`_surface_fit`), and the candidate that fits best is taken; among those that fit
+    alike, the one whose models lie nearest the measurement (the weights of Eq. 18).  The
+    result is Eq. 17–18 (:func:`solve_blend_rates`) on the candidate's models, linearized at
+    its rates; its warnings speak of those models' range.
     """
+    started = time.perf_counter()
     # The whole table's standardization, for every candidate (a candidate's own spread would
     # make their residuals incomparable).  Nothing measured: the first solve says so.
-    _, matrix, _ = _model_matrix(models, MOTION_FEATURES, source=source)
     values = _measured_values(measured, MOTION_FEATURES, source="measured features")
     used = [f for f in MOTION_FEATURES if values[f] is not None]
-    rows = [MOTION_FEATURES.index(f) for f in used]
-    common = dict(zip(used, _feature_scales(matrix[rows], np.array([values[f] for f in used]), used, scales)))
-    best, best_key = None, None
-    for ends in itertools.product(*OPPOSITE_MOTION_MODELS):
+    used_rows = [MOTION_FEATURES.index(f) for f in used]
+    # Every pair's equal mix on the surface, (m, n, n): the measured mixes, the others linear.
+    mixes = 0.5 * (surface.values[:, :, None] + surface.values[:, None, :]) - 0.25 * surface.excess
+    everything = np.concatenate([surface.values, mixes.reshape(len(MOTION_FEATURES), -1)], axis=1)
+    common = dict(zip(used, _feature_scales(everything[used_rows], np.array([values[f] for f in used]), used,
+                                            scales)))
+    target = np.array([values[f] if values[f] is not None else 0.0 for f in MOTION_FEATURES])
+    weights = np.array([1.0 / common[f] if f in common else 0.0 for f in MOTION_FEATURES])
+    # Eq. 18's weights: each model's standardized distance from the measurement.
+    distances = np.linalg.norm(((surface.values - target[:, None]) * weights[:, None]), axis=0)
+    best = None
+    for ends in itertools.product(*OPPOSITE_MOTION_MODELS) if used else ():
         banned = {model for pair in OPPOSITE_MOTION_MODELS for model in pair} - set(ends)
-        allowed = {name: values for name, values in models.items() if not banned & set(columns[name][1])}
-        result = solve_blend_rates(allowed, measured, feature_names=MOTION_FEATURES, scales=common, source=source)
-        # Eq. 18's weights: the standardized distance of each model used from the measurement.
-        distance = sum(rate * math.sqrt(sum(((allowed[name][f] - result.measured[f]) / common[f]) ** 2
-                                            for f in used))
-                       for name, rate in result.rates.items())
-        key = (result.residual, distance)
-        if best is None or key[0] < best_key[0] - _CANDIDATE_TIE or (
-                key[0] <= best_key[0] + _CANDIDATE_TIE and key[1] < best_key[1]):
-            best, best_key = result, key
-    full = {name: best.rates.get(name, 0.0) for name in models}
-    best.rates = full
-    return best
+        allowed = [i for i, name in enumerate(MOTION_MODELS) if name not in banned]
+        alpha, error, steps = _surface_fit(surface, allowed, target, weights)
+        key = (error, float(distances @ alpha))
+        if best is None or key[0] < best[0][0] - _CANDIDATE_TIE or (
+                key[0] <= best[0][0] + _CANDIDATE_TIE and key[1] < best[0][1]):
+            best = (key, allowed, alpha, steps)
+    allowed, alpha, steps = best[1:] if best is not None else (list(range(len(MOTION_MODELS))), None, 0)
+    names = [MOTION_MODELS[i] for i in allowed]
+    columns = surface.values if alpha is None else surface.tangent(alpha)
+    result = solve_blend_rates((names, columns[:, allowed]), values, feature_names=MOTION_FEATURES,
+                               scales=common, source=source)
+    if alpha is not None and surface.curved:
+        # Eq. 17-18 on the tangent: the same rates unless the fit is degenerate, where Eq. 18
+        # picks the nearest models; keep them if they fit the surface as well.
+        tied = np.zeros(len(MOTION_MODELS))
+        tied[allowed] = [result.rates[name] for name in names]
+
+        def misfit(rates):
+            return float(np.linalg.norm(((surface.features(rates) - target) * weights)[used_rows]))
+
+        if misfit(tied) > misfit(alpha) + LP_RESIDUAL_SLACK * max(1.0, misfit(alpha)):
+            tied = alpha
+        reconstructed = surface.features(tied)
+        result.rates = {name: float(a) for name, a in zip(names, _clean_rates(tied[allowed]))}
+        for j, f in enumerate(MOTION_FEATURES):
+            if f in result.reconstructed:
+                result.reconstructed[f] = float(reconstructed[j])
+                result.residual_per_feature[f] = float(reconstructed[j] - result.measured[f])
+        result.residual = misfit(tied)
+    result.rates = {name: result.rates.get(name, 0.0) for name in MOTION_MODELS}
+    result.solver.update(gauss_newton_steps=steps, solve_time_s=time.perf_counter() - started)
+    return result
 
 
-def _motion_columns(models_json: Mapping, table: Mapping, *, source: str) -> dict[str, tuple[dict, dict]]:
-    """The motion solve's columns: ``{name: (features, rates of the motion models)}``.
+def _motion_rows(models_json: Mapping, table: Mapping, *, source: str) -> list[tuple[dict, dict]]:
+    """``[(features, rates of the motion models)]``: the 7 models, then the measured mixes.
 
-    The 7 motion models, then the table's ``"motion_mix"`` rows (measured mixes of motion
-    models, each with its ``"rates"``), if any.
+    The table's ``"motion_mix"`` rows, if any; each must be a mix of two motion models.
     """
     def values_of(row, name, kind):
         return _complete(motion_feature_values(row, default_height_m=MODEL_REST_HEIGHT_M, source=source),
                          kind=kind, name=name, source=source)
 
-    columns = {name: (values_of(table[name], name, "motion"), {name: 1.0}) for name in MOTION_MODELS}
+    rows = [(values_of(table[name], name, "motion"), {name: 1.0}) for name in MOTION_MODELS]
     mixes = models_json.get("motion_mix")
     if mixes is None:
-        return columns
+        return rows
     if not isinstance(mixes, Mapping):
         raise FeaturesFileError("its 'motion_mix' must be an object of measured mixes.", source=source,
                                 hint="Rebuild it with: python3 build.py assets")
     for name, row in mixes.items():
         rates = row.get("rates") if isinstance(row, Mapping) else None
-        if not isinstance(rates, Mapping) or not rates or any(model not in MOTION_MODELS for model in rates):
-            raise FeaturesFileError(f"motion mix {name!r} needs 'rates' of the motion models "
+        if not isinstance(rates, Mapping) or len(rates) != 2 or any(model not in MOTION_MODELS for model in rates):
+            raise FeaturesFileError(f"motion mix {name!r} needs 'rates' of two motion models "
                                     f"({', '.join(MOTION_MODELS)}).", source=source,
                                     hint="Rebuild it with: python3 build.py assets")
         rates = {model: _finite_number(rate, what=f"rate of {model!r} in mix {name!r}", source=source,
                                        allow_missing=False) for model, rate in rates.items()}
+        if not all(rate > 0 for rate in rates.values()):
+            raise FeaturesFileError(f"motion mix {name!r} has rates {rates!r}; both must be > 0.",
+                                    source=source, hint="Rebuild it with: python3 build.py assets")
         total = sum(rates.values())
-        if not (total > 0 and all(rate >= 0 for rate in rates.values())):
-            raise FeaturesFileError(f"motion mix {name!r} has rates {rates!r}; they must be >= 0 with a "
-                                    "positive sum.", source=source)
-        columns[name] = (values_of(row, name, "motion mix"), {model: rate / total for model, rate in rates.items()})
-    return columns
+        rows.append((values_of(row, name, "motion mix"), {model: rate / total for model, rate in rates.items()}))
+    return rows
 
 
 # --------------------------------------------------------------------------- body effects

@@ -612,26 +612,87 @@ MIX = {"rates": {"arm_swing_large": 0.5, "stoop_large": 0.5},
 TABLE_WITH_MIX = {**TABLE, "motion_mix": {"arm_swing_large+stoop_large": MIX}}
 
 
-def test_a_measured_mix_is_a_column_of_its_own_whose_rate_goes_to_its_two_models():
+def test_a_walk_like_a_measured_mix_gets_the_mixs_rates():
     walker = person(**{k: v for k, v in MIX.items() if k != "rates"})
     result = motion_blend_rates(TABLE_WITH_MIX, walker)
     assert_valid(result, MOTION_MODELS)
-    assert result.columns["arm_swing_large+stoop_large"] == pytest.approx(1.0, abs=1e-6)
-    assert result.rates["arm_swing_large"] == pytest.approx(0.5, abs=1e-6)
-    assert result.rates["stoop_large"] == pytest.approx(0.5, abs=1e-6)
-    assert result.reconstructed["arm_swing"] == pytest.approx(250.0)
-    assert json.loads(json.dumps(result.to_dict()))["columns"]["arm_swing_large+stoop_large"] == \
-        pytest.approx(1.0, abs=1e-6)
+    assert result.rates["arm_swing_large"] == pytest.approx(0.5, abs=1e-5)
+    assert result.rates["stoop_large"] == pytest.approx(0.5, abs=1e-5)
+    assert result.reconstructed["arm_swing"] == pytest.approx(250.0, abs=1e-3)
+    assert result.residual < 1e-5
     # Without the measured mix, the same walk is taken for less arm swing than the mix has.
     linear = motion_blend_rates(TABLE, walker)
     assert linear.rates["arm_swing_large"] < 0.45
-    assert set(linear.columns) == set(MOTION_MODELS)
+    assert linear.solver["gauss_newton_steps"] == 0
+
+
+def test_the_surface_passes_through_the_models_and_the_mixes_and_its_tangent_touches_it():
+    rows = blend._motion_rows(TABLE_WITH_MIX, TABLE_WITH_MIX["motion"], source="t")
+    surface = blend._MotionSurface(rows)
+    eye = np.eye(len(MOTION_MODELS))
+    for (values, rates), alpha in zip(rows, eye):
+        assert surface.features(alpha) == pytest.approx([values[f] for f in MOTION_FEATURES])
+    half = 0.5 * (eye[MOTION_MODELS.index("arm_swing_large")] + eye[MOTION_MODELS.index("stoop_large")])
+    arm = MOTION_FEATURES.index("arm_swing")
+    assert surface.features(half)[arm] == pytest.approx(250.0)
+    # The tangent reproduces F at its point and its slope along any move inside the simplex.
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        alpha, other = rng.dirichlet(np.ones(len(MOTION_MODELS)), size=2)
+        tangent = surface.tangent(alpha)
+        assert tangent @ alpha == pytest.approx(surface.features(alpha))
+        h = 1e-6
+        slope = (surface.features(alpha + h * (other - alpha)) - surface.features(alpha)) / h
+        assert tangent @ (other - alpha) == pytest.approx(slope, rel=1e-4, abs=1e-4)
+
+
+def test_a_walk_on_the_curved_surface_is_recovered_where_the_linear_model_misses_it():
+    # Measured mixes of every pair of the models a blend of average, arm_swing_large,
+    # stoop_large and stride_large uses, each reading below linear; walks made on that surface
+    # at random rates are solved back to their rates.
+    mixes = {}
+    for a, b in itertools.combinations(("average", "arm_swing_large", "stoop_large", "stride_large"), 2):
+        values = {f: 0.5 * (MOTION[a][f] + MOTION[b][f]) for f in MOTION[a]}
+        for key in ("arm_swing_front_left", "arm_swing_front_right", "arm_swing_back_left", "arm_swing_back_right"):
+            values[key] *= 0.9
+        values["stoop_back_slope_deg"] += 1.0
+        mixes[f"{a}+{b}"] = {"rates": {a: 0.5, b: 0.5}, **values}
+    table = {**TABLE, "motion_mix": mixes}
+    surface = blend._MotionSurface(blend._motion_rows(table, MOTION, source="t"))
+    rng = np.random.default_rng(7)
+    used = [MOTION_MODELS.index(m) for m in ("average", "arm_swing_large", "stoop_large", "stride_large")]
+    linear_errors = []
+    for _ in range(6):
+        alpha = np.zeros(len(MOTION_MODELS))
+        alpha[used] = rng.dirichlet(np.ones(4))
+        walk = dict(zip(MOTION_FEATURES, surface.features(alpha)))
+        result = motion_blend_rates(table, walk)
+        assert_valid(result, MOTION_MODELS)
+        assert [result.rates[m] for m in MOTION_MODELS] == pytest.approx(alpha, abs=1e-4)
+        assert result.reconstructed["arm_swing"] == pytest.approx(walk["arm_swing"], rel=1e-5)
+        linear = motion_blend_rates(TABLE, walk)
+        linear_errors.append(max(abs(linear.rates[m] - a) for m, a in zip(MOTION_MODELS, alpha)))
+    assert max(linear_errors) > 0.05
+
+
+def test_the_simplex_least_squares_matches_the_compiled_qp():
+    rng = np.random.default_rng(11)
+    for _ in range(30):
+        matrix, target = rng.normal(size=(4, 4)), rng.normal(size=4) * 2
+        exact = blend._simplex_least_squares(matrix, target)
+        cvx = solve_blend_rates((list("abcd"), matrix), dict(zip("wxyz", target)), feature_names=list("wxyz"),
+                                scales={f: 1.0 for f in "wxyz"}, tie_break=False)
+        qp = np.array([cvx.rates[k] for k in "abcd"])
+        assert exact.sum() == pytest.approx(1.0) and np.all(exact >= 0)
+        assert np.linalg.norm(matrix @ exact - target) <= np.linalg.norm(matrix @ qp - target) + 1e-6
 
 
 @pytest.mark.parametrize("mix, match", [
-    ({**MIX, "rates": None}, "needs 'rates'"),
-    ({**MIX, "rates": {"arm_swing_large": 0.5, "moonwalk": 0.5}}, "needs 'rates'"),
-    ({**MIX, "rates": {"arm_swing_large": -0.5, "stoop_large": 1.5}}, ">= 0"),
+    ({**MIX, "rates": None}, "needs 'rates' of two"),
+    ({**MIX, "rates": {"arm_swing_large": 0.5, "moonwalk": 0.5}}, "needs 'rates' of two"),
+    ({**MIX, "rates": {"arm_swing_large": 0.4, "stoop_large": 0.3, "average": 0.3}}, "needs 'rates' of two"),
+    ({**MIX, "rates": {"arm_swing_large": -0.5, "stoop_large": 1.5}}, "both must be > 0"),
+    ({**MIX, "rates": {"arm_swing_large": 0.0, "stoop_large": 1.0}}, "both must be > 0"),
     ({**MIX, "stoop_back_slope_deg": None}, "motion mix .* no value for 'stoop_back_slope_deg'"),
 ])
 def test_a_bad_measured_mix_is_refused_by_name(mix, match):

@@ -63,6 +63,17 @@ def test_table_has_every_model_and_feature(table):
     assert table["build_seconds"] > 0
 
 
+def test_every_measured_mix_walking_by_is_solved_back_to_its_two_models(table):
+    # The pairs a blend can use: every one measured, and a walk that reads like a mix gets it.
+    assert len(build.MOTION_MIXES) == 18
+    for name, entry in table["motion_mix"].items():
+        walk = {key: value for key, value in entry.items() if key != "rates"}
+        result = motion_blend_rates(table, walk)
+        rates = {model: rate for model, rate in result.rates.items() if rate > 1e-4}
+        assert rates == pytest.approx(entry["rates"], abs=1e-3), name
+        assert result.residual < 1e-6, name
+
+
 def test_each_model_is_the_mean_of_its_walks_started_apart(table):
     for kind in ("body", "motion", "motion_mix", "body_lean"):
         for model, walks in table["measured_walks"][kind].items():
