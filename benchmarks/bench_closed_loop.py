@@ -221,7 +221,7 @@ def run(*, quick: bool = False, floor: bool = False, log=print) -> dict:
     walks_of = {case.name: subject_walks(case, phases_of[case.name]) for case in cases}
     subject_folders = acc.ensure_renders([w for walks in walks_of.values() for w in walks], log=log)
     stoop_spread = _stoop_spread()
-    jobs, rows = [], []
+    jobs, rows, keep = [], [], []
     for case in cases:
         phases = phases_of[case.name]
         row = {"subject": case.name, "describe": case.describe(), "phases": phases}
@@ -240,13 +240,15 @@ def run(*, quick: bool = False, floor: bool = False, log=print) -> dict:
         key = _key(_feature_values(features), case.studio)
         out = work / f"{case.name}-{key}"
         row["folder"], row["subject_measured"] = str(out), acc.measured_values(measured)
-        own = own_rates(case) if floor else None
+        own = own_rates(case)
         builds = [(out, None)]
         if own is not None:
             own_key = _key({"features": _feature_values(features), "own": own}, case.studio)
             own_out = work / f"{case.name}.own-{own_key}"
-            row["own_folder"] = str(own_out)
-            builds.append((own_out, own))
+            keep.append(own_out)   # kept (its stale keys pruned) by a run without the floor too
+            if floor:
+                row["own_folder"] = str(own_out)
+                builds.append((own_out, own))
         for top, rates in builds:
             for phase, folder in enumerate(_phase_folders(top, phases)):
                 if not _is_built(folder):
@@ -272,7 +274,7 @@ def run(*, quick: bool = False, floor: bool = False, log=print) -> dict:
 
     with ThreadPoolExecutor(max_workers=acc.jobs()) as pool:
         list(pool.map(render, jobs))
-    acc.prune(work, [Path(r[k]) for r in rows for k in ("folder", "own_folder") if k in r])
+    acc.prune(work, [Path(r["folder"]) for r in rows if "folder" in r] + keep)
     for row in rows:
         if "folder" not in row:
             continue
