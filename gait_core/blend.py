@@ -882,6 +882,11 @@ class _MotionSurface:
         bent = np.einsum("fij,j->fi", self.excess, alpha)                        # (m, n)
         return self.values - bent + 0.5 * (bent @ alpha)[:, None]
 
+    def misfit(self, alpha: np.ndarray, target: np.ndarray, weights: np.ndarray) -> float:
+        """``‖(F(α) − v) w‖`` over the features with a weight (1 / scale; 0: not measured)."""
+        error = (self.features(alpha) - target) * weights
+        return float(np.linalg.norm(error[weights > 0]))
+
     @property
     def curved(self) -> bool:
         return bool(np.any(self.excess))
@@ -949,7 +954,7 @@ def _surface_fit(surface: _MotionSurface, allowed: list[int], target: np.ndarray
         return alpha
 
     def error_of(part):
-        return float(np.linalg.norm((surface.features(full(part)) * weights)[rows] - b))
+        return surface.misfit(full(part), target, weights)
 
     def step_to(matrix):
         return _simplex_least_squares((matrix[:, allowed] * weights[:, None])[rows], b)
@@ -1021,11 +1026,8 @@ def _one_end_each(surface: _MotionSurface, measured: dict, *, scales, source: st
         # picks the nearest models; keep them if they fit the surface as well.
         tied = np.zeros(len(MOTION_MODELS))
         tied[allowed] = [result.rates[name] for name in names]
-
-        def misfit(rates):
-            return float(np.linalg.norm(((surface.features(rates) - target) * weights)[used_rows]))
-
-        if misfit(tied) > misfit(alpha) + LP_RESIDUAL_SLACK * max(1.0, misfit(alpha)):
+        reached = surface.misfit(alpha, target, weights)
+        if surface.misfit(tied, target, weights) > reached + LP_RESIDUAL_SLACK * max(1.0, reached):
             tied = alpha
         reconstructed = surface.features(tied)
         result.rates = {name: float(a) for name, a in zip(names, _clean_rates(tied[allowed]))}
@@ -1033,7 +1035,7 @@ def _one_end_each(surface: _MotionSurface, measured: dict, *, scales, source: st
             if f in result.reconstructed:
                 result.reconstructed[f] = float(reconstructed[j])
                 result.residual_per_feature[f] = float(reconstructed[j] - result.measured[f])
-        result.residual = misfit(tied)
+        result.residual = surface.misfit(tied, target, weights)
     result.rates = {name: result.rates.get(name, 0.0) for name in MOTION_MODELS}
     result.solver.update(gauss_newton_steps=steps, solve_time_s=time.perf_counter() - started)
     return result
