@@ -48,8 +48,8 @@ from __future__ import annotations
 import argparse
 import ast
 import hashlib
-import itertools
 import importlib.metadata
+import itertools
 import json
 import math
 import shutil
@@ -193,7 +193,7 @@ WALKS = 3
 # mixing (gait_core.blend).  Every pair a blend can use: all pairs of the 7 models except the
 # two ends of one opposite pair, which a blend never mixes (OPPOSITE_MOTION_MODELS), 18 mixes.
 MOTION_MIXES = tuple(pair for pair in itertools.combinations(MOTION_MODELS, 2)
-                     if tuple(sorted(pair)) not in {tuple(sorted(p)) for p in OPPOSITE_MOTION_MODELS})
+                     if set(pair) not in [set(opposite) for opposite in OPPOSITE_MOTION_MODELS])
 # The body models also walk this motion: a leaning trunk hides less of the arms' swing on a
 # large body than an upright one does (tall_large reads 0.97 of the Basis walking stoop_large,
 # 0.89 walking the average motion).

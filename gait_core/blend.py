@@ -86,8 +86,8 @@ asymmetry transfer (:func:`refer_to_motion_body`).  A blend's arm swing is not t
 its models' (stoop_large mixed half and half with the average, the large or the small arm
 swing reads 6–10 % less than the mean of the two): with the table's measured equal mixes of
 two models (``"motion_mix"``), the motion solve extends Eq. 16 to the quadratic through the
-models and the mixes, and solves Eq. 17–18 on its linearization until the rates settle
-(:func:`motion_blend_rates`).
+models and the mixes, fits it by Gauss–Newton steps of Eq. 17 and solves Eq. 17–18 on its
+linearization at the rates reached (:func:`motion_blend_rates`).
 """
 from __future__ import annotations
 
@@ -772,7 +772,8 @@ def motion_blend_rates(models_json: Mapping, features, *, body_rates: Mapping[st
     arm swing than the mean of the two.  The asset build measures the equal mix of every
     pair of models a blend can use (the table's ``"motion_mix"`` rows), and the solve uses
     the quadratic that passes through them (``_MotionSurface``, fitted by Gauss–Newton
-    steps of Eq. 17, then Eq. 17–18 at the rates reached, ``_one_end_each``); without mix rows it is Eq. 16–18 as they stand.
+    steps of Eq. 17, then Eq. 17–18 at the rates reached, ``_one_end_each``); without mix
+    rows it is Eq. 16–18 as they stand.
 
     Parameters
     ----------
@@ -1156,19 +1157,25 @@ def body_effects(models_json: Mapping, body_rates: Mapping[str, float], *,
                       "short_large": (1 - tall) * large, "short_small": (1 - tall) * (1 - large)}
     # Only the arm swing is referred: the step length is already relative to body height, and
     # the stoop features are left as measured (see above).
-    corners = {name: motion_feature_values(rows[name], default_height_m=MODEL_REST_HEIGHT_M,
-                                           source=source)["arm_swing"] for name in BODY_MODELS}
-    if any(value is None or not value > 0 for value in corners.values()):
+
+    def interpolated(corner_rows):
+        """The corners' arm swing at the body, over their centre; None if one is missing."""
+        corners = {name: motion_feature_values(corner_rows[name], default_height_m=MODEL_REST_HEIGHT_M,
+                                               source=source)["arm_swing"] for name in BODY_MODELS}
+        if any(value is None or not value > 0 for value in corners.values()):
+            return None
+        centre = sum(corners.values()) / len(corners)
+        return sum(corner_weights[name] * corners[name] for name in BODY_MODELS) / centre
+
+    average = interpolated(rows)
+    if average is None:
         return {}
-    centre = sum(corners.values()) / len(corners)
-    effects = {"arm_swing": sum(corner_weights[name] * corners[name] for name in BODY_MODELS) / centre}
+    effects = {"arm_swing": average}
     lean_rows = measured.get("body_lean")
     if isinstance(lean_rows, Mapping) and all(isinstance(lean_rows.get(name), Mapping) for name in BODY_MODELS):
-        lean = {name: motion_feature_values(lean_rows[name], default_height_m=MODEL_REST_HEIGHT_M,
-                                            source=source)["arm_swing"] for name in BODY_MODELS}
-        if all(value is not None and value > 0 for value in lean.values()):
-            lean_centre = sum(lean.values()) / len(lean)
-            effects["arm_swing_lean"] = sum(corner_weights[name] * lean[name] for name in BODY_MODELS) / lean_centre
+        lean = interpolated(lean_rows)
+        if lean is not None:
+            effects["arm_swing_lean"] = lean
     return effects
 
 
