@@ -22,8 +22,8 @@ from the scene, never from the images:
   the trunk) and the left/right leg-phase difference: from the posed bones (heel strikes)
   for the mocap walks; for the mixes the one set by construction, ``2 * leg_phase * period``.
 
-Rendering happens in fresh ``python -c`` processes (``GAIT_BENCH_JOBS``, default 2, at a
-time) and is cached under ``build_tmp/bench/studio/<case>-<key>/``; the key hashes the case
+Rendering happens in fresh ``python -c`` processes (``GAIT_BENCH_JOBS`` at a time, default
+one more than the cores) and is cached under ``build_tmp/bench/studio/<case>-<key>/``; the key hashes the case
 parameters, the generator sources (character, motion, studio; retargeting for mocap cases)
 and the BVH file, so only changed cases render again.  The frame-by-frame scene truth is a second cache layer
 in the same folder (``scene_truth_v<N>.json``, no rendering).  The measurement itself is
@@ -107,6 +107,9 @@ class StudioCase:
         A longer run-up by this many of the walk's strides: the same walk, reaching every
         point of the section that much later in its cycle (another walk of the same person,
         for the closed loop).  0 leaves the case's render key as it was.
+    side_only : bool
+        Render the side view only (no front.mp4): a walk wanted for the side view's
+        features, about half the render time.  False leaves the case's render key as it was.
     """
 
     name: str
@@ -121,11 +124,13 @@ class StudioCase:
     full_crossing: bool = False
     group: str = "model"
     start_offset_strides: float = 0.0
+    side_only: bool = False
 
     def to_dict(self) -> dict:
         data = json.loads(json.dumps(asdict(self), sort_keys=True))
-        if not data["start_offset_strides"]:   # the renders cached before the field existed
-            del data["start_offset_strides"]
+        for name in ("start_offset_strides", "side_only"):   # the renders cached before these fields
+            if not data[name]:
+                del data[name]
         return data
 
     @property
@@ -148,6 +153,8 @@ class StudioCase:
                      f"{self.fps:g} fps" + (", walks left→right" if s.get("side_on_walker_left") is False else ""))
         if self.start_offset_strides:
             parts.append(f"started {self.start_offset_strides:.2f} stride later")
+        if self.side_only:
+            parts.append("side view only")
         return "; ".join(parts)
 
 
@@ -262,13 +269,19 @@ def case_key(case: StudioCase) -> str:
     return digest.hexdigest()[:12]
 
 
-def case_dir(case: StudioCase) -> Path:
-    return WORK / f"{case.name}-{case_key(case)}"
+def case_dir(case: StudioCase, *, work: Path | None = None) -> Path:
+    return (WORK if work is None else work) / f"{case.name}-{case_key(case)}"
 
 
 def is_rendered(folder: Path) -> bool:
-    return all((folder / name).is_file() for name in ("side.mp4", "front.mp4", "camera.json", "truth.json",
-                                                      "extra.json", "case.json"))
+    if not all((folder / name).is_file() for name in ("side.mp4", "camera.json", "truth.json", "extra.json",
+                                                      "case.json")):
+        return False
+    try:
+        side_only = bool(json.loads((folder / "case.json").read_text()).get("side_only"))
+    except ValueError:   # a case.json cut short: render again
+        return False
+    return side_only or (folder / "front.mp4").is_file()
 
 
 _WORKER = ("import sys; sys.path.insert(0, sys.argv[1]); "
@@ -298,7 +311,11 @@ def _run_worker(worker_code: str, params: dict, folder: Path, *, log_name: str =
 
 
 def jobs() -> int:
-    return max(1, int(os.environ.get("GAIT_BENCH_JOBS", "2")))
+    """Renders at a time: ``GAIT_BENCH_JOBS``, default one more than the cores this process may
+    use.  A Workbench render does not keep its cores busy all the time: on 2 cores, 6 renders
+    took 234 s two at a time and 217 s three at a time."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, int(os.environ.get("GAIT_BENCH_JOBS", str(cores + 1))))
 
 
 def prune(work: Path, keep) -> list[str]:
@@ -320,12 +337,15 @@ def prune(work: Path, keep) -> list[str]:
     return removed
 
 
-def ensure_renders(cases, *, log=print) -> dict[str, Path]:
+def ensure_renders(cases, *, log=print, work: Path | None = None) -> dict[str, Path]:
     """Render the cases that are not in the cache yet; ``{case name: folder}``.
 
     A case whose render fails is left out (the error is logged and kept in ``failed.txt``).
+    ``work``: the cache folder (default :data:`WORK`); older renders of these cases' names
+    in it (stale keys) are deleted.
     """
-    folders = {case.name: case_dir(case) for case in cases}
+    work = WORK if work is None else work
+    folders = {case.name: case_dir(case, work=work) for case in cases}
     missing = [case for case in cases if not is_rendered(folders[case.name])]
     if missing:
         log(f"  rendering {len(missing)} studio case(s), {jobs()} at a time: "
@@ -344,7 +364,7 @@ def ensure_renders(cases, *, log=print) -> dict[str, Path]:
 
     with ThreadPoolExecutor(max_workers=jobs()) as pool:
         list(pool.map(render, missing))
-    prune(WORK, folders.values())   # renders of an older generator are never used again
+    prune(work, folders.values())   # renders of an older generator are never used again
     return {name: folder for name, folder in folders.items() if is_rendered(folder)}
 
 
@@ -437,7 +457,8 @@ def _worker(params_path) -> int:
         if "action_stride_m" not in info:
             raise RuntimeError(f"case {case['name']}: the walk's stride is unknown, cannot offset its start")
         config = started_later(config, offset_strides, stride_m=info["action_stride_m"])
-    result = studio.render_walk(out, character=rig, config=config, frames=frames)
+    views = ("side",) if case.get("side_only") else ("side", "front")
+    result = studio.render_walk(out, character=rig, config=config, frames=frames, views=views)
     info.update(frames_requested=frames, render_timing=result["timing"],
                 worker_s=time.perf_counter() - started, blender=bpy.app.version_string)
     (out / "extra.json").write_text(json.dumps(info, indent=1) + "\n")
@@ -598,11 +619,13 @@ def load_truth(folder: Path, measurement=None) -> dict:
 
 
 def measure_folder(folder: Path, *, sheet: Path | None = None):
-    """``gait_core.measure_walk`` on a studio folder; returns the Measurement (or raises)."""
+    """``gait_core.measure_walk`` on a studio folder (its front view too, when it was rendered);
+    returns the Measurement (or raises)."""
     from gait_core import CameraSetup
     from gait_core.pipeline import measure_walk
 
-    result = measure_walk(side=folder / "side.mp4", front=folder / "front.mp4",
+    front = folder / "front.mp4"
+    result = measure_walk(side=folder / "side.mp4", front=front if front.is_file() else None,
                           camera=CameraSetup.load(folder / "camera.json"))
     if sheet is not None:
         from gait_core.sheet import save_sheet

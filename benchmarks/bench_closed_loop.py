@@ -23,7 +23,11 @@ read an arm 6 % RMS, up to 19 %, apart from one start phase to the next.  With a
 subject (the protocol up to December 2026) that error went into the solve and, again, into
 the comparison: two characters read their arms up to 8 % from the subject where, against
 the same chain run with the subject's own rates, they were within 1 %.  What one walk would
-have read is reported beside the result (each walk against the mean of the walks).
+have read is reported beside the result (each walk against the mean of the walks).  The
+later start phases, of the subject and of the character, are rendered from the side only
+(:attr:`StudioCase.side_only`, about half the render time): the front view gives the body
+width alone, which the start phase does not change, so both sides' width is their first
+walk's.
 
 The subjects made to lie outside the range (:data:`OUTSIDE_BY_DESIGN`) walk once, and their
 characters are rendered once: they are reported, not judged.
@@ -53,7 +57,7 @@ from . import bench_accuracy as acc
 
 ROOT = Path(__file__).resolve().parents[1]
 WORK = ROOT / "build_tmp" / "bench" / "closed_loop"
-RENDER_VERSION = 1
+RENDER_VERSION = 2   # 2: the later start phases from the side only
 START_PHASES = 3        # renders per character, started k / START_PHASES of a stride apart
 QUICK_START_PHASES = 1
 SUBJECTS = ("default", "mix_a", "arms_left_big", "bandai_normal", "child_1.30", "tall_2.00")
@@ -128,10 +132,11 @@ def _worker(params_path) -> int:
     start_offset_strides = float(params.get("start_offset_strides", 0.0))
     if start_offset_strides:
         config = acc.started_later(config, start_offset_strides, stride_m=float(built.walk["stride_m"]))
-    result = studio.render_walk(out, character=built.rig, config=config, frames=frames)
+    views = ("side",) if params.get("side_only") else ("side", "front")
+    result = studio.render_walk(out, character=built.rig, config=config, frames=frames, views=views)
     (out / "build.json").write_text(json.dumps({"rates": rates, "walk": built.walk, "solve_s": solve_s,
                                                 "build_s": build_s, "render_timing": result["timing"],
-                                                "frames_requested": frames,
+                                                "frames_requested": frames, "views": list(views),
                                                 "start_offset_strides": start_offset_strides}, indent=1, default=str) + "\n")
     return 0
 
@@ -157,7 +162,14 @@ def own_rates(case) -> dict | None:
 
 
 def _is_built(folder: Path) -> bool:
-    return all((folder / n).is_file() for n in ("side.mp4", "front.mp4", "camera.json", "truth.json", "build.json"))
+    """Rendered and complete: build.json (written last) and the views it lists."""
+    if not all((folder / n).is_file() for n in ("side.mp4", "camera.json", "truth.json", "build.json")):
+        return False
+    try:
+        views = json.loads((folder / "build.json").read_text()).get("views", ["side", "front"])
+    except ValueError:
+        return False
+    return all((folder / f"{view}.mp4").is_file() for view in views)
 
 
 def _phase_folders(out: Path, phases: int) -> list[Path]:
@@ -198,7 +210,8 @@ def _stoop_spread() -> float | None:
 def subject_walks(case, phases: int) -> list:
     """The subject's walks: the case itself and, for k = 1 .. phases - 1, the same walk started
     k / phases of a stride later (rendered and cached as accuracy cases of their own)."""
-    return [case] + [dataclasses.replace(case, name=f"{case.name}.walk{k + 1}", start_offset_strides=k / phases)
+    return [case] + [dataclasses.replace(case, name=f"{case.name}.walk{k + 1}", start_offset_strides=k / phases,
+                                         side_only=True)
                      for k in range(1, phases)]
 
 
@@ -254,18 +267,19 @@ def run(*, quick: bool = False, floor: bool = False, log=print) -> dict:
                 if not _is_built(folder):
                     folder.mkdir(parents=True, exist_ok=True)
                     measured.save(folder / "subject_features.json", force=True)
-                    jobs.append((case, folder, rates, phase / phases))
+                    jobs.append((case, folder, rates, phase / phases, phase > 0))
     if jobs:
         log(f"  building and rendering {len(jobs)} character render(s): "
             + ", ".join(c.name + (" (own rates)" if own else "") + (f" +{offset:.2f} stride" if offset else "")
-                        for c, _, own, offset in jobs))
+                        for c, _, own, offset, _ in jobs))
 
     def render(job):
-        case, out, own, offset = job
+        case, out, own, offset, side_only = job
         started = time.perf_counter()
         try:
             acc._run_worker(_WORKER, {"out_dir": str(out), "studio": case.studio, "own_rates": own,
-                                      "full_crossing": case.full_crossing, "start_offset_strides": offset}, out)
+                                      "full_crossing": case.full_crossing, "start_offset_strides": offset,
+                                      "side_only": side_only}, out)
             log(f"  {case.name}{' (own rates)' if own else ''}{f' +{offset:.2f} stride' if offset else ''}: "
                 f"built and rendered in {time.perf_counter() - started:.0f} s")
         except RuntimeError as error:
@@ -359,7 +373,8 @@ def markdown(results: dict) -> str:
              "studio camera, "
              + (f"at the same {phases} start phases as the subject's walks (started "
                 + ", ".join(f"{k}/{phases}" for k in range(phases))
-                + " of a stride later in the cycle); each side's features are its walks combined "
+                + " of a stride later in the cycle; the later ones from the side only, so the width is the "
+                "first walk's); each side's features are its walks combined "
                 "(`gait_core.combine_walks`: the mean); the subjects made to lie outside the range ("
                 + ", ".join(s for s in OUTSIDE_BY_DESIGN if any(r["subject"] == s for r in rows))
                 + ") walk once, and so does their character (reported, not judged). "

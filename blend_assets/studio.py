@@ -603,7 +603,7 @@ def _render_video(scene, camera, path, first, last, config, on_frame=None):
 
 
 def render_walk(out_dir, *, character=None, config: StudioConfig = StudioConfig(), frames=None,
-                progress=None, force: bool = True) -> dict:
+                progress=None, force: bool = True, views=("side", "front")) -> dict:
     """Render a character walking through the studio: side.mp4, front.mp4, camera.json, truth.json.
 
     Parameters
@@ -623,18 +623,27 @@ def render_walk(out_dir, *, character=None, config: StudioConfig = StudioConfig(
         frames centred on the middle of the section.  A pair: that inclusive range of
         scene frames.
     progress : callable, optional
-        ``progress(frames_done, frames_total)`` after each rendered frame (both passes).
+        ``progress(frames_done, frames_total)`` after each rendered frame (every pass).
     force : bool
         Overwrite existing outputs.
+    views : sequence of {"side", "front"}
+        The cameras to render, each in a pass of its own.  ``("side",)`` skips the front
+        view (about half the time) where only the side view's features are wanted; a
+        front.mp4 already in ``out_dir`` is then left as it is.
 
     Returns
     -------
     result : dict
-        ``paths`` ({"side", "front", "camera", "truth"} -> Path), ``truth`` (the dict in
-        truth.json) and ``timing`` (seconds: track, side, front, per_frame).
+        ``paths`` ({"side", "front", "camera", "truth"} -> Path, the views rendered only),
+        ``truth`` (the dict in truth.json) and ``timing`` (seconds: track, each view's pass,
+        per_frame).
     """
-    paths = _prepare_out_dir(out_dir, {"side": "side.mp4", "front": "front.mp4",
-                                       "camera": "camera.json", "truth": "truth.json"}, force)
+    views = (views,) if isinstance(views, str) else tuple(views)
+    if not views or any(view not in ("side", "front") for view in views) or len(set(views)) != len(views):
+        raise GaitInputError(f"views must name 'side' and/or 'front', each once; got {views!r}.",
+                             source="views", hint="Pass views=('side',) or views=('side', 'front').")
+    names = {view: f"{view}.mp4" for view in views}
+    paths = _prepare_out_dir(out_dir, {**names, "camera": "camera.json", "truth": "truth.json"}, force)
     scene = bpy.data.scenes.new("GaitStudio.render")
     created, saved_delta = [], None
     rig = None
@@ -650,7 +659,7 @@ def render_walk(out_dir, *, character=None, config: StudioConfig = StudioConfig(
             raise GaitInputError(f"character is a {type(character).__name__}; give a rig "
                                  "object, a description dict or None.", source="character")
         saved_delta = rig.delta_location.copy()
-        truth, timing = _render_with_walker(scene, studio, rig, paths, config, frames, progress)
+        truth, timing = _render_with_walker(scene, studio, rig, paths, config, frames, progress, views)
     finally:
         if rig is not None and saved_delta is not None and rig not in created:
             rig.delta_location = saved_delta
@@ -729,7 +738,7 @@ def _choose_frames(frames, times, config):
     return first + shift, last + shift
 
 
-def _render_with_walker(scene, studio, rig, paths, config, frames, progress):
+def _render_with_walker(scene, studio, rig, paths, config, frames, progress, views):
     timing = {}
     started = time.perf_counter()
     _place_walker(scene, rig, config)
@@ -751,13 +760,13 @@ def _render_with_walker(scene, studio, rig, paths, config, frames, progress):
     def on_frame():
         done[0] += 1
         if progress is not None:
-            progress(done[0], 2 * count)
+            progress(done[0], len(views) * count)
 
-    for view in ("side", "front"):
+    for view in views:
         started = time.perf_counter()
         _render_video(scene, studio[f"{view}_camera"], paths[view], first, last, config, on_frame)
         timing[f"{view}_s"] = time.perf_counter() - started
-    timing["per_frame_s"] = (timing["side_s"] + timing["front_s"]) / (2 * count)
+    timing["per_frame_s"] = sum(timing[f"{view}_s"] for view in views) / (len(views) * count)
 
     paths["camera"].write_text(json.dumps(config.camera_setup().to_dict(), indent=2) + "\n",
                                encoding="utf-8")

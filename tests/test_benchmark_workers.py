@@ -42,3 +42,20 @@ def test_a_worker_that_fails_by_itself_is_not_retried(tmp_path):
     with pytest.raises(RuntimeError, match=r"exit 3\)"):
         bench_accuracy._run_worker(_WORKER, {"abort_runs": 0, "exit_code": 3}, tmp_path)
     assert _runs(tmp_path) == 1
+
+
+def test_a_side_only_case_keeps_the_other_cases_render_keys_and_needs_no_front_video(tmp_path):
+    import json
+
+    case = bench_accuracy.StudioCase(name="walk")
+    side_only = bench_accuracy.StudioCase(name="walk", side_only=True)
+    # A case without the option hashes as before the option existed; with it, it is another render.
+    assert "side_only" not in case.to_dict() and side_only.to_dict()["side_only"] is True
+    assert bench_accuracy.case_key(case) != bench_accuracy.case_key(side_only)
+    assert "side view only" in side_only.describe()
+    for name in ("side.mp4", "camera.json", "truth.json", "extra.json"):
+        (tmp_path / name).write_text("x")
+    (tmp_path / "case.json").write_text(json.dumps(case.to_dict()))
+    assert not bench_accuracy.is_rendered(tmp_path)        # both views were asked for
+    (tmp_path / "case.json").write_text(json.dumps(side_only.to_dict()))
+    assert bench_accuracy.is_rendered(tmp_path)

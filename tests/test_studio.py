@@ -23,7 +23,7 @@ from blend_assets import skeleton  # noqa: E402
 from blend_assets import studio  # noqa: E402
 from blend_assets.studio_config import CHROMA_GREEN_LINEAR, StudioConfig  # noqa: E402
 from gait_core.camera import CameraSetup  # noqa: E402
-from gait_core.errors import CameraParameterError  # noqa: E402
+from gait_core.errors import CameraParameterError, GaitInputError  # noqa: E402
 
 TINY = StudioConfig(width_px=160, height_px=120, side_focal_px=140.0, front_focal_px=140.0)
 STANDIN_SPEED_MPS = 1.2
@@ -333,6 +333,22 @@ def test_short_clip_is_synchronized_green_and_deterministic(walker, tmp_path, ou
         # Byte for byte, too: no date or render time in the metadata.
         assert again["paths"][view].read_bytes() == paths[view].read_bytes(), view
     assert again["truth"] == truth
+
+    # The side view alone: the same side video and truth, no front pass, no front file.
+    calls.clear()
+    side_only = studio.render_walk(tmp_path / "side_only", character=walker, config=TINY, frames=6,
+                                   views=("side",), progress=lambda done, total: calls.append((done, total)))
+    assert calls == [(i, 6) for i in range(1, 7)]
+    assert "front" not in side_only["paths"] and not (tmp_path / "side_only" / "front.mp4").exists()
+    assert side_only["paths"]["side"].read_bytes() == paths["side"].read_bytes()
+    assert side_only["truth"] == truth and "front_s" not in side_only["timing"]
+
+
+@pytest.mark.parametrize("views", [(), ("side", "side"), ("top",)])
+def test_render_refuses_views_it_has_no_camera_for(walker, out_dir, views):
+    with pytest.raises(GaitInputError, match="views must name 'side' and/or 'front'"):
+        studio.render_walk(out_dir, character=walker, config=TINY, frames=2, views=views)
+    assert not any(out_dir.glob("*.mp4"))
 
 
 @pytest.mark.parametrize("camera_on_walker_left", [True, False])
