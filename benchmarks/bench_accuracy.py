@@ -109,7 +109,7 @@ class StudioCase:
         for the closed loop).  0 leaves the case's render key as it was.
     side_only : bool
         Render the side view only (no front.mp4): a walk wanted for the side view's
-        features, about half the render time.  False leaves the case's render key as it was.
+        features, in about 40 % less time.  False leaves the case's render key as it was.
     """
 
     name: str

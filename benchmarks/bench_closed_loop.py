@@ -25,7 +25,7 @@ the comparison: two characters read their arms up to 8 % from the subject where,
 the same chain run with the subject's own rates, they were within 1 %.  What one walk would
 have read is reported beside the result (each walk against the mean of the walks).  The
 later start phases, of the subject and of the character, are rendered from the side only
-(:attr:`StudioCase.side_only`, about half the render time): the front view gives the body
+(:attr:`StudioCase.side_only`, about 40 % less render time): the front view gives the body
 width alone, which the start phase does not change, so both sides' width is their first
 walk's.
 
