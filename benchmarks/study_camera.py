@@ -102,10 +102,9 @@ def study_setups(*, log=print) -> list[dict]:
 
 def study_frame_rate(*, log=print) -> dict | None:
     """The 60 fps accuracy case read on every n-th frame (each offset); None if not rendered."""
-    import cv2
-
     from gait_core import CameraSetup
     from gait_core.pipeline import measure_walk
+    from gait_core.sources import open_frames
 
     case = next((c for c in acc.CASES if c.name == FPS_CASE), None)
     folder = None if case is None else acc.case_dir(case)
@@ -114,14 +113,8 @@ def study_frame_rate(*, log=print) -> dict | None:
         return None
 
     def frames(path):
-        capture, images = cv2.VideoCapture(str(path)), []
-        while True:
-            ok, image = capture.read()
-            if not ok:
-                break
-            images.append(image)
-        capture.release()
-        return np.array(images)
+        with open_frames(path) as source:
+            return np.array([image for _, image in source])
 
     side, front = frames(folder / "side.mp4"), frames(folder / "front.mp4")
     camera = CameraSetup.load(folder / "camera.json")
