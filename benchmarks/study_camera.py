@@ -52,39 +52,43 @@ SETUPS = (
     ("4.25 m, 680 px", {"side_focal_px": 680, "side_distance_m": 4.25}),
 )
 BASIS_HEIGHT_M = 1.70
-IMAGE_WIDTH_PX = 640
 DECIMATIONS = (1, 2, 3, 4)
 FPS_CASE = "mix_c"
 
 
-def _slug(overrides: dict) -> str:
-    distance = overrides.get("side_distance_m", 3.5)
-    focal = overrides.get("side_focal_px", 560)
-    return f"d{distance:g}_f{focal:g}".replace(".", "p")
+def _config(overrides: dict):
+    from blend_assets.studio_config import StudioConfig
+
+    return StudioConfig(**overrides)
+
+
+def _case_name(overrides: dict, phase: int) -> str:
+    config = _config(overrides)
+    slug = f"d{config.side_distance_m:g}_f{config.side_focal_px:g}".replace(".", "p")
+    return f"camera_{slug}_p{phase}"
 
 
 def cases() -> list:
     """The study's walks: every set-up at every start phase."""
-    return [acc.StudioCase(name=f"camera_{_slug(overrides)}_p{k}", studio=dict(overrides),
-                           start_offset_strides=k / PHASES)
+    return [acc.StudioCase(name=_case_name(overrides, k), studio=dict(overrides), start_offset_strides=k / PHASES)
             for _label, overrides in SETUPS for k in range(PHASES)]
 
 
 def _arms(features) -> tuple[float, float]:
-    left = features.arm_swing_front_left + features.arm_swing_back_left
-    right = features.arm_swing_front_right + features.arm_swing_back_right
-    return left, right
+    """Left and right arm swing (front + back), as the accuracy benchmark reads them."""
+    values = acc.measured_values(features)
+    return values["arm_swing_left"], values["arm_swing_right"]
 
 
 def study_setups(*, log=print) -> list[dict]:
     folders = acc.ensure_renders(cases(), log=log, work=WORK)
     rows = []
     for label, overrides in SETUPS:
-        distance = overrides.get("side_distance_m", 3.5)
-        focal = overrides.get("side_focal_px", 560)
+        config = _config(overrides)
+        distance, focal = config.side_distance_m, config.side_focal_px
         walks = []
         for k in range(PHASES):
-            folder = folders.get(f"camera_{_slug(overrides)}_p{k}")
+            folder = folders.get(_case_name(overrides, k))
             if folder is None:
                 continue
             features = acc.measure_folder(folder).features
@@ -93,7 +97,7 @@ def study_setups(*, log=print) -> list[dict]:
         mean = arms.mean(axis=1)
         rows.append({"setup": label, "distance_m": distance, "focal_px": focal,
                      "walker_px": focal * BASIS_HEIGHT_M / distance,
-                     "edge_tangent": IMAGE_WIDTH_PX / 2 / focal, "walks": len(arms),
+                     "edge_tangent": config.width_px / 2 / focal, "walks": len(arms),
                      "left": arms[:, 0].tolist(), "right": arms[:, 1].tolist(),
                      "mean_px": float(mean.mean()) if len(mean) else None,
                      "se_px": float(mean.std(ddof=1) / np.sqrt(len(mean))) if len(mean) > 1 else None})
