@@ -11,10 +11,9 @@ from the scene, never from the images:
   (height = vertical extent; width / thickness = mean front / side silhouette width over the
   abdomen band 0.33–0.55 of the height below the top, arms included, gaps between arm and
   trunk not, exactly as the method's GSV rows count pixels): of the body in its rest pose,
-  and of the posed mesh in every video frame, averaged over exactly the frames the
-  measurement used (front SSPs for width, side arm SSPs for thickness, leg SSPs for height),
-  so a frame choice that catches an arm in front of the trunk shows up as the difference
-  between the two;
+  and of the posed mesh averaged over exactly the video frames the measurement used (front
+  SSPs for width, side arm SSPs for thickness, leg SSPs for height), so a frame choice that
+  catches an arm in front of the trunk shows up as the difference between the two;
 - speed (root crossing the 4 m section), period, cadence and step length (same-foot heel
   strikes of the posed heel points): the studio's ``truth.json``;
 - trunk lean (pelvis -> base of the neck, from vertical, forward +), arm swing of each arm
@@ -25,9 +24,10 @@ from the scene, never from the images:
 Rendering happens in fresh ``python -c`` processes (``GAIT_BENCH_JOBS`` at a time, default
 one more than the cores) and is cached under ``build_tmp/bench/studio/<case>-<key>/``; the key hashes the case
 parameters, the generator sources (character, motion, studio; retargeting for mocap cases)
-and the BVH file, so only changed cases render again.  The frame-by-frame scene truth is a second cache layer
-in the same folder (``scene_truth_v<N>.json``, no rendering).  The measurement itself is
-never cached.  Only the frames in which the whole body can be inside the side view are
+and the BVH file, so only changed cases render again.  The scene truth is a second cache layer
+in the same folder (``scene_truth_v<N>.json``, no rendering): bone angles in every frame, the
+posed mesh in the frames a measurement used (added when a new measurement uses others).  The
+measurement itself is never cached.  Only the frames in which the whole body can be inside the side view are
 rendered (the default case renders the studio's whole crossing, for the speed section).
 
 Run through ``python3 build.py bench``; standalone: ``python -m benchmarks.bench_accuracy
@@ -466,8 +466,8 @@ def _worker(params_path) -> int:
     return 0
 
 
-# ----- the scene's truth, frame by frame (a second cache layer: no rendering) ------------------
-TRUTH_VERSION = 2
+# ----- the scene's truth (a second cache layer: no rendering) -------------------------------
+TRUTH_VERSION = 3
 
 
 def measurement_bands() -> dict[str, tuple[float, float]]:
@@ -496,8 +496,41 @@ def _sagittal_deg(vec, *, down: bool):
     return np.degrees(np.arctan2(-vec[..., 1], -vec[..., 2] if down else vec[..., 2]))
 
 
+def _section_frames(truth: dict, n_frames: int) -> np.ndarray:
+    """Video frames of the 4 m section (all frames when the section is not known)."""
+    lo = max(0, int(math.floor(truth["section_entry_frame"] or 0)))
+    hi = min(n_frames - 1, int(math.ceil(truth["section_exit_frame"] or n_frames - 1)))
+    return np.arange(lo, hi + 1) if hi - lo >= 10 else np.arange(n_frames)
+
+
+def _arm_mean_frames(truth: dict, arm_deg: dict) -> list[int]:
+    """The 4 section frames where both arms pass their median angle: the frames the method's
+    arm SSPs stand for (the posed-mesh width and thickness truth of ``width_posed_m``)."""
+    arms = [np.asarray(arm_deg[side]) for side in ("left", "right")]
+    section = _section_frames(truth, len(arms[0]))
+    off_mean = sum(np.abs(a[section] - np.median(a[section])) for a in arms)
+    return [int(f) for f in section[np.argsort(off_mean)[:4]]]
+
+
+def frames_used(measurement) -> list[int]:
+    """The video frames whose posed mesh the truth of a measurement needs: its side arm SSPs
+    (thickness), leg SSPs (height) and front SSPs (width)."""
+    side, front = measurement.side, measurement.front
+    frames = set()
+    if side is not None:
+        frames.update(side.arm_ssp_source, side.leg_ssp_source)
+    if front is not None:
+        frames.update(front.ssp_source)
+    return sorted(int(f) for f in frames)
+
+
 def _truth_worker(params_path) -> int:
-    """Per video frame: posed mesh (height, abdomen-band widths) and bone angles (own process)."""
+    """The scene's truth (own process): per video frame the bone angles; the posed mesh
+    (height, abdomen-band widths) at the frames asked for; the mesh in its rest pose.
+
+    The posed mesh costs ~70 ms a frame (its sections), the bones a fraction of a
+    millisecond, so the mesh is measured only where a comparison reads it; a truth file
+    that exists already gains the frames it lacks."""
     params = json.loads(Path(params_path).read_text())
     folder = Path(params["out_dir"])
     import bpy
@@ -505,43 +538,62 @@ def _truth_worker(params_path) -> int:
     from blend_assets import character
 
     truth = json.loads((folder / "truth.json").read_text())
+    path = folder / params["truth_file"]
     bands = params["bands"]
     rig, body, _config, _info = _build_case_character(params["case"])
     scene = bpy.context.scene
     first, n = int(truth["first_scene_frame"]), int(truth["n_frames"])
-    names = ("hips", "neck", "upper_arm.L", "hand.L", "upper_arm.R", "hand.R")
-    heads = np.zeros((n, len(names), 3))
-    mesh = {"height_m": [], "width_m": [], "thickness_m": []}
-    for i in range(n):
+    out = json.loads(path.read_text()) if path.is_file() else None
+    if out is None:
+        names = ("hips", "neck", "upper_arm.L", "hand.L", "upper_arm.R", "hand.R")
+        heads = np.zeros((n, len(names), 3))
+        for i in range(n):
+            scene.frame_set(first + i)
+            world = rig.matrix_world
+            for j, name in enumerate(names):
+                heads[i, j] = tuple(world @ rig.pose.bones[name].head)
+        trunk = _sagittal_deg(heads[:, 1] - heads[:, 0], down=False)
+        arms = {side: _sagittal_deg(heads[:, 3 + 2 * k] - heads[:, 2 + 2 * k], down=True) - trunk
+                for k, side in enumerate(("left", "right"))}
+        out = {"version": TRUTH_VERSION, "bands": bands, "first_scene_frame": first, "n_frames": n,
+               "per_frame": {"trunk_lean_deg": trunk.tolist(), "arm_deg": {s: a.tolist() for s, a in arms.items()}},
+               "mesh_at_frame": {}}
+    wanted = set(params["frames"]) | set(_arm_mean_frames(truth, out["per_frame"]["arm_deg"]))
+    mesh = out["mesh_at_frame"]
+    for i in sorted(f for f in wanted if 0 <= f < n and str(f) not in mesh):
         scene.frame_set(first + i)
-        world = rig.matrix_world
-        for j, name in enumerate(names):
-            heads[i, j] = tuple(world @ rig.pose.bones[name].head)
         wide = character.measure_mesh(body, band=tuple(bands["width"]))
         side = wide if bands["thickness"] == bands["width"] else \
             character.measure_mesh(body, band=tuple(bands["thickness"]))
-        mesh["height_m"].append(wide["height_m"])
-        mesh["width_m"].append(wide["width_m"])
-        mesh["thickness_m"].append(side["thickness_m"])
-    trunk = _sagittal_deg(heads[:, 1] - heads[:, 0], down=False)
-    arms = {side: _sagittal_deg(heads[:, 3 + 2 * k] - heads[:, 2 + 2 * k], down=True) - trunk
-            for k, side in enumerate(("left", "right"))}
-    rig.data.pose_position = "REST"
-    bpy.context.view_layer.update()
-    rest = character.measure_mesh(body)
-    out = {"version": TRUTH_VERSION, "bands": bands, "first_scene_frame": first, "n_frames": n,
-           "mesh_rest": {k: rest[k] for k in ("height_m", "width_m", "thickness_m", "width_extent_m",
-                                              "thickness_extent_m")},
-           "per_frame": {"mesh": mesh, "trunk_lean_deg": trunk.tolist(),
-                         "arm_deg": {side: a.tolist() for side, a in arms.items()}}}
-    (folder / params["truth_file"]).write_text(json.dumps(out) + "\n")
+        mesh[str(i)] = {"height_m": wide["height_m"], "width_m": wide["width_m"], "thickness_m": side["thickness_m"]}
+    if "mesh_rest" not in out:
+        rig.data.pose_position = "REST"
+        bpy.context.view_layer.update()
+        rest = character.measure_mesh(body)
+        out["mesh_rest"] = {k: rest[k] for k in ("height_m", "width_m", "thickness_m", "width_extent_m",
+                                                  "thickness_extent_m")}
+    path.write_text(json.dumps(out) + "\n")
+    for stale in folder.glob("scene_truth_v*.json"):   # other versions or bands: never read again
+        if stale != path:
+            stale.unlink()
     return 0
 
 
-def ensure_truth(cases, folders, *, log=print) -> None:
-    """Compute the frame-by-frame scene truth of rendered cases that lack it."""
+def _truth_lacks(folder: Path, frames) -> bool:
+    """The case's truth file is missing, or lacks the posed mesh at some of ``frames``."""
+    path = folder / truth_file()
+    if not path.is_file():
+        return True
+    scene = json.loads(path.read_text())
+    return any(str(f) not in scene["mesh_at_frame"] for f in frames if 0 <= f < scene["n_frames"])
+
+
+def ensure_truth(cases, folders, *, frames=None, log=print) -> None:
+    """Compute the scene truth of rendered cases that lack it, or lack the posed mesh at
+    ``frames[case name]`` (video frames; see :func:`frames_used`)."""
     name, bands = truth_file(), measurement_bands()
-    missing = [c for c in cases if c.name in folders and not (folders[c.name] / name).is_file()]
+    frames = frames or {}
+    missing = [c for c in cases if c.name in folders and _truth_lacks(folders[c.name], frames.get(c.name, ()))]
     if missing:
         log(f"  scene truth for {len(missing)} case(s)")
 
@@ -549,7 +601,8 @@ def ensure_truth(cases, folders, *, log=print) -> None:
         folder = folders[case.name]
         try:
             _run_worker(_TRUTH_WORKER, {"case": case.to_dict(), "out_dir": str(folder), "bands": bands,
-                                        "truth_file": name}, folder, log_name="truth.log")
+                                        "truth_file": name, "frames": list(frames.get(case.name, ()))},
+                        folder, log_name="truth.log")
         except RuntimeError as error:
             log(f"  {case.name}: {error}")
 
@@ -561,29 +614,31 @@ def ensure_truth(cases, folders, *, log=print) -> None:
 # Measuring and comparing
 # =============================================================================================
 
-def _mean_at(values, frames):
-    frames = [int(f) for f in frames if 0 <= int(f) < len(values)]
-    return float(np.mean([values[f] for f in frames])) if frames else None
+def _mesh_mean(scene: dict, key: str, frames) -> float | None:
+    """Mean posed-mesh ``key`` over video ``frames`` (those outside the video are skipped)."""
+    frames = [int(f) for f in frames if 0 <= int(f) < scene["n_frames"]]
+    mesh = scene["mesh_at_frame"]
+    lacking = [f for f in frames if str(f) not in mesh]
+    if lacking:
+        raise RuntimeError(f"the scene truth has no posed mesh at frame(s) {lacking}: "
+                           "ensure_truth(..., frames=...) computes it")
+    return float(np.mean([mesh[str(f)][key] for f in frames])) if frames else None
 
 
 def load_truth(folder: Path, measurement=None) -> dict:
-    """The case's truth: the studio's ``truth.json`` and the scene's frame-by-frame truth.
+    """The case's truth: the studio's ``truth.json`` and the scene's truth (:func:`ensure_truth`).
 
     With ``measurement``, the posed-mesh values are also taken at exactly the frames the
-    measurement used (side arm SSPs for thickness, front SSPs for width, leg SSPs for height).
+    measurement used (side arm SSPs for thickness, front SSPs for width, leg SSPs for height);
+    the truth must have been computed for them (``ensure_truth(..., frames=...)``).
     """
     truth = json.loads((folder / "truth.json").read_text())
     scene = json.loads((folder / truth_file()).read_text())
     per = scene["per_frame"]
-    n = scene["n_frames"]
-    lo = max(0, int(math.floor(truth["section_entry_frame"] or 0)))
-    hi = min(n - 1, int(math.ceil(truth["section_exit_frame"] or n - 1)))
-    section = np.arange(lo, hi + 1) if hi - lo >= 10 else np.arange(n)
+    section = _section_frames(truth, scene["n_frames"])
     trunk = np.asarray(per["trunk_lean_deg"])
     arms = {side: np.asarray(per["arm_deg"][side]) for side in ("left", "right")}
-    # Arms passing their mean position: the frames the method's arm SSPs stand for.
-    off_mean = sum(np.abs(a[section] - np.median(a[section])) for a in arms.values())
-    arm_mean_frames = section[np.argsort(off_mean)[:4]]
+    arm_mean_frames = _arm_mean_frames(truth, per["arm_deg"])
     left, right = truth["left_heel_strike_frames"], truth["right_heel_strike_frames"]
     leg_phase = None
     if truth.get("period_frames") and left and right:
@@ -592,12 +647,11 @@ def load_truth(folder: Path, measurement=None) -> dict:
         r_swing = [f - max(x for x in left if x < f) for f in right if any(x < f for x in left)]
         if l_swing and r_swing:
             leg_phase = float(np.mean(l_swing) - np.mean(r_swing))
-    mesh = per["mesh"]
     out = {
         "height_m": scene["mesh_rest"]["height_m"], "width_m": scene["mesh_rest"]["width_m"],
         "thickness_m": scene["mesh_rest"]["thickness_m"],
-        "width_posed_m": _mean_at(mesh["width_m"], arm_mean_frames),
-        "thickness_posed_m": _mean_at(mesh["thickness_m"], arm_mean_frames),
+        "width_posed_m": _mesh_mean(scene, "width_m", arm_mean_frames),
+        "thickness_posed_m": _mesh_mean(scene, "thickness_m", arm_mean_frames),
         "speed_m_per_s": truth["speed_m_per_s"], "step_length_m": truth["step_length_m"],
         "gait_period_frames": truth["period_frames"], "gait_period_s": truth["period_s"],
         "cadence_steps_per_min": truth["cadence_steps_per_min"],
@@ -605,13 +659,13 @@ def load_truth(folder: Path, measurement=None) -> dict:
         **{f"arm_swing_{side}_deg": float(np.percentile(a[section], 98) - np.percentile(a[section], 2))
            for side, a in arms.items()},
         "leg_phase_asymmetry_frames": leg_phase, "direction": truth["direction"],
-        "fps": truth["fps"], "n_frames": n, "max_top_z_m": truth["max_top_z_m"],
+        "fps": truth["fps"], "n_frames": scene["n_frames"], "max_top_z_m": truth["max_top_z_m"],
     }
     if measurement is not None:
         side, front = measurement.side, measurement.front
-        out["thickness_at_frames_m"] = _mean_at(mesh["thickness_m"], side.arm_ssp_source) if side else None
-        out["height_at_frames_m"] = _mean_at(mesh["height_m"], side.leg_ssp_source) if side else None
-        out["width_at_frames_m"] = _mean_at(mesh["width_m"], front.ssp_source) if front else None
+        out["thickness_at_frames_m"] = _mesh_mean(scene, "thickness_m", side.arm_ssp_source) if side else None
+        out["height_at_frames_m"] = _mesh_mean(scene, "height_m", side.leg_ssp_source) if side else None
+        out["width_at_frames_m"] = _mesh_mean(scene, "width_m", front.ssp_source) if front else None
         out["frames_used"] = {"leg_ssp": side.leg_ssp_source if side else [],
                               "arm_ssp": side.arm_ssp_source if side else [],
                               "front_ssp": front.ssp_source if front else []}
@@ -680,30 +734,38 @@ def errors_of(measured: dict, truth: dict) -> dict:
 
 
 def evaluate(cases, folders, *, log=print) -> list[dict]:
-    rows = []
+    """Measure every rendered case, then compare with the scene truth at the frames measured
+    (computed here where it is missing)."""
+    rows, results = [], {}
     for case in cases:
         folder = folders.get(case.name)
         row = {"case": case.name, "group": case.group, "describe": case.describe(), "params": case.to_dict()}
+        rows.append(row)
         if folder is None:
             failed = case_dir(case) / "failed.txt"
             row["error"] = failed.read_text() if failed.exists() else "not rendered"
-            rows.append(row)
             continue
-        if not (folder / truth_file()).is_file():
-            row["error"] = "scene truth missing (see truth.log)"
-            rows.append(row)
-            continue
-        row["truth"] = load_truth(folder)
         started = time.perf_counter()
         try:
-            result = measure_folder(folder, sheet=SHEETS / "accuracy" / f"{case.name}.png")
+            results[case.name] = measure_folder(folder, sheet=SHEETS / "accuracy" / f"{case.name}.png")
         except Exception as error:  # a failing measurement is a result, not a crash
             row["error"] = f"{type(error).__name__}: {error}"
             log(f"  {case.name}: measurement failed: {row['error']}")
-            rows.append(row)
             continue
         row["measure_s"] = time.perf_counter() - started
+    measured = [c for c in cases if c.name in folders]
+    ensure_truth(measured, folders, frames={name: frames_used(r) for name, r in results.items()}, log=log)
+    for case, row in zip(cases, rows):
+        folder = folders.get(case.name)
+        if folder is None:
+            continue
+        if not (folder / truth_file()).is_file():
+            row["error"] = "scene truth missing (see truth.log)"
+            continue
+        result = results.get(case.name)
         truth = row["truth"] = load_truth(folder, result)
+        if result is None:
+            continue
         if not case.bvh and truth["gait_period_frames"]:
             # A mix's leg phase is known exactly (gait_kinematics.ASYMMETRY_KEYS: the left foot
             # takes 0.5 + leg_phase of the cycle from DSP to DSP, the right 0.5 - leg_phase);
@@ -713,7 +775,6 @@ def evaluate(cases, folders, *, log=print) -> list[dict]:
                 truth["gait_period_frames"]
         row["measured"] = measured_values(result.features)
         row["errors"] = errors_of(row["measured"], truth)
-        rows.append(row)
     return rows
 
 
@@ -803,7 +864,6 @@ def run(*, quick: bool = False, log=print) -> dict:
         log(f"  skipped (motion-capture data missing in {SHARED_DATA}): {', '.join(skipped)}")
     started = time.perf_counter()
     folders = ensure_renders(cases, log=log)
-    ensure_truth(cases, folders, log=log)
     render_s = time.perf_counter() - started
     rows = evaluate(cases, folders, log=log)
     return {"rows": rows, "summary": summarize(rows), "summary_models": summarize(rows, groups=("model",)),

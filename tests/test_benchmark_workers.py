@@ -59,3 +59,55 @@ def test_a_side_only_case_keeps_the_other_cases_render_keys_and_needs_no_front_v
     assert not bench_accuracy.is_rendered(tmp_path)        # both views were asked for
     (tmp_path / "case.json").write_text(json.dumps(side_only.to_dict()))
     assert bench_accuracy.is_rendered(tmp_path)
+
+
+def _fake_rendered_case(folder, *, n_frames: int = 24):
+    """A case folder with the studio's truth.json as a render writes it (what the scene-truth
+    worker and load_truth read); no video."""
+    import json
+
+    folder.mkdir()
+    (folder / "truth.json").write_text(json.dumps({
+        "first_scene_frame": 1, "n_frames": n_frames, "section_entry_frame": 0, "section_exit_frame": n_frames - 1,
+        "left_heel_strike_frames": [], "right_heel_strike_frames": [], "period_frames": None, "period_s": None,
+        "speed_m_per_s": 1.2, "step_length_m": 0.6, "cadence_steps_per_min": 110.0, "direction": "left",
+        "fps": 30.0, "max_top_z_m": 1.7}))
+    return folder
+
+
+def test_the_scene_truth_measures_the_posed_mesh_at_the_frames_asked_and_adds_frames_later(tmp_path):
+    import json
+    from types import SimpleNamespace
+
+    case = bench_accuracy.StudioCase(name="walk")
+    first = _fake_rendered_case(tmp_path / "first")
+    both = _fake_rendered_case(tmp_path / "both")
+    bench_accuracy.ensure_truth([case], {"walk": first}, frames={"walk": [5]})
+    bench_accuracy.ensure_truth([case], {"walk": both}, frames={"walk": [3, 5, 40]})   # 40: past the video
+    path = first / bench_accuracy.truth_file()
+    alone, together = (json.loads((f / bench_accuracy.truth_file()).read_text()) for f in (first, both))
+    assert len(alone["per_frame"]["arm_deg"]["left"]) == 24          # bones: every frame
+    assert "5" in alone["mesh_at_frame"] and "40" not in together["mesh_at_frame"]
+    assert set(together["mesh_at_frame"]) - set(alone["mesh_at_frame"]) <= {"3"}
+    # A frame's posed mesh does not depend on the frames measured with it.
+    assert together["mesh_at_frame"]["5"] == alone["mesh_at_frame"]["5"]
+    assert 1.5 < alone["mesh_at_frame"]["5"]["height_m"] < 1.9 and 0.1 < alone["mesh_at_frame"]["5"]["width_m"] < 1
+    # Frames it has already: no worker runs; new ones are added, the others kept as they were.
+    written = path.stat().st_mtime_ns
+    logged = []
+    bench_accuracy.ensure_truth([case], {"walk": first}, frames={"walk": [5]}, log=logged.append)
+    assert path.stat().st_mtime_ns == written and logged == []
+    bench_accuracy.ensure_truth([case], {"walk": first}, frames={"walk": [3]})
+    grown = json.loads(path.read_text())
+    assert grown["mesh_at_frame"]["3"] == together["mesh_at_frame"]["3"]
+    assert {k: grown["mesh_at_frame"][k] for k in alone["mesh_at_frame"]} == alone["mesh_at_frame"]
+    # The comparison reads the mesh at the measurement's frames, and says so when one is missing.
+    used = SimpleNamespace(side=SimpleNamespace(arm_ssp_source=[3], leg_ssp_source=[5]),
+                           front=SimpleNamespace(ssp_source=[5]))
+    truth = bench_accuracy.load_truth(first, used)
+    assert truth["thickness_at_frames_m"] == grown["mesh_at_frame"]["3"]["thickness_m"]
+    assert truth["width_at_frames_m"] == grown["mesh_at_frame"]["5"]["width_m"]
+    assert bench_accuracy.frames_used(used) == [3, 5]
+    with pytest.raises(RuntimeError, match=r"no posed mesh at frame\(s\) \[7\]"):
+        bench_accuracy.load_truth(first, SimpleNamespace(side=SimpleNamespace(arm_ssp_source=[7], leg_ssp_source=[]),
+                                                         front=None))
