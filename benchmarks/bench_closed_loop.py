@@ -23,7 +23,11 @@ read an arm 6 % RMS, up to 19 %, apart from one start phase to the next.  With a
 subject (the protocol up to December 2026) that error went into the solve and, again, into
 the comparison: two characters read their arms up to 8 % from the subject where, against
 the same chain run with the subject's own rates, they were within 1 %.  What one walk would
-have read is reported beside the result (each walk against the mean of the walks).  The
+have read is reported beside the result (each walk against the mean of the walks), and so
+is how sure each arm's difference is: walk k of the character against walk k of the subject,
+the mean of those paired differences and its standard error (0.4–3 % with three walks here),
+so a difference is called inside or outside the target only when it is more than two
+standard errors from ±3 %.  The
 later start phases, of the subject and of the character, are rendered from the side only
 (:attr:`StudioCase.side_only`, about 40 % less render time): the front view gives the body
 width alone, which the start phase does not change, so both sides' width is their first
@@ -364,6 +368,62 @@ def _section(title: str, intro: str, last_column: str) -> list[str]:
             f"| subject | arm swing left | arm swing right | stoop | {last_column} |", "|---|---|---|---|---:|"]
 
 
+def paired_arm_differences(subject_walks, other_walks) -> dict:
+    """Per arm: ``other / subject - 1`` (%) walk by walk (walk k of each side started at the
+    same phase), their mean and its standard error (None for fewer than 2 walks)."""
+    out = {}
+    for key in ("arm_swing_left", "arm_swing_right"):
+        diffs = [100.0 * (o[key] / s[key] - 1.0) for s, o in zip(subject_walks, other_walks)
+                 if s.get(key) and o.get(key) is not None]
+        se = float(np.std(diffs, ddof=1) / np.sqrt(len(diffs))) if len(diffs) > 1 else None
+        out[key] = {"diffs": diffs, "mean": float(np.mean(diffs)) if diffs else None, "se": se}
+    return out
+
+
+def _against_target(mean_pct: float, se_pct: float) -> str:
+    """``inside`` / ``outside`` the ±3 % target by more than two standard errors, or ``undecided``."""
+    margin = abs(mean_pct) - 100 * RELATIVE_TARGET
+    return "outside" if margin > 2 * se_pct else "inside" if margin < -2 * se_pct else "undecided"
+
+
+def _paired_section(rows) -> list[str]:
+    """Markdown: the arm differences start phase by start phase, with the standard error of
+    their mean (how far a difference can be from its expectation by the walks' noise alone)."""
+    floor = any(len(r.get("own_phases") or ()) == len(r["character_phases"]) for r in rows)
+    lines = ["", "### How sure: the arm differences start phase by start phase", "",
+             "Walk k of the character (and of the floor) against walk k of the subject, both started at the same "
+             "phase, so most of what the position in the picture adds cancels: character / subject − 1 per "
+             "start phase, their mean ± its standard error, and what that says about the target: *inside* or "
+             "*outside* when the mean lies more than two standard errors inside or outside ±3 %, *undecided* "
+             "when these walks cannot tell.", "",
+             "| subject | arm L, phase by phase | arm L, mean ± se | arm R, phase by phase | arm R, mean ± se |"
+             + (" floor arm L / R, mean ± se |" if floor else ""),
+             "|---|---|---:|---|---:|" + ("---:|" if floor else "")]
+
+    def cells(pair):
+        out = []
+        for key in ("arm_swing_left", "arm_swing_right"):
+            v = pair[key]
+            out += [" / ".join(f"{d:+.1f} %" for d in v["diffs"]),
+                    "—" if v["mean"] is None else f"{v['mean']:+.2f}" + ("" if v["se"] is None else f" ± {v['se']:.2f}")
+                    + " %" + ("" if v["se"] is None else f" ({_against_target(v['mean'], v['se'])})")]
+        return out
+
+    for r in rows:
+        line = f"| {r['subject']} | " + " | ".join(cells(paired_arm_differences(r["subject_walks"], r["character_phases"])))
+        if floor:
+            own = r.get("own_phases") or ()
+            if len(own) == len(r["character_phases"]):
+                pair = paired_arm_differences(r["subject_walks"], own)
+                line += " | " + " / ".join("—" if pair[k]["mean"] is None else
+                                           f"{pair[k]['mean']:+.2f} ± {pair[k]['se']:.2f} %"
+                                           for k in ("arm_swing_left", "arm_swing_right"))
+            else:
+                line += " | —"
+        lines.append(line + " |")
+    return lines
+
+
 def markdown(results: dict) -> str:
     rows = results["rows"]
     phases = results.get("start_phases", 1)
@@ -452,6 +512,9 @@ def markdown(results: dict) -> str:
                 spreads.append("—" if None in values or not np.mean(values) else
                                f"{100 * (max(values) - min(values)) / np.mean(values):.1f} %")
             lines.append(f"| {r['subject']} | " + " | ".join(cells) + f" | {' / '.join(spreads)} |")
+    paired_rows = [r for r in phase_rows if len(r.get("subject_walks") or ()) == len(r["character_phases"])]
+    if paired_rows:
+        lines += _paired_section(paired_rows)
     own_rows = [r for r in rows if "own_compare" in r]
     if own_rows:
         lines += ["", "### The floor: the same chain with the subject's own rates (a perfect solve)", "",

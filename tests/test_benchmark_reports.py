@@ -1,0 +1,29 @@
+"""The closed-loop report's paired comparison: walk k against walk k, the mean's standard
+error, and whether that decides the ±3 % target."""
+from __future__ import annotations
+
+import pytest
+
+from benchmarks import bench_closed_loop
+
+
+def _walks(left, right):
+    return [{"arm_swing_left": a, "arm_swing_right": b} for a, b in zip(left, right)]
+
+
+def test_paired_differences_are_taken_walk_by_walk_with_the_standard_error_of_their_mean():
+    subject = _walks([100.0, 200.0, 300.0], [100.0, 100.0, 100.0])
+    character = _walks([110.0, 220.0, 330.0], [90.0, 100.0, 110.0])
+    pair = bench_closed_loop.paired_arm_differences(subject, character)
+    # The same +10 % in every walk, however much the walks differ from each other: no doubt.
+    assert pair["arm_swing_left"]["diffs"] == pytest.approx([10.0, 10.0, 10.0])
+    assert pair["arm_swing_left"]["se"] == pytest.approx(0.0, abs=1e-12)
+    assert pair["arm_swing_right"]["mean"] == pytest.approx(0.0, abs=1e-12)
+    assert pair["arm_swing_right"]["se"] == pytest.approx(10.0 / 3 ** 0.5)   # std 10 %, 3 walks
+    assert bench_closed_loop.paired_arm_differences(subject[:1], character[:1])["arm_swing_left"]["se"] is None
+
+
+@pytest.mark.parametrize("mean, se, verdict", [(-5.5, 0.6, "outside"), (0.2, 1.0, "inside"), (4.1, 3.0, "undecided"),
+                                               (-2.0, 0.6, "undecided"), (1.0, 0.9, "inside")])
+def test_a_difference_decides_the_target_only_by_more_than_two_standard_errors(mean, se, verdict):
+    assert bench_closed_loop._against_target(mean, se) == verdict
