@@ -1,7 +1,10 @@
 """``python3 build.py bench [--quick]``: run every benchmark, write BENCHMARKS.md and benchmarks/latest.json.
 
 Each section is a module with ``run(quick=...) -> dict`` and ``markdown(results) -> str``.
-Numbers come from this machine in this run; ratios are measured side by side.
+Numbers come from this machine in this run; ratios are measured side by side.  With
+``--only``, the sections not run are kept from the previous ``latest.json`` of the same kind
+(full or quick) and their tables written again from it, so re-running one section updates
+its tables without losing the others'; the header says which sections ran when.
 """
 from __future__ import annotations
 
@@ -56,9 +59,17 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     sys.path.insert(0, str(ROOT))
     results, texts = {"machine": machine(), "quick": args.quick}, []
+    previous = _previous_results(quick=args.quick) if args.only else {}
+    ran, kept = [], []
     for name in SECTIONS:
+        key = name.rsplit(".", 1)[-1]
         if args.only and not any(part in name for part in args.only):
+            if key in previous:
+                results[key] = previous[key]
+                texts.append(_markdown_again(name, previous[key]))
+                kept.append(key)
             continue
+        ran.append(key)
         started = time.perf_counter()
         print(f"bench: {name} ...", flush=True)
         try:
@@ -73,12 +84,21 @@ def main(argv=None) -> int:
             last = error.strip().splitlines()[-1]
             text = f"## {name}\n\n**Section failed** ({time.perf_counter() - started:.0f} s): `{last}`\n"
         section["bench_seconds"] = time.perf_counter() - started
-        results[name.rsplit(".", 1)[-1]] = section
+        section["run_at"] = results["machine"]["date"]
+        results[key] = section
         texts.append(text)
         print(text, flush=True)
     m = results["machine"]
+    command = "python3 build.py bench" + (" --quick" if args.quick else "") + "".join(
+        f" --only {part}" for part in args.only or ())
+    if kept:
+        results["kept_sections"] = {key: results[key].get("run_at") for key in kept}
+        when = ", ".join(f"{key} ({results[key].get('run_at') or 'date unknown'})" for key in kept)
+        how = f"re-ran {', '.join(ran) or 'no section'}; kept from the previous run: {when}"
+    else:
+        how = "all sections in this run" if not args.only else f"ran {', '.join(ran) or 'no section'} only"
     header = ["# Benchmarks", "",
-              f"Written by `python3 build.py bench{' --quick' if args.quick else ''}` on {m['date']}: "
+              f"Written by `{command}` on {m['date']} ({how}): "
               f"{m['processor']}, {m['cores']} cores, Python {m['python']}, numpy {m['numpy']}, "
               f"OpenCV {m.get('opencv', '?')}, gait_core {m['gait_core']}. "
               "Machine-readable: [benchmarks/latest.json](benchmarks/latest.json).", ""]
@@ -87,6 +107,38 @@ def main(argv=None) -> int:
                                                      encoding="utf-8")
     print("bench: wrote BENCHMARKS.md and benchmarks/latest.json")
     return 0
+
+
+def _previous_results(*, quick: bool) -> dict:
+    """The sections of the previous ``latest.json`` if it is of the same kind (full or quick)
+    and readable; otherwise none."""
+    try:
+        previous = json.loads((ROOT / "benchmarks" / "latest.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    if not isinstance(previous, dict) or bool(previous.get("quick")) != quick:
+        return {}
+    date = (previous.get("machine") or {}).get("date")
+    sections = {}
+    for name in SECTIONS:
+        key = name.rsplit(".", 1)[-1]
+        if isinstance(previous.get(key), dict):
+            section = dict(previous[key])
+            section.setdefault("run_at", (previous.get("kept_sections") or {}).get(key, date))
+            sections[key] = section
+    return sections
+
+
+def _markdown_again(name: str, section: dict) -> str:
+    """A kept section's tables, written again from its saved results."""
+    if "error" in section:
+        last = str(section["error"]).strip().splitlines()[-1] if str(section["error"]).strip() else "?"
+        return f"## {name}\n\n**Section failed** (kept from {section.get('run_at')}): `{last}`\n"
+    try:
+        return importlib.import_module(name).markdown(section)
+    except Exception as error:  # saved by an older version of the section: say so, keep going
+        return (f"## {name}\n\n**Kept from {section.get('run_at')}, but its tables could not be written again** "
+                f"(`{type(error).__name__}: {error}`); run `python3 build.py bench --only {name.rsplit('_', 1)[-1]}`.\n")
 
 
 if __name__ == "__main__":

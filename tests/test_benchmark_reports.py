@@ -27,3 +27,49 @@ def test_paired_differences_are_taken_walk_by_walk_with_the_standard_error_of_th
                                                (-2.0, 0.6, "undecided"), (1.0, 0.9, "inside")])
 def test_a_difference_decides_the_target_only_by_more_than_two_standard_errors(mean, se, verdict):
     assert bench_closed_loop._against_target(mean, se) == verdict
+
+
+_FAKE_SECTION = '''
+import json, pathlib
+COUNTER = pathlib.Path(__file__).with_suffix(".runs")
+
+def run(*, quick=False):
+    count = (int(COUNTER.read_text()) if COUNTER.exists() else 0) + 1
+    COUNTER.write_text(str(count))
+    return {"count": count, "quick": quick}
+
+def markdown(results):
+    return f"## {__name__} run {results['count']}{' (quick)' if results['quick'] else ''}\\n"
+'''
+
+
+def test_bench_only_reruns_its_sections_and_keeps_the_others_tables(tmp_path, monkeypatch):
+    import json
+    import sys
+
+    from benchmarks import run as bench_run
+
+    for name in ("fake_alpha", "fake_beta"):
+        (tmp_path / f"{name}.py").write_text(_FAKE_SECTION)
+    (tmp_path / "benchmarks").mkdir()
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(bench_run, "ROOT", tmp_path)
+    monkeypatch.setattr(bench_run, "SECTIONS", ("fake_alpha", "fake_beta"))
+    monkeypatch.setattr(sys, "path", list(sys.path))   # main() prepends ROOT
+
+    def report():
+        return (tmp_path / "BENCHMARKS.md").read_text(), json.loads((tmp_path / "benchmarks" / "latest.json").read_text())
+
+    assert bench_run.main([]) == 0
+    text, results = report()
+    assert "fake_alpha run 1" in text and "fake_beta run 1" in text and "kept_sections" not in results
+    assert bench_run.main(["--only", "beta"]) == 0
+    text, results = report()
+    assert "fake_alpha run 1" in text and "fake_beta run 2" in text          # alpha kept, not run again
+    assert results["fake_alpha"]["count"] == 1 and results["fake_beta"]["count"] == 2
+    assert "re-ran fake_beta; kept from the previous run: fake_alpha" in text
+    assert results["kept_sections"]["fake_alpha"] == results["fake_alpha"]["run_at"]
+    # A quick run is not mixed with a full one's numbers.
+    assert bench_run.main(["--quick", "--only", "beta"]) == 0
+    text, results = report()
+    assert "fake_alpha" not in text and "fake_beta run 3 (quick)" in text and "fake_alpha" not in results
