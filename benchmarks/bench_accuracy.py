@@ -543,7 +543,7 @@ def _truth_worker(params_path) -> int:
     rig, body, _config, _info = _build_case_character(params["case"])
     scene = bpy.context.scene
     first, n = int(truth["first_scene_frame"]), int(truth["n_frames"])
-    out = json.loads(path.read_text()) if path.is_file() else None
+    out = _read_truth(path)
     if out is None:
         names = ("hips", "neck", "upper_arm.L", "hand.L", "upper_arm.R", "hand.R")
         heads = np.zeros((n, len(names), 3))
@@ -572,19 +572,28 @@ def _truth_worker(params_path) -> int:
         rest = character.measure_mesh(body)
         out["mesh_rest"] = {k: rest[k] for k in ("height_m", "width_m", "thickness_m", "width_extent_m",
                                                   "thickness_extent_m")}
-    path.write_text(json.dumps(out) + "\n")
+    partial = path.with_suffix(".partial")   # a worker killed while writing leaves no half file
+    partial.write_text(json.dumps(out) + "\n")
+    partial.replace(path)
     for stale in folder.glob("scene_truth_v*.json"):   # other versions or bands: never read again
         if stale != path:
             stale.unlink()
     return 0
 
 
+def _read_truth(path: Path) -> dict | None:
+    """A scene-truth file's contents; None if it is missing or unreadable (computed again)."""
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
 def _truth_lacks(folder: Path, frames) -> bool:
     """The case's truth file is missing, or lacks the posed mesh at some of ``frames``."""
-    path = folder / truth_file()
-    if not path.is_file():
+    scene = _read_truth(folder / truth_file())
+    if scene is None:
         return True
-    scene = json.loads(path.read_text())
     return any(str(f) not in scene["mesh_at_frame"] for f in frames if 0 <= f < scene["n_frames"])
 
 
