@@ -6,6 +6,8 @@ Usage::
     python3 build.py test [pytest args...]   # set up .venv, run the whole test suite
     python3 build.py demo                    # set up .venv, run the main job on the bundled sample
     python3 build.py assets                  # rebuild blend_assets/ (.blend + standard_models.json)
+    python3 build.py calibrate --camera camera.json --out calibration.json
+                                             # the arm swing of your camera set-up vs the studio's
     python3 build.py extension               # build dist/gait_character-<version>-<platform>.zip
     python3 build.py bench [--quick]         # write BENCHMARKS.md and benchmarks/latest.json
     python3 build.py setup                   # only create / refresh .venv
@@ -91,6 +93,11 @@ def cmd_assets(args: list[str]) -> int:
     return _run([python, "-m", "blend_assets.build", *args])
 
 
+def cmd_calibrate(args: list[str]) -> int:
+    python = ensure_venv()
+    return _run([python, "-m", "blend_assets.calibrate", *args])
+
+
 def cmd_extension(args: list[str]) -> int:
     python = ensure_venv()
     return _run([python, "-m", "tools.package_extension", *args])
@@ -106,6 +113,7 @@ COMMANDS = {
     "test": cmd_test,
     "demo": cmd_demo,
     "assets": cmd_assets,
+    "calibrate": cmd_calibrate,
     "extension": cmd_extension,
     "bench": cmd_bench,
 }

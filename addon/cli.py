@@ -69,6 +69,8 @@ def build_make_parser() -> argparse.ArgumentParser:
     cam.add_argument("--focal-mm", type=float, help="focal length in millimetres (with --sensor-width-mm)")
     cam.add_argument("--sensor-width-mm", type=float, help="sensor width in millimetres")
     cam.add_argument("--fps", type=float, help="frame rate (frame folders; overrides the videos')")
+    cam.add_argument("--calibration", type=Path,
+                     help="the camera's calibration (python3 build.py calibrate --camera camera.json ...)")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     parser.add_argument("--name", default=None, help="character name (default: the video's folder name)")
     parser.add_argument("--cycles", "--walk-cycles", dest="cycles", type=int, default=4,
@@ -158,6 +160,7 @@ def run_make(args) -> int:
     if args.front_background is not None:
         options["front_background"] = args.front_background
     result = pipeline.make(args.side, args.front, out_dir=args.out, camera=camera, name=args.name,
+                           calibration=args.calibration,
                            cycles=args.cycles, force=args.force, preview_size=tuple(args.preview_size),
                            asymmetry=not args.no_asymmetry, match_stride=not args.no_match_stride,
                            log=say, progress=progress, **options)
@@ -177,6 +180,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--front-background", type=Path, help="empty-scene clip of the front camera")
     parser.add_argument("--key", choices=["auto", "green", "blue", "none"], default="auto", help="segmentation")
     parser.add_argument("--camera", type=Path, help="camera.json of the virtual studio")
+    parser.add_argument("--calibration", type=Path, help="the camera's calibration file, for --solve")
     parser.add_argument("--side-distance-m", type=float, help="side camera to walking line, metres (default 3.5)")
     parser.add_argument("--focal-px", type=float, help="focal length, pixels (default 560)")
     parser.add_argument("--fps", type=float, help="frame rate (default: the video's)")
@@ -216,6 +220,8 @@ def _settings_from_args(settings, args) -> None:
     settings.key_mode = args.key.upper()
     if args.camera is not None:
         settings.camera_file = str(args.camera)
+    if args.calibration is not None:
+        settings.calibration_file = str(args.calibration)
     if args.side_distance_m is not None:
         settings.side_distance_m = args.side_distance_m
     if args.focal_px is not None:

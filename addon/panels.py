@@ -75,6 +75,7 @@ class GAIT_CHARACTER_PT_inputs(_GaitSubPanel, Panel):
         sub.prop(settings, "front_distance_m")
         sub.prop(settings, "focal_px")
         sub.prop(settings, "fps")
+        col.prop(settings, "calibration_file")
 
 
 class GAIT_CHARACTER_PT_measure(_GaitSubPanel, Panel):

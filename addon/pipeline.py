@@ -132,7 +132,7 @@ def measure(side, front=None, *, camera=None, features_path=None, sheet_path=Non
     return result
 
 
-def solve(features, *, path=None, force: bool = False) -> dict:
+def solve(features, *, path=None, force: bool = False, calibration=None) -> dict:
     """Blend rates of the standard models for ``features`` (and the asymmetry controls).
 
     Parameters
@@ -140,6 +140,10 @@ def solve(features, *, path=None, force: bool = False) -> dict:
     features : GaitFeatures, mapping, or path of a features JSON
     path : path, optional
         Write the result as JSON (schema ``gait-blend-rates/1``) there.
+    calibration : path or gait_core.calibration.CameraCalibration, optional
+        The camera set-up's calibration (``python3 build.py calibrate --camera camera.json``):
+        the arm swing is referred to the standard models' studio before solving.  Without
+        it, a camera set up unlike the studio's reads the arm swing 3–8 % apart.
 
     Returns
     -------
@@ -150,7 +154,7 @@ def solve(features, *, path=None, force: bool = False) -> dict:
     from .services import blend
 
     features = _features(features)
-    result = blend.solve_features(features)
+    result = blend.solve_features(features, calibration=calibration)
     if path is not None:
         write = core.import_backend("gait_core.features", feature="Writing the blend rates").write_json_atomic
         write(Path(path), json.dumps(result, indent=1, allow_nan=False) + "\n", force=force)
@@ -400,7 +404,7 @@ class _Staging:
 
 def make(side, front=None, *, out_dir, camera=None, name: str | None = None, cycles: int = 4,
          force: bool = False, preview_size: tuple[int, int] = (640, 480), asymmetry: bool = True,
-         match_stride: bool = True, new_file: bool = True, log: Callable[[str], None] | None = None,
+         match_stride: bool = True, new_file: bool = True, calibration=None, log: Callable[[str], None] | None = None,
          progress: Callable[[float, str], None] | None = None, **measure_options) -> MakeResult:
     """From two walk videos to a walking character: every output in ``out_dir``.
 
@@ -420,6 +424,8 @@ def make(side, front=None, *, out_dir, camera=None, name: str | None = None, cyc
     out_dir : path
     camera : path or CameraSetup, optional
         Default: the virtual studio's camera (see :func:`camera_setup`).
+    calibration : path or CameraCalibration, optional
+        The camera's calibration, for the solve (see :func:`solve`).
     name : str, optional
         Character (collection) name; default the side video's folder name.
     cycles : int
@@ -435,11 +441,16 @@ def make(side, front=None, *, out_dir, camera=None, name: str | None = None, cyc
     log = log or (lambda _line: None)
     out_dir = Path(out_dir).absolute()
     targets = _check_outputs(out_dir, force=force)
+    if calibration is not None and not hasattr(calibration, "refer"):
+        from .services import blend
+
+        calibration = blend.load_calibration(calibration)   # a bad file fails before any work
     staging = _Staging(out_dir)
     try:
         result = _make_into(staging, targets, side, front, camera=camera, name=name, cycles=cycles,
                             preview_size=preview_size, asymmetry=asymmetry, match_stride=match_stride,
-                            new_file=new_file, log=log, progress=progress, **measure_options)
+                            new_file=new_file, calibration=calibration, log=log, progress=progress,
+                            **measure_options)
         staging.commit(targets, force=force)
     except core.gait_core().errors.GaitInputError as error:
         staging.abort()
@@ -452,7 +463,7 @@ def make(side, front=None, *, out_dir, camera=None, name: str | None = None, cyc
 
 
 def _make_into(staging: _Staging, targets: dict[str, Path], side, front, *, camera, name, cycles, preview_size,
-               asymmetry, match_stride, new_file, log, progress, **measure_options) -> MakeResult:
+               asymmetry, match_stride, new_file, calibration, log, progress, **measure_options) -> MakeResult:
     """The steps of :func:`make`, each writing into ``staging`` (the scene refers to ``targets``)."""
     import bpy
 
@@ -468,7 +479,7 @@ def _make_into(staging: _Staging, targets: dict[str, Path], side, front, *, came
 
     started = time.perf_counter()
     log("solving the blend rates")
-    rates = solve(features, path=staged["blend_rates"])
+    rates = solve(features, path=staged["blend_rates"], calibration=calibration)
     seconds["solve"] = time.perf_counter() - started
 
     started = time.perf_counter()

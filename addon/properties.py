@@ -87,6 +87,10 @@ class GaitCharacterSettings(PropertyGroup):
                                  description="Chroma-key tolerance; 0 = gait_core's default")
     camera_file: StringProperty(name="Camera file", subtype='FILE_PATH',
                                 description="camera.json written by the virtual studio; overrides the numbers below")
+    calibration_file: StringProperty(name="Calibration", subtype='FILE_PATH',
+                                     description="The camera's calibration (python3 build.py calibrate --camera "
+                                                 "camera.json): refers the arm swing to the standard models' studio "
+                                                 "before solving; empty = a camera set up like the studio's")
     side_distance_m: FloatProperty(name="Side distance", default=3.5, min=0.3, max=100.0, subtype='DISTANCE',
                                    unit='LENGTH', description="Side camera to the walking line, metres")
     front_distance_m: FloatProperty(name="Front distance", default=5.0, min=0.3, max=100.0, subtype='DISTANCE',

@@ -33,8 +33,16 @@ later start phases, of the subject and of the character, are rendered from the s
 width alone, which the start phase does not change, so both sides' width is their first
 walk's.
 
+A judged subject filmed in a camera set-up other than the standard models' studio (mix_a:
+3.2 m, 620 px, 25 fps) is solved with that set-up's camera calibration
+(:mod:`blend_assets.calibrate`: the average walk rendered in a copy of the camera, 6 walks,
+about 75 s on a cold cache), as a kiosk with that camera would be set up.  Without it mix_a's
+character read its right arm 5.5 ± 0.6 % below the subject's: the standard models were
+measured in another set-up, which reads the arm swing differently (docs/camera_study.md).
+
 The subjects made to lie outside the range (:data:`OUTSIDE_BY_DESIGN`) walk once, and their
-characters are rendered once: they are reported, not judged.
+characters are rendered once: they are reported, not judged, and solved without a camera
+calibration (six more renders each for numbers nobody judges).
 
 With ``floor=True`` (``python3 build.py bench --floor``) a second build per rate-defined
 subject takes the subject's *own* blend rates and arm scales (a perfect solve) through the
@@ -121,7 +129,7 @@ def _worker(params_path) -> int:
     pipeline.ensure_registered()
     features_path = out / "subject_features.json"
     started = time.perf_counter()
-    rates = pipeline.solve(features_path)
+    rates = pipeline.solve(features_path, calibration=params.get("calibration"))
     own = params.get("own_rates")
     if own is not None:   # the perfect solve: the subject's own rates and arm scales
         for kind in ("body", "motion"):
@@ -143,6 +151,21 @@ def _worker(params_path) -> int:
                                                 "frames_requested": frames, "views": list(views),
                                                 "start_offset_strides": start_offset_strides}, indent=1, default=str) + "\n")
     return 0
+
+
+def needs_calibration(case) -> bool:
+    """A judged subject filmed in a camera set-up other than the standard models' studio: its
+    solve takes that set-up's camera calibration, as a kiosk with such a camera would."""
+    return bool(case.studio) and case.name not in OUTSIDE_BY_DESIGN
+
+
+def calibrate_studio(case, camera_path: Path, *, log=print):
+    """The camera calibration of the subject's studio (``blend_assets.calibrate``, renders cached
+    under ``build_tmp/bench/closed_loop/calibration``)."""
+    from blend_assets import calibrate
+
+    return calibrate.calibrate(camera_path, work_dir=WORK / "calibration", jobs=acc.jobs(),
+                               log=lambda line: log(f"  {case.name}: {line.strip()}"))
 
 
 def own_rates(case) -> dict | None:
@@ -254,7 +277,18 @@ def run(*, quick: bool = False, floor: bool = False, log=print) -> dict:
             continue
         row["truth"] = acc.load_truth(folders[0])
         features = measured.to_dict()
-        key = _key(_feature_values(features), case.studio)
+        calibration_path = None
+        if needs_calibration(case):
+            try:
+                calibration = calibrate_studio(case, folders[0] / "camera.json", log=log)
+            except Exception as error:
+                row["error"] = f"camera calibration failed: {type(error).__name__}: {error}"
+                continue
+            calibration_path = work / f"{case.name}.calibration.json"
+            calibration.save(calibration_path, force=True)
+            row["calibration"] = {"gains": calibration.gains, "walks": len(calibration.walks)}
+        key = _key(_feature_values(features) | ({"calibration": row["calibration"]} if calibration_path else {}),
+                   case.studio)
         out = work / f"{case.name}-{key}"
         row["folder"], row["subject_measured"] = str(out), acc.measured_values(measured)
         own = own_rates(case)
@@ -271,19 +305,21 @@ def run(*, quick: bool = False, floor: bool = False, log=print) -> dict:
                 if not _is_built(folder):
                     folder.mkdir(parents=True, exist_ok=True)
                     measured.save(folder / "subject_features.json", force=True)
-                    jobs.append((case, folder, rates, phase / phases, phase > 0))
+                    jobs.append((case, folder, rates, phase / phases, phase > 0,
+                                 None if rates is not None else calibration_path))
     if jobs:
         log(f"  building and rendering {len(jobs)} character render(s): "
             + ", ".join(c.name + (" (own rates)" if own else "") + (f" +{offset:.2f} stride" if offset else "")
-                        for c, _, own, offset, _ in jobs))
+                        for c, _, own, offset, _, _ in jobs))
 
     def render(job):
-        case, out, own, offset, side_only = job
+        case, out, own, offset, side_only, calibration = job
         started = time.perf_counter()
         try:
             acc._run_worker(_WORKER, {"out_dir": str(out), "studio": case.studio, "own_rates": own,
                                       "full_crossing": case.full_crossing, "start_offset_strides": offset,
-                                      "side_only": side_only}, out)
+                                      "side_only": side_only,
+                                      "calibration": None if calibration is None else str(calibration)}, out)
             log(f"  {case.name}{' (own rates)' if own else ''}{f' +{offset:.2f} stride' if offset else ''}: "
                 f"built and rendered in {time.perf_counter() - started:.0f} s")
         except RuntimeError as error:
@@ -429,8 +465,9 @@ def markdown(results: dict) -> str:
     phases = results.get("start_phases", 1)
     lines = ["## Closed loop: subject → measure → solve → build (add-on pipeline) → render → measure", "",
              "The character is built by `addon.pipeline.solve` + `addon.pipeline.build` (bundled assets, walk "
-             "time-scaled to the measured period, stride matched, asymmetry on) and rendered in the subject's own "
-             "studio camera, "
+             "time-scaled to the measured period, stride matched, asymmetry on; a judged subject filmed in a camera "
+             "set-up other than the standard models' studio is solved with that set-up's camera calibration, "
+             "`python3 build.py calibrate`) and rendered in the subject's own studio camera, "
              + (f"at the same {phases} start phases as the subject's walks (started "
                 + ", ".join(f"{k}/{phases}" for k in range(phases))
                 + " of a stride later in the cycle; the later ones from the side only, so the width is the "
@@ -477,7 +514,13 @@ def markdown(results: dict) -> str:
             continue
         body = ", ".join(f"{k} {v:.2f}" for k, v in r["rates"]["body"].items() if v > 0.005)
         motion = ", ".join(f"{k} {v:.2f}" for k, v in r["rates"]["motion"].items() if v > 0.005)
-        notes = "; ".join(r["walk"].get("notes") or []) or ""
+        notes = list(r["walk"].get("notes") or [])
+        if r.get("calibration"):
+            gains = r["calibration"]["gains"]
+            notes.insert(0, f"camera calibration ({r['calibration']['walks']} walks): arm gains front L/R "
+                            f"×{gains['arm_swing_front_left']:.3f}/×{gains['arm_swing_front_right']:.3f}, back L/R "
+                            f"×{gains['arm_swing_back_left']:.3f}/×{gains['arm_swing_back_right']:.3f}")
+        notes = "; ".join(notes)
         scales = r.get("asymmetry") or {}
         arms = f"{_f(scales.get('arm_swing_scale_left'))} / {_f(scales.get('arm_swing_scale_right'))}"
         lines.append(f"| {r['subject']} | {r['describe']} | {body} | {motion} | {arms} | {_f(r['build_s'])} | "

@@ -156,6 +156,9 @@ class ModelJob:
         stride later (a longer run-up), so the 3 walks' half cycles fall at different places
         in the picture, and the table holds their mean (one walk reads the arm swing ~6 %
         RMS from the next).
+    walks : int, optional
+        Walks of this model other than :data:`WALKS` (walk ``k`` then starts ``(k - 1) /
+        walks`` of a stride later): the camera calibration's.
     """
 
     kind: str
@@ -165,6 +168,7 @@ class ModelJob:
     fit_to_body: bool = False
     motion_rates: dict | None = None
     walk: int = 1
+    walks: int | None = None
 
     @property
     def key(self) -> str:
@@ -172,7 +176,7 @@ class ModelJob:
 
     @property
     def start_offset_strides(self) -> float:
-        return (self.walk - 1) / WALKS
+        return (self.walk - 1) / (self.walks or WALKS)
 
     def to_dict(self) -> dict:
         data = asdict(self)
@@ -181,6 +185,8 @@ class ModelJob:
             del data["motion_rates"]
         if data["walk"] == 1:
             del data["walk"]
+        if data["walks"] is None:
+            del data["walks"]
         return data
 
 
@@ -441,7 +447,8 @@ def _rest_mesh_measure(rig, body) -> dict:
     return measured
 
 
-def render_model(job: ModelJob, *, blend_path, out_dir, frames_margin: int = 0) -> dict:
+def render_model(job: ModelJob, *, blend_path, out_dir, frames_margin: int = 0, studio_overrides=None,
+                 views=("side", "front")) -> dict:
     """Render one standard model in the virtual studio (needs bpy; opens ``blend_path``).
 
     Sets the body's shape keys (and rest bones) to ``job.body_rates`` with
@@ -449,6 +456,8 @@ def render_model(job: ModelJob, *, blend_path, out_dir, frames_margin: int = 0) 
     when ``job.fit_to_body``; ``job.motion_rates`` mixed instead when given), and renders with
     ``studio.render_walk`` (default studio with :data:`STUDIO_OVERRIDES`, ``margin_frames =
     frames_margin``, the run-up ``job.start_offset_strides`` strides longer).
+    ``studio_overrides`` (``StudioConfig`` fields) and ``views`` change the studio and the
+    cameras rendered, for a camera calibration (:mod:`blend_assets.calibrate`).
 
     Returns
     -------
@@ -481,14 +490,14 @@ def render_model(job: ModelJob, *, blend_path, out_dir, frames_margin: int = 0) 
             action = motion.mix_walk_actions(rig, {model: 1.0}, name=job.action, cycles=1)
     motion.assign_action(rig, action)
     mesh = _rest_mesh_measure(rig, body)
-    config = StudioConfig(**STUDIO_OVERRIDES, margin_frames=int(frames_margin))
+    config = StudioConfig(**{**STUDIO_OVERRIDES, **dict(studio_overrides or {})}, margin_frames=int(frames_margin))
     if job.start_offset_strides:
         if "gait_stride_m" not in action:
             raise StandardModelError(f"action {action.name!r} has no gait_stride_m; cannot start walk {job.walk} later")
         # A longer run-up: the same walk reaches every point of the section later in its cycle.
         config = replace(config, acceleration_m=config.acceleration_m
                          + job.start_offset_strides * float(action["gait_stride_m"]))
-    result = render_walk(out_dir, character=rig, config=config, force=True)
+    result = render_walk(out_dir, character=rig, config=config, force=True, views=tuple(views))
     (out_dir / "mesh.json").write_text(json.dumps(mesh, indent=1, sort_keys=True) + "\n", encoding="utf-8")
     return {"mesh": mesh, "timing": result["timing"], "blender": bpy.app.version_string}
 
@@ -533,7 +542,9 @@ def _worker(argv) -> int:
         result = build_character_blend(params["path"])
     elif command == "render":
         result = render_model(ModelJob(**params["job"]), blend_path=params["blend_path"],
-                              out_dir=params["out_dir"], frames_margin=params["frames_margin"])
+                              out_dir=params["out_dir"], frames_margin=params["frames_margin"],
+                              studio_overrides=params.get("studio_overrides"),
+                              views=params.get("views", ("side", "front")))
     elif command == "measure":
         result = measure_model(params["out_dir"])
     else:

@@ -218,6 +218,24 @@ def test_make_with_a_bad_camera_json_is_one_line_and_writes_nothing(tmp_path, wa
     assert not out.exists()
 
 
+@pytest.mark.parametrize("text, expected", [
+    (None, "does not exist"),
+    ('{"schema": "gait-camera/1"}', "is not a camera calibration"),
+    ('{"schema": "gait-camera-calibration/1", "gains": {"arm_swing_back_left": 0.1}}', "between 0.5 and 2"),
+])
+def test_make_with_a_bad_calibration_is_one_line_and_writes_nothing(tmp_path, walk, capsys, text, expected):
+    calibration = tmp_path / "calibration é.json"
+    if text is not None:
+        calibration.write_text(text, encoding="utf-8")
+    out = tmp_path / "out"
+    code = addon_cli.main(["make", "--side", str(walk / "side.mp4"), "--camera", str(walk / "camera.json"),
+                           "--calibration", str(calibration), "--out", str(out)])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(lines) == 1, lines
+    assert lines[0].startswith(f"error: {calibration}") and expected in lines[0], lines
+    assert "build.py calibrate" in lines[0] and not out.exists()
+
+
 def test_make_into_a_read_only_folder_fails_before_measuring(tmp_path, walk, capsys):
     with tmpfs(tmp_path / "read only", size_kb=64, read_only=True) as folder:
         started = time.perf_counter()
@@ -492,3 +510,36 @@ def test_unregistering_during_a_measurement_stops_it_and_writes_nothing(scene, w
     assert session.job.done and session.job.snapshot().state == jobs.CANCELLED
     assert not any(t.name.startswith("gait-measure") for t in threading.enumerate())
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_panels_calibration_file_refers_the_arm_swing_before_the_solve_and_a_bad_one_is_named(scene, table,
+                                                                                                   walk, tmp_path):
+    from gait_core.calibration import CALIBRATED_FEATURES, CameraCalibration
+
+    settings = scene.gait_character
+    # Ada walks like the average model, filmed by a camera that reads every arm 15 % low.
+    ada = GaitFeatures.load(walk / "ada.features.json").to_dict()
+    ada.update({k: 0.85 * table["motion"]["average"][k] for k in CALIBRATED_FEATURES})
+    features_path = GaitFeatures.from_dict(ada).save(tmp_path / "ada.features.json")
+    assert bpy.ops.gait_character.load_features(filepath=str(features_path)) == {'FINISHED'}
+    assert bpy.ops.gait_character.solve_blend_rates() == {'FINISHED'}
+    plain = json.loads(settings.blend_json)
+    assert "calibration" not in plain
+    # Calibrated, the arms are referred to the studio: the character swings them more.
+    path = CameraCalibration(gains={k: 0.85 for k in CALIBRATED_FEATURES}).save(tmp_path / "camera.calibration.json")
+    settings.calibration_file = str(path)
+    assert bpy.ops.gait_character.solve_blend_rates() == {'FINISHED'}
+    calibrated = json.loads(settings.blend_json)
+    assert calibrated["calibration"]["gains"] == {k: 0.85 for k in CALIBRATED_FEATURES}
+    swing = lambda rates: rates["arm_swing_large"] - rates["arm_swing_small"]   # noqa: E731
+    assert swing(calibrated["motion"]["rates"]) > swing(plain["motion"]["rates"]) + 0.1
+    # A damaged calibration: one line naming the file, a hint, and the last solve kept.
+    path.write_text('{"schema": "gait-camera-calibration/1", "gains": {"arm_swing_front_left": 9}}')
+    with pytest.raises(RuntimeError) as info:
+        bpy.ops.gait_character.solve_blend_rates()
+    message = one_line(info.value)
+    assert message.startswith(str(path)) and "build.py calibrate" in message, message
+    assert json.loads(settings.blend_json) == calibrated
+    # Scripts: the same through pipeline.solve, which names a missing file.
+    with pytest.raises(Exception, match="does not exist"):
+        pipeline.solve(features_path, calibration=tmp_path / "missing.json")

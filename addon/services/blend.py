@@ -12,7 +12,7 @@ import json
 from . import assets, character, core
 
 __all__ = ["STANDARD_MODELS_FILE", "standard_models", "features_from_settings", "solve", "solve_features",
-           "store", "warnings_of", "summary_of"]
+           "load_calibration", "store", "warnings_of", "summary_of"]
 
 STANDARD_MODELS_FILE = assets.STANDARD_MODELS_FILE
 
@@ -33,7 +33,14 @@ def features_from_settings(settings):
                                             source=settings.features_path or "scene features")
 
 
-def solve_features(features, *, table: dict | None = None) -> dict:
+def load_calibration(path):
+    """The camera calibration file at ``path`` (``gait_core.calibration``); a clear error if bad."""
+    module = core.import_backend("gait_core.calibration", feature="Camera calibration",
+                                 owner="the camera calibration")
+    return module.CameraCalibration.load(path)
+
+
+def solve_features(features, *, table: dict | None = None, calibration=None) -> dict:
     """Body and motion blend rates and asymmetry controls for ``features`` (no bpy needed).
 
     Parameters
@@ -41,13 +48,31 @@ def solve_features(features, *, table: dict | None = None) -> dict:
     features : gait_core.GaitFeatures
     table : dict, optional
         The standard-models table (default :func:`standard_models`).
+    calibration : gait_core.calibration.CameraCalibration or path, optional
+        The camera set-up's calibration: the features are referred to the standard models'
+        studio with it first (``CameraCalibration.refer``).  None: the set-up is taken to be
+        the studio's.
 
     Returns
     -------
     dict
         ``{"schema": "gait-blend-rates/1", "body": BlendResult.to_dict(), "motion": ...,
-        "asymmetry": AsymmetryControls.to_dict()}`` (finite numbers only).
+        "asymmetry": AsymmetryControls.to_dict()}`` (finite numbers only), and
+        ``"calibration"`` (its gains and camera) when one was used.
     """
+    used = None
+    if calibration is not None:
+        if not hasattr(calibration, "refer"):
+            calibration = load_calibration(calibration)
+        features = calibration.refer(features)
+        used = {"gains": dict(calibration.gains), "camera": dict(calibration.camera)}
+    result = _solve(features, table=table)
+    if used is not None:
+        result["calibration"] = used
+    return result
+
+
+def _solve(features, *, table: dict | None) -> dict:
     feature = "Solving blend rates"
     body_rates = core.backend_function("gait_core.blend", ("body_blend_rates",), feature=feature,
                                        owner="the blend solver")
@@ -85,8 +110,15 @@ def solve_features(features, *, table: dict | None = None) -> dict:
 
 
 def solve(settings) -> dict:
-    """:func:`solve_features` for the scene's measured features."""
-    return solve_features(features_from_settings(settings))
+    """:func:`solve_features` for the scene's measured features (with the scene's camera
+    calibration file, if one is set)."""
+    features = features_from_settings(settings)
+    path = getattr(settings, "calibration_file", "")
+    if not path:
+        return solve_features(features)
+    import bpy
+
+    return solve_features(features, calibration=bpy.path.abspath(path))
 
 
 def store(scene, result: dict) -> None:
