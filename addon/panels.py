@@ -160,6 +160,10 @@ class GAIT_CHARACTER_PT_blend_rates(_GaitSubPanel, Panel):
                               icon='ERROR')
                 for warning in part["warnings"][:2]:
                     box.label(text=warning, icon='INFO')
+        gains = summary.get("calibration")
+        if gains:
+            layout.label(text="Arm swing referred to the studio (camera calibration: ×"
+                              + " ×".join(f"{1 / g:.2f}" for g in gains.values()) + ")", icon='CAMERA_DATA')
         asym = summary.get("asymmetry")
         if asym:
             layout.label(text=f"Asymmetry: arm swing L {asym.get('arm_swing_scale_left', 1):.2f} / "

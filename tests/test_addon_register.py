@@ -220,6 +220,11 @@ def test_panels_draw_existing_settings_and_operators(registered):
     blend_props = {entry[1] for entry in drawn["GAIT_CHARACTER_PT_blend_rates"] if entry[0] == "prop"}
     assert len(blend_props) == 4 + 7
     assert ("operator", "gait_character.export") in drawn["GAIT_CHARACTER_PT_output"]
+    assert ("prop", "calibration_file") in drawn["GAIT_CHARACTER_PT_inputs"]
+    # A solve made with a camera calibration says so in the Blend Rates panel.
+    registered.gait_character.blend_json = json.dumps({"calibration": {"gains": {"arm_swing_back_left": 0.8}}})
+    labels = [entry[1] for entry in _draw("GAIT_CHARACTER_PT_blend_rates") if entry[0] == "label"]
+    assert any("camera calibration: ×1.25" in text for text in labels), labels
 
 
 # --------------------------------------------------------------------------- measure

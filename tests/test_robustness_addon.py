@@ -531,6 +531,9 @@ def test_the_panels_calibration_file_refers_the_arm_swing_before_the_solve_and_a
     assert bpy.ops.gait_character.solve_blend_rates() == {'FINISHED'}
     calibrated = json.loads(settings.blend_json)
     assert calibrated["calibration"]["gains"] == {k: 0.85 for k in CALIBRATED_FEATURES}
+    from addon.services.results import blend_summary
+
+    assert blend_summary(settings.blend_json)["calibration"] == calibrated["calibration"]["gains"]   # the panel says so
     swing = lambda rates: rates["arm_swing_large"] - rates["arm_swing_small"]   # noqa: E731
     assert swing(calibrated["motion"]["rates"]) > swing(plain["motion"]["rates"]) + 0.1
     # A damaged calibration: one line naming the file, a hint, and the last solve kept.

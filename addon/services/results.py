@@ -82,7 +82,8 @@ def warnings_of(features_json: str) -> tuple[str, ...]:
 @lru_cache(maxsize=8)
 def blend_summary(blend_json: str) -> dict:
     """What the Blend Rates panel shows of a solve: per kind ``residual``, ``outside_range``,
-    ``warnings``, and the ``asymmetry`` controls ({} when nothing was solved or it is unreadable)."""
+    ``warnings``, the ``asymmetry`` controls and the camera ``calibration``'s gains, if one was
+    used ({} when nothing was solved or it is unreadable)."""
     try:
         result = json.loads(blend_json) if blend_json else {}
     except ValueError:
@@ -95,6 +96,8 @@ def blend_summary(blend_json: str) -> dict:
                          "warnings": list(part.get("warnings", []))}
     if result.get("asymmetry"):
         out["asymmetry"] = dict(result["asymmetry"])
+    if isinstance(result.get("calibration"), dict):
+        out["calibration"] = dict(result["calibration"].get("gains") or {})
     return out
 
 
