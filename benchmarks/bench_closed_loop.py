@@ -154,9 +154,12 @@ def _worker(params_path) -> int:
 
 
 def needs_calibration(case) -> bool:
-    """A judged subject filmed in a camera set-up other than the standard models' studio: its
+    """A judged subject filmed with a side camera other than the standard models' studio's: its
     solve takes that set-up's camera calibration, as a kiosk with such a camera would."""
-    return bool(case.studio) and case.name not in OUTSIDE_BY_DESIGN
+    from blend_assets.calibrate import CAMERA_FIELDS, is_studio_camera
+
+    return case.name not in OUTSIDE_BY_DESIGN and not is_studio_camera(
+        {k: v for k, v in case.studio.items() if k in CAMERA_FIELDS})
 
 
 def calibrate_studio(case, camera_path: Path, *, log=print):

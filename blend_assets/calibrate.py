@@ -38,11 +38,13 @@ ROOT = build.ROOT
 WORK_DIR = ROOT / "build_tmp" / "calibration"
 CALIBRATION_MODEL = "motion/average"
 VIEWS = ("side",)
+# The StudioConfig fields a camera.json's side view sets (studio_overrides).
+CAMERA_FIELDS = ("side_distance_m", "side_focal_px", "width_px", "height_px", "side_camera_height_m", "fps")
 CALIBRATION_WALKS = 6   # 3 (the table's own) left one outlier walk in the gains: mix_a's studio read its arms 3.7 % off
 # The files of a complete calibration render (render.json, written last, stamps its digest).
 RENDER_FILES = ("side.mp4", "camera.json", "truth.json", "render.json")
 
-__all__ = ["studio_overrides", "calibration_jobs", "calibrate", "main"]
+__all__ = ["studio_overrides", "is_studio_camera", "calibration_jobs", "calibrate", "main"]
 
 
 def studio_overrides(camera, *, source: str = "camera") -> dict:
@@ -77,6 +79,15 @@ def studio_overrides(camera, *, source: str = "camera") -> dict:
     if side.fps is not None:
         overrides["fps"] = float(side.fps)
     return overrides
+
+
+def is_studio_camera(overrides: dict) -> bool:
+    """The side camera these studio settings describe is the standard models' studio's own
+    (a calibration would measure gains of 1 and add only its walks' noise)."""
+    from .studio_config import StudioConfig
+
+    here, studio = StudioConfig(**dict(overrides)), StudioConfig()
+    return all(getattr(here, name) == getattr(studio, name) for name in CAMERA_FIELDS)
 
 
 def calibration_jobs(walks: int = build.WALKS) -> list:

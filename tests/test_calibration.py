@@ -96,6 +96,11 @@ def test_the_calibration_copies_the_side_camera_into_the_virtual_studio():
     overrides = studio_overrides(camera)
     config = StudioConfig(**overrides)
     assert (config.side_distance_m, config.side_focal_px, config.side_camera_height_m, config.fps) == (3.2, 620.0, 0.9, 25.0)
+    # The studio's own camera needs no calibration; any other side camera does.
+    from blend_assets.calibrate import is_studio_camera
+
+    assert is_studio_camera(studio_overrides(CameraSetup(side=ViewCamera(distance_m=3.5, focal_px=560.0, fps=30.0))))
+    assert not is_studio_camera(overrides)
     with pytest.raises(CameraParameterError, match="even"):
         studio_overrides(CameraSetup(side=ViewCamera(distance_m=3.0, focal_px=500.0, width_px=641, height_px=480)))
     with pytest.raises(CameraParameterError, match="no side camera"):
