@@ -337,6 +337,11 @@ def prune(work: Path, keep) -> list[str]:
     return removed
 
 
+def render_cost(case: StudioCase) -> float:
+    """A case's render time, relative: frames a second, views, and the whole crossing or not."""
+    return case.fps * (1 if case.side_only else 2) * (1.3 if case.full_crossing else 1.0)
+
+
 def ensure_renders(cases, *, log=print, work: Path | None = None) -> dict[str, Path]:
     """Render the cases that are not in the cache yet; ``{case name: folder}``.
 
@@ -346,7 +351,8 @@ def ensure_renders(cases, *, log=print, work: Path | None = None) -> dict[str, P
     """
     work = WORK if work is None else work
     folders = {case.name: case_dir(case, work=work) for case in cases}
-    missing = [case for case in cases if not is_rendered(folders[case.name])]
+    # The longest renders first, so that none is left running alone at the end.
+    missing = sorted((case for case in cases if not is_rendered(folders[case.name])), key=render_cost, reverse=True)
     if missing:
         log(f"  rendering {len(missing)} studio case(s), {jobs()} at a time: "
             + ", ".join(c.name for c in missing))

@@ -262,7 +262,21 @@ def run(*, quick: bool = False, floor: bool = False, log=print) -> dict:
     cases, _skipped = acc.available([c for c in acc.CASES if c.name in names])
     phases_of = {case.name: 1 if case.name in OUTSIDE_BY_DESIGN else start_phases for case in cases}
     walks_of = {case.name: subject_walks(case, phases_of[case.name]) for case in cases}
-    subject_folders = acc.ensure_renders([w for walks in walks_of.values() for w in walks], log=log)
+    calibrations = {}
+    with ThreadPoolExecutor(max_workers=1) as background:
+        # The calibrations render beside the subjects' later walks (their camera is walk 1's,
+        # an accuracy case rendered before), so that neither pool's last renders run alone.
+        ready = {case.name: background.submit(calibrate_studio, case, acc.case_dir(case) / "camera.json", log=log)
+                 for case in cases if needs_calibration(case) and acc.is_rendered(acc.case_dir(case))}
+        subject_folders = acc.ensure_renders([w for walks in walks_of.values() for w in walks], log=log)
+        for case in cases:
+            if not needs_calibration(case) or case.name not in subject_folders:
+                continue
+            try:
+                calibrations[case.name] = ready[case.name].result() if case.name in ready else \
+                    calibrate_studio(case, subject_folders[case.name] / "camera.json", log=log)
+            except Exception as error:   # reported in the subject's row
+                calibrations[case.name] = error
     stoop_spread = _stoop_spread()
     jobs, rows, keep = [], [], []
     for case in cases:
@@ -281,11 +295,10 @@ def run(*, quick: bool = False, floor: bool = False, log=print) -> dict:
         row["truth"] = acc.load_truth(folders[0])
         features = measured.to_dict()
         calibration_path = None
-        if needs_calibration(case):
-            try:
-                calibration = calibrate_studio(case, folders[0] / "camera.json", log=log)
-            except Exception as error:
-                row["error"] = f"camera calibration failed: {type(error).__name__}: {error}"
+        if case.name in calibrations:
+            calibration = calibrations[case.name]
+            if isinstance(calibration, Exception):
+                row["error"] = f"camera calibration failed: {type(calibration).__name__}: {calibration}"
                 continue
             calibration_path = work / f"{case.name}.calibration.json"
             calibration.save(calibration_path, force=True)
@@ -310,6 +323,8 @@ def run(*, quick: bool = False, floor: bool = False, log=print) -> dict:
                     measured.save(folder / "subject_features.json", force=True)
                     jobs.append((case, folder, rates, phase / phases, phase > 0,
                                  None if rates is not None else calibration_path))
+    # The longest renders first (both views, high frame rates), so none is left running alone.
+    jobs.sort(key=lambda job: job[0].fps * (1 if job[4] else 2), reverse=True)
     if jobs:
         log(f"  building and rendering {len(jobs)} character render(s): "
             + ", ".join(c.name + (" (own rates)" if own else "") + (f" +{offset:.2f} stride" if offset else "")
