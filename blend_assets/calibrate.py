@@ -187,7 +187,8 @@ def calibrate(camera_path, *, out=None, walks: int = CALIBRATION_WALKS, table_pa
     here = combine_walks(walks, names=[f.parent.name + "/" + f.name for f in folders])
     calibration = CameraCalibration.from_walks(
         here, reference, camera=camera.side.to_dict(),
-        walks=[{name: getattr(walk, name) for name in CALIBRATED_FEATURES} for walk in walks])
+        walks=[{name: getattr(walk, name) for name in CALIBRATED_FEATURES} for walk in walks],
+        table_sha256=table.get("inputs_sha256"))
     if out is not None:
         calibration.save(out, force=force)
     return calibration

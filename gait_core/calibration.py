@@ -57,17 +57,23 @@ class CameraCalibration:
         ``measured here / measured in the standard models' studio`` for the same walk, for
         each of :data:`CALIBRATED_FEATURES` (a missing one stays uncalibrated).
     camera : dict, optional
-        The side camera the gains belong to (``camera.json``'s ``"side"``), for the record and
-        for :meth:`check_camera`.
+        The side camera the gains belong to (``camera.json``'s ``"side"``): :meth:`refer`
+        warns when a measurement's side camera differs from it.
     walks : list of dict, optional
         The reference walks measured in this set-up (their features), for the record.
+    table_sha256 : str, optional
+        ``inputs_sha256`` of the standard models' table the gains were taken against: a solve
+        with another table warns that the calibration should be made again.
     """
 
     gains: dict
     camera: dict = field(default_factory=dict)
     walks: list = field(default_factory=list)
+    table_sha256: str | None = None
 
     def __post_init__(self):
+        if self.table_sha256 is not None and not isinstance(self.table_sha256, str):
+            raise ValueError(f"camera calibration: table_sha256 must be a hex digest, got {self.table_sha256!r}.")
         for name, gain in self.gains.items():
             if name not in CALIBRATED_FEATURES:
                 raise ValueError(f"camera calibration: {name!r} is not a calibrated feature "
@@ -79,7 +85,7 @@ class CameraCalibration:
 
     @classmethod
     def from_walks(cls, here: GaitFeatures, reference: dict, *, camera: dict | None = None,
-                   walks: list | None = None) -> "CameraCalibration":
+                   walks: list | None = None, table_sha256: str | None = None) -> "CameraCalibration":
         """Gains from the reference walk measured here (``here``) and in the standard models'
         studio (``reference``: its features, e.g. the table's ``motion.average`` row)."""
         gains = {}
@@ -89,7 +95,17 @@ class CameraCalibration:
                 raise ValueError(f"camera calibration: {name} was not measured on the reference walk "
                                  f"({'here' if value is None else 'in the standard models'}).")
             gains[name] = float(value) / float(ref)
-        return cls(gains=gains, camera=dict(camera or {}), walks=list(walks or []))
+        return cls(gains=gains, camera=dict(camera or {}), walks=list(walks or []), table_sha256=table_sha256)
+
+    def stale_for(self, table: dict) -> str | None:
+        """A warning if the gains were taken against another build of the standard models'
+        table than ``table`` (None when they match, or either is not stamped)."""
+        current = table.get("inputs_sha256") if isinstance(table, dict) else None
+        if self.table_sha256 and current and current != self.table_sha256:
+            return ("the camera calibration was made against another build of the standard models "
+                    f"({self.table_sha256[:12]}, these are {current[:12]}); make it again with "
+                    "python3 build.py calibrate.")
+        return None
 
     def refer(self, features: GaitFeatures) -> GaitFeatures:
         """``features`` measured in this set-up, as the standard models' studio would read them:
@@ -105,14 +121,30 @@ class CameraCalibration:
             "arm swing referred to the standard models' studio by the camera calibration ("
             + ", ".join(f"{name.removeprefix('arm_swing_')} ×{1 / gain:.3f}" for name, gain in self.gains.items())
             + ")."]
+        other = self._differs_from((data.get("camera") or {}).get("side"))
+        if other:
+            data["warnings"].append(f"the camera calibration was made for another side camera ({other}); "
+                                    "calibrate this one: python3 build.py calibrate --camera camera.json.")
         details = dict(data.get("details") or {})
         details["camera_calibration"] = {"gains": dict(self.gains), "camera": dict(self.camera)}
         data["details"] = details
         return GaitFeatures.from_dict(data)
 
+    def _differs_from(self, side) -> str:
+        """What differs between the measurement's side camera and the calibration's ('' if
+        nothing, or if either is not recorded)."""
+        if not isinstance(side, dict) or not self.camera:
+            return ""
+        differences = []
+        for key, unit in (("distance_m", " m"), ("focal_px", " px"), ("fps", " fps"), ("width_px", " px wide")):
+            mine, theirs = self.camera.get(key), side.get(key)
+            if mine is not None and theirs is not None and not math.isclose(float(mine), float(theirs), rel_tol=1e-3):
+                differences.append(f"{key} {theirs:g}{unit}, calibrated at {mine:g}")
+        return "; ".join(differences)
+
     def to_dict(self) -> dict:
         return {"schema": CALIBRATION_SCHEMA, "gains": dict(self.gains), "camera": dict(self.camera),
-                "walks": list(self.walks)}
+                "walks": list(self.walks), "table_sha256": self.table_sha256}
 
     def save(self, path: str | os.PathLike, *, force: bool = False) -> Path:
         """Write the calibration as JSON (atomically; refuses to overwrite unless ``force``)."""
@@ -143,7 +175,7 @@ class CameraCalibration:
                                     f"{CALIBRATION_SCHEMA!r}).", source=str(path), hint=hint)
         try:
             return cls(gains=dict(data.get("gains") or {}), camera=dict(data.get("camera") or {}),
-                       walks=list(data.get("walks") or []))
+                       walks=list(data.get("walks") or []), table_sha256=data.get("table_sha256"))
         except (TypeError, ValueError) as error:
             raise FeaturesFileError(str(error).removeprefix("camera calibration: "), source=str(path),
                                     hint=hint) from None

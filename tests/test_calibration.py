@@ -46,6 +46,12 @@ def test_gains_come_from_the_reference_walk_and_refer_a_measurement_back_to_the_
     assert any("camera calibration" in w for w in referred.warnings)
     with pytest.raises(ValueError, match="already"):
         calibration.refer(referred)                                               # never twice
+    # A measurement from another side camera is referred, with a warning that names the difference.
+    elsewhere = GaitFeatures(arm_swing_front_left=190.0, camera={"side": {"distance_m": 3.5, "focal_px": 620.0}})
+    assert any("another side camera (distance_m 3.5 m, calibrated at 3.2)" in w
+               for w in calibration.refer(elsewhere).warnings)
+    assert not any("another side camera" in w for w in calibration.refer(
+        GaitFeatures(camera={"side": {"distance_m": 3.2, "focal_px": 620.0}})).warnings)
 
 
 def test_a_calibration_file_round_trips_and_bad_files_are_named_with_a_hint(tmp_path):
@@ -82,6 +88,12 @@ def test_a_calibrated_camera_gets_the_character_the_studio_would_give():
     result = solve_features(low, calibration=calibration)
     assert result["motion"]["rates"] == pytest.approx(in_studio, abs=0.02)
     assert result["calibration"]["gains"] == calibration.gains
+    # Made against another build of the standard models: solved, with a warning to make it again.
+    stale = CameraCalibration(gains=calibration.gains, table_sha256="0" * 64)
+    warnings = solve_features(low, calibration=stale)["motion"]["warnings"]
+    assert "another build of the standard models" in warnings[0] and "build.py calibrate" in warnings[0]
+    current = CameraCalibration(gains=calibration.gains, table_sha256=_table()["inputs_sha256"])
+    assert not any("another build" in w for w in solve_features(low, calibration=current)["motion"]["warnings"])
 
 
 def test_the_calibration_copies_the_side_camera_into_the_virtual_studio():
@@ -123,6 +135,7 @@ def test_calibrate_renders_the_average_walk_in_a_copy_of_the_camera_and_measures
     lines = []
     result = calibrate.calibrate(camera_path, out=out, walks=1, work_dir=work, log=lines.append)
     assert CameraCalibration.load(out) == result
+    assert result.table_sha256 == _table()["inputs_sha256"]
     [side] = list(work.glob("*/motion/average/side.mp4"))
     # The render is the studio with this camera: its camera.json is the one given.
     rendered = CameraSetup.load(side.parent / "camera.json").side

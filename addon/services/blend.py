@@ -60,19 +60,23 @@ def solve_features(features, *, table: dict | None = None, calibration=None) -> 
         "asymmetry": AsymmetryControls.to_dict()}`` (finite numbers only), and
         ``"calibration"`` (its gains and camera) when one was used.
     """
-    used = None
+    table = standard_models() if table is None else table
+    used = stale = None
     if calibration is not None:
         if not hasattr(calibration, "refer"):
             calibration = load_calibration(calibration)
         features = calibration.refer(features)
         used = {"gains": dict(calibration.gains), "camera": dict(calibration.camera)}
+        stale = calibration.stale_for(table)
     result = _solve(features, table=table)
     if used is not None:
         result["calibration"] = used
+    if stale:
+        result["motion"].setdefault("warnings", []).insert(0, stale)
     return result
 
 
-def _solve(features, *, table: dict | None) -> dict:
+def _solve(features, *, table: dict) -> dict:
     feature = "Solving blend rates"
     body_rates = core.backend_function("gait_core.blend", ("body_blend_rates",), feature=feature,
                                        owner="the blend solver")
@@ -80,7 +84,6 @@ def _solve(features, *, table: dict | None) -> dict:
                                          owner="the blend solver")
     asymmetry = core.backend_function("gait_core.blend", ("asymmetry_controls",), feature=feature,
                                       owner="the blend solver")
-    table = standard_models() if table is None else table
     refer = core.backend_function("gait_core.blend", ("refer_to_motion_body",), feature=feature,
                                   owner="the blend solver")
     body = body_rates(table, features)
