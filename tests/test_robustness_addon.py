@@ -206,16 +206,8 @@ def test_load_features_reports_a_bad_file_and_keeps_the_measurement(scene, tmp_p
     (None, "camera file not found"),
 ])
 def test_make_with_a_bad_camera_json_is_one_line_and_writes_nothing(tmp_path, walk, capsys, text, expected):
-    camera = tmp_path / "camera é.json"
-    if text is not None:
-        camera.write_text(text, encoding="utf-8")
-    out = tmp_path / "out"
-    code = addon_cli.main(["make", "--side", str(walk / "side.mp4"), "--front", str(walk / "front.mp4"),
-                           "--camera", str(camera), "--out", str(out)])
-    lines = capsys.readouterr().err.strip().splitlines()
-    assert code == 2 and len(lines) == 1, lines
-    assert lines[0].startswith(f"error: {camera}") and expected in lines[0], lines
-    assert not out.exists()
+    line = _make_with_a_bad_file(tmp_path, walk, capsys, "--camera", text, ["--front", str(walk / "front.mp4")])
+    assert expected in line, line
 
 
 @pytest.mark.parametrize("text, expected", [
@@ -224,16 +216,22 @@ def test_make_with_a_bad_camera_json_is_one_line_and_writes_nothing(tmp_path, wa
     ('{"schema": "gait-camera-calibration/1", "gains": {"arm_swing_back_left": 0.1}}', "between 0.5 and 2"),
 ])
 def test_make_with_a_bad_calibration_is_one_line_and_writes_nothing(tmp_path, walk, capsys, text, expected):
-    calibration = tmp_path / "calibration é.json"
+    line = _make_with_a_bad_file(tmp_path, walk, capsys, "--calibration", text, ["--camera", str(walk / "camera.json")])
+    assert expected in line and "build.py calibrate" in line, line
+
+
+def _make_with_a_bad_file(tmp_path, walk, capsys, option: str, text: str | None, other: list) -> str:
+    """``make`` given a bad file (``text``; None: missing) as ``option``: exit 2, one error line
+    starting with the file's name (returned), no output folder."""
+    bad = tmp_path / f"{option.strip('-')} é.json"
     if text is not None:
-        calibration.write_text(text, encoding="utf-8")
+        bad.write_text(text, encoding="utf-8")
     out = tmp_path / "out"
-    code = addon_cli.main(["make", "--side", str(walk / "side.mp4"), "--camera", str(walk / "camera.json"),
-                           "--calibration", str(calibration), "--out", str(out)])
+    code = addon_cli.main(["make", "--side", str(walk / "side.mp4"), *other, option, str(bad), "--out", str(out)])
     lines = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(lines) == 1, lines
-    assert lines[0].startswith(f"error: {calibration}") and expected in lines[0], lines
-    assert "build.py calibrate" in lines[0] and not out.exists()
+    assert lines[0].startswith(f"error: {bad}") and not out.exists(), lines
+    return lines[0]
 
 
 def test_make_into_a_read_only_folder_fails_before_measuring(tmp_path, walk, capsys):
