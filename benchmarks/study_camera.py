@@ -167,6 +167,12 @@ def markdown(setups: list[dict], frame_rate: dict | None) -> str:
             readings = " / ".join(f"{v:.0f}" for v in row["readings_px"])
             lines.append(f"| {row['fps']:g} fps | {row['frames_per_cycle']:.1f} | {readings} | {row['mean_px']:.1f} | "
                          f"{100 * (row['mean_px'] / top - 1):+.1f} % |")
+    lines += ["", "## What to do about it", "",
+              "Set the side camera up like the studio's, or calibrate the one you have: `python3 build.py calibrate "
+              "--camera camera.json --out calibration.json` measures the standard average walk in a virtual copy of "
+              "the camera (6 walks) and gives the solve per-sweep gains that refer a visitor's arm swing to the "
+              "studio the standard models were measured in (`blend_assets/calibrate.py`; README, *Or calibrate the "
+              "camera you have*)."]
     return "\n".join(lines) + "\n"
 
 
