@@ -7,7 +7,11 @@ The build gets the measured features of the studio's default walk
 (:data:`benchmarks.bench_accuracy.DEFAULT_CASE`) and their solved rates, as in the panel:
 ``addon.pipeline.solve`` then ``addon.pipeline.build`` (append, body blend, walk mixed and
 time-scaled, 4 cycles).  Previews: one 640×480 still and a 30-frame 640×480 video of the walk
-(Workbench, the add-on's follow camera).
+(Workbench, the add-on's follow camera).  And the virtual studio's render speed (the
+instrument of the accuracy and closed-loop benchmarks and of the asset build): the default
+walk's middle frames from both cameras, whole frames against frames rendered through a
+window around the walker (``blend_assets.studio.windowed_frames``), side by side in one
+process, best of two each.
 
 Target: build ≤ 2 s.
 """
@@ -72,10 +76,32 @@ print("RESULT " + json.dumps(out))
 """
 
 
+_STUDIO_CHILD = r"""
+import json, sys, time
+sys.path.insert(0, sys.argv[1])
+import bpy
+from blend_assets import studio
+from blend_assets.studio_config import StudioConfig
+folder, frames, rounds = sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+seconds = {"whole": [], "windowed": []}
+for _ in range(rounds):
+    for mode in ("whole", "windowed"):   # the first render of a process compiles shaders
+        started = time.perf_counter()
+        studio.render_walk(f"{folder}/{mode}", character={"motion": {"average": 1.0}},
+                           config=StudioConfig(), frames=frames, windowed=mode == "windowed")
+        seconds[mode].append(time.perf_counter() - started)
+print("RESULT " + json.dumps({"frames": frames, "views": 2, "seconds": seconds}))
+"""
+STUDIO_FRAMES = 24
+
+
 def _child(features: Path, *, video: bool) -> dict:
+    return _run_child([_CHILD, str(ROOT), str(features), str(WORK), "video" if video else "still"])
+
+
+def _run_child(arguments: list[str]) -> dict:
     WORK.mkdir(parents=True, exist_ok=True)
-    done = subprocess.run([sys.executable, "-c", _CHILD, str(ROOT), str(features), str(WORK),
-                           "video" if video else "still"], capture_output=True, text=True, cwd=ROOT)
+    done = subprocess.run([sys.executable, "-c", *arguments], capture_output=True, text=True, cwd=ROOT)
     lines = [line for line in done.stdout.splitlines() if line.startswith("RESULT ")]
     if done.returncode != 0 or not lines:
         tail = (done.stderr or done.stdout).strip().splitlines()[-5:]
@@ -94,8 +120,10 @@ def run(*, quick: bool = False, log=print) -> dict:
     repeats = 1 if quick else 3
     runs = [_child(features, video=(k == 0)) for k in range(repeats)]
     keys = sorted({k for r in runs for k in r})
+    studio_speed = _run_child([_STUDIO_CHILD, str(ROOT), str(WORK / "studio"), str(STUDIO_FRAMES),
+                               "1" if quick else "2"])
     return {"runs": runs, "median": {k: float(np.median([r[k] for r in runs if k in r])) for k in keys},
-            "build_target_s": BUILD_TARGET_S}
+            "build_target_s": BUILD_TARGET_S, "studio_render": studio_speed}
 
 
 def markdown(results: dict) -> str:
@@ -118,6 +146,18 @@ def markdown(results: dict) -> str:
     lines += [f"Median of {n} run(s) (the video once).", "", "| step | seconds | target / note |", "|---|---:|---|"]
     lines += [f"| {label} | {value:.3f} | {note} |" for label, value, note in rows]
     lines.append("")
+    studio_speed = results.get("studio_render")
+    if studio_speed:
+        count = studio_speed["frames"] * studio_speed["views"]
+        best = {mode: min(values) for mode, values in studio_speed["seconds"].items()}
+        lines += ["### Virtual studio render (the benchmarks' and the asset build's instrument)", "",
+                  f"The default walk, {studio_speed['frames']} frames from each camera (640×480, Workbench, 8 AA "
+                  f"samples), best of {len(studio_speed['seconds']['whole'])}, one process.", "",
+                  "| frames rendered | seconds | per frame |", "|---|---:|---:|",
+                  f"| whole | {best['whole']:.2f} | {best['whole'] / count:.3f} s |",
+                  f"| through a window around the walker, pasted on the empty studio | {best['windowed']:.2f} | "
+                  f"{best['windowed'] / count:.3f} s |",
+                  f"| speed-up | {best['whole'] / best['windowed']:.2f} × | |", ""]
     return "\n".join(lines)
 
 

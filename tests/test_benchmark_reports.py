@@ -73,3 +73,17 @@ def test_bench_only_reruns_its_sections_and_keeps_the_others_tables(tmp_path, mo
     assert bench_run.main(["--quick", "--only", "beta"]) == 0
     text, results = report()
     assert "fake_alpha" not in text and "fake_beta run 3 (quick)" in text and "fake_alpha" not in results
+
+
+def test_studio_render_table_compares_the_best_of_each_way():
+    from benchmarks import bench_blender
+
+    results = {"runs": [{}], "build_target_s": 2.0,
+               "median": {"import_bpy_s": 1.0, "import_addon_s": 0.1, "register_s": 0.01, "solve_s": 0.2,
+                          "build_cold_s": 0.5, "build_warm_s": 0.3, "still_s": 0.4, "unregister_s": 0.01},
+               "studio_render": {"frames": 24, "views": 2,
+                                 "seconds": {"whole": [16.0, 12.0], "windowed": [5.0, 4.8]}}}
+    table = bench_blender.markdown(results)
+    assert "| whole | 12.00 | 0.250 s |" in table          # best of the two, per frame of 48
+    assert "| 4.80 | 0.100 s |" in table
+    assert "| speed-up | 2.50 × | |" in table

@@ -344,6 +344,89 @@ def test_short_clip_is_synchronized_green_and_deterministic(walker, tmp_path, ou
     assert side_only["truth"] == truth and "front_s" not in side_only["timing"]
 
 
+def _whole_stills(scene, camera, frames, folder):
+    """The frames rendered whole by Blender, as PNG files and as images."""
+    settings = scene.render.image_settings
+    settings.media_type, settings.file_format, settings.color_mode = "IMAGE", "PNG", "RGB"
+    scene.render.use_file_extension = False
+    scene.camera = camera
+    files = []
+    for k, frame in enumerate(frames):
+        scene.frame_set(frame)
+        files.append(folder / f"whole_{k:03d}.png")
+        studio._render_still(scene, files[-1])
+    return files, [cv2.imread(str(f)) for f in files]
+
+
+def test_windowed_frames_are_the_whole_frames_and_encode_to_the_same_video(walker, tmp_path):
+    """Each frame rendered through a window around the walker and pasted on the empty studio is
+    the whole render but for a few edge pixels (under half a percent of the frame, nearly all
+    one level in 255); and PNG frames encoded by the sequencer make the video that rendering
+    them would have, byte for byte."""
+    config = StudioConfig(width_px=320, height_px=240, side_focal_px=280.0, front_focal_px=280.0)
+    scene = bpy.data.scenes.new("windowed")
+    saved_delta = walker.delta_location.copy()
+    try:
+        cameras = studio.build_studio(scene, config)
+        studio._link_walker(scene, walker)
+        studio._place_walker(scene, walker, config)
+        _, times = studio._scan_walk(scene, walker, config)
+        first, last = studio._choose_frames(4, times, config)
+        frames = list(range(first, last + 1))
+        meshes = studio._windowed_meshes(cameras["side_camera"], walker)
+        assert meshes, "the walker is meshes on a rig: its frames can be windowed"
+        for view in ("side", "front"):
+            camera = cameras[f"{view}_camera"]
+            windowed = [image.copy() for _, image in studio.windowed_frames(
+                scene, camera, first, last, meshes=meshes, walker_objects=studio._walker_objects(walker),
+                scratch=tmp_path)]
+            assert (scene.render.resolution_x, scene.render.resolution_y) == (320, 240)
+            assert camera.data.sensor_width == pytest.approx(config.sensor_width_mm)
+            files, whole = _whole_stills(scene, camera, frames, tmp_path)
+            assert len(windowed) == len(whole) == 4
+            for k, (mine, theirs) in enumerate(zip(windowed, whole)):
+                difference = np.abs(mine.astype(int) - theirs.astype(int)).max(axis=2)
+                # A few edge pixels where a vertex, projected through the window, lands a
+                # rounding error away and one of the 8 anti-aliasing samples falls the other way.
+                assert (difference > 0).mean() < 0.005, (view, k)
+                assert (difference > 1).sum() <= 8, (view, k)
+                assert (~chroma_mask(theirs[None])).sum() > 20, (view, k)   # the walker is there
+
+            # The same frames, into a video by the render and by the sequencer.
+            rendered, encoded = tmp_path / f"{view}_rendered.mp4", tmp_path / f"{view}_encoded.mp4"
+            scene.camera = camera
+            studio._render_whole(scene, rendered, first, last, config, None)
+            studio._encode_frames(scene, files, encoded, config)
+            assert encoded.read_bytes() == rendered.read_bytes(), view
+    finally:
+        walker.delta_location = saved_delta
+        studio._cleanup(scene, [])
+
+
+def test_walkers_with_more_than_meshes_render_whole_frames(walker):
+    """Windows are bounded by mesh vertices: a walker carrying a text object (or an unknown
+    modifier) is rendered whole."""
+    scene = bpy.data.scenes.new("whole")
+    try:
+        camera = studio.build_studio(scene, TINY)["side_camera"]
+        assert studio._windowed_meshes(camera, walker)
+        label = bpy.data.objects.new("label", bpy.data.curves.new("label", "FONT"))
+        label.parent = walker
+        try:
+            assert studio._windowed_meshes(camera, walker) is None
+        finally:
+            bpy.data.objects.remove(label)
+        body = studio._walker_meshes(walker)[0]
+        hair = body.modifiers.new("hair", "PARTICLE_SYSTEM")
+        try:
+            assert studio._windowed_meshes(camera, walker) is None
+        finally:
+            body.modifiers.remove(hair)
+        assert studio._windowed_meshes(camera, walker)
+    finally:
+        studio._cleanup(scene, [])
+
+
 @pytest.mark.parametrize("views", [(), ("side", "side"), ("top",)])
 def test_render_refuses_views_it_has_no_camera_for(walker, out_dir, views):
     with pytest.raises(GaitInputError, match="views must name 'side' and/or 'front'"):
