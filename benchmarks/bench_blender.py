@@ -11,7 +11,7 @@ time-scaled, 4 cycles).  Previews: one 640×480 still and a 30-frame 640×480 vi
 instrument of the accuracy and closed-loop benchmarks and of the asset build): the default
 walk's middle frames from both cameras, whole frames against frames rendered through a
 window around the walker (``blend_assets.studio.windowed_frames``), side by side in one
-process, best of two each.
+process on one core.
 
 Target: build ≤ 2 s.
 """
@@ -77,22 +77,24 @@ print("RESULT " + json.dumps(out))
 
 
 _STUDIO_CHILD = r"""
-import json, sys, time
+import json, os, sys, time
+if hasattr(os, "sched_setaffinity"):   # per core, as the benchmarks and the asset build run renders
+    os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
 sys.path.insert(0, sys.argv[1])
 import bpy
 from blend_assets import studio
 from blend_assets.studio_config import StudioConfig
-folder, frames, rounds = sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
-seconds = {"whole": [], "windowed": []}
-for _ in range(rounds):
-    for mode in ("whole", "windowed"):   # the first render of a process compiles shaders
-        started = time.perf_counter()
-        studio.render_walk(f"{folder}/{mode}", character={"motion": {"average": 1.0}},
-                           config=StudioConfig(), frames=frames, windowed=mode == "windowed")
-        seconds[mode].append(time.perf_counter() - started)
+folder, frames = sys.argv[2], int(sys.argv[3])
+walk = {"character": {"motion": {"average": 1.0}}, "config": StudioConfig()}
+studio.render_walk(f"{folder}/warm-up", frames=1, windowed=False, **walk)   # compiles the shaders
+seconds = {}
+for mode in ("whole", "windowed"):
+    started = time.perf_counter()
+    studio.render_walk(f"{folder}/{mode}", frames=frames, windowed=mode == "windowed", **walk)
+    seconds[mode] = time.perf_counter() - started
 print("RESULT " + json.dumps({"frames": frames, "views": 2, "seconds": seconds}))
 """
-STUDIO_FRAMES = 24
+STUDIO_FRAMES = 48
 
 
 def _child(features: Path, *, video: bool) -> dict:
@@ -120,8 +122,8 @@ def run(*, quick: bool = False, log=print) -> dict:
     repeats = 1 if quick else 3
     runs = [_child(features, video=(k == 0)) for k in range(repeats)]
     keys = sorted({k for r in runs for k in r})
-    studio_speed = _run_child([_STUDIO_CHILD, str(ROOT), str(WORK / "studio"), str(STUDIO_FRAMES),
-                               "1" if quick else "2"])
+    studio_speed = _run_child([_STUDIO_CHILD, str(ROOT), str(WORK / "studio"),
+                               str(STUDIO_FRAMES // 4 if quick else STUDIO_FRAMES)])
     return {"runs": runs, "median": {k: float(np.median([r[k] for r in runs if k in r])) for k in keys},
             "build_target_s": BUILD_TARGET_S, "studio_render": studio_speed}
 
@@ -149,15 +151,16 @@ def markdown(results: dict) -> str:
     studio_speed = results.get("studio_render")
     if studio_speed:
         count = studio_speed["frames"] * studio_speed["views"]
-        best = {mode: min(values) for mode, values in studio_speed["seconds"].items()}
+        seconds = studio_speed["seconds"]
         lines += ["### Virtual studio render (the benchmarks' and the asset build's instrument)", "",
-                  f"The default walk, {studio_speed['frames']} frames from each camera (640×480, Workbench, 8 AA "
-                  f"samples), best of {len(studio_speed['seconds']['whole'])}, one process.", "",
+                  f"The default walk's middle {studio_speed['frames']} frames from each camera (640×480, Workbench, "
+                  "8 AA samples), each way once in one process on one core (after a warm-up render), as the "
+                  "benchmarks and the asset build run renders side by side.", "",
                   "| frames rendered | seconds | per frame |", "|---|---:|---:|",
-                  f"| whole | {best['whole']:.2f} | {best['whole'] / count:.3f} s |",
-                  f"| through a window around the walker, pasted on the empty studio | {best['windowed']:.2f} | "
-                  f"{best['windowed'] / count:.3f} s |",
-                  f"| speed-up | {best['whole'] / best['windowed']:.2f} × | |", ""]
+                  f"| whole | {seconds['whole']:.2f} | {seconds['whole'] / count:.3f} s |",
+                  f"| through a window around the walker, pasted on the empty studio | {seconds['windowed']:.2f} | "
+                  f"{seconds['windowed'] / count:.3f} s |",
+                  f"| speed-up | {seconds['whole'] / seconds['windowed']:.2f} × | |", ""]
     return "\n".join(lines)
 
 

@@ -688,7 +688,22 @@ def _window_px(depsgraph, meshes, world_to_camera, *, focal_px, axis_px, size_px
     y0 = max(0, int(math.floor(low[1])) - WINDOW_MARGIN_PX)
     x1 = min(width, int(math.ceil(high[0])) + WINDOW_MARGIN_PX)
     y1 = min(height, int(math.ceil(high[1])) + WINDOW_MARGIN_PX)
-    return (x0, y0, x1, y1) if x1 > x0 and y1 > y0 else None
+    if x1 <= x0 or y1 <= y0:
+        return None
+    (x0, x1), (y0, y1) = _at_least(x0, x1, width), _at_least(y0, y1, height)
+    return x0, y0, x1, y1
+
+
+_MIN_RENDER_PX = 4    # Blender's smallest resolution
+
+
+def _at_least(start: int, stop: int, size: int, minimum: int = _MIN_RENDER_PX) -> tuple[int, int]:
+    """``[start, stop)`` grown to ``minimum`` pixels inside ``[0, size)`` (a walker all but out
+    of view leaves a sliver that Blender would render wider than asked)."""
+    if stop - start >= minimum:
+        return start, stop
+    stop = min(size, start + minimum)
+    return max(0, stop - minimum), stop
 
 
 def _render_still(scene, path) -> None:
@@ -776,7 +791,12 @@ def windowed_frames(scene, camera, first, last, *, meshes, walker_objects, scrat
                 _render_still(scene, scratch / "window.png")
                 data.sensor_width, data.shift_x, data.shift_y = saved_camera
                 render.resolution_x, render.resolution_y = width, height
-                image[y0:y1, x0:x1] = cv2.imread(str(scratch / "window.png"), cv2.IMREAD_COLOR)
+                part = cv2.imread(str(scratch / "window.png"), cv2.IMREAD_COLOR)
+                if part is None or part.shape[:2] != (h, w):   # not the window asked for: the whole frame
+                    _render_still(scene, scratch / "window.png")
+                    image = cv2.imread(str(scratch / "window.png"), cv2.IMREAD_COLOR)
+                else:
+                    image[y0:y1, x0:x1] = part
             yield k, image
     finally:
         data.sensor_width, data.shift_x, data.shift_y = saved_camera

@@ -82,8 +82,8 @@ def test_studio_render_table_compares_the_best_of_each_way():
                "median": {"import_bpy_s": 1.0, "import_addon_s": 0.1, "register_s": 0.01, "solve_s": 0.2,
                           "build_cold_s": 0.5, "build_warm_s": 0.3, "still_s": 0.4, "unregister_s": 0.01},
                "studio_render": {"frames": 24, "views": 2,
-                                 "seconds": {"whole": [16.0, 12.0], "windowed": [5.0, 4.8]}}}
+                                 "seconds": {"whole": 12.0, "windowed": 4.8}}}
     table = bench_blender.markdown(results)
-    assert "| whole | 12.00 | 0.250 s |" in table          # best of the two, per frame of 48
+    assert "| whole | 12.00 | 0.250 s |" in table          # per frame of the 48
     assert "| 4.80 | 0.100 s |" in table
     assert "| speed-up | 2.50 × | |" in table

@@ -371,11 +371,12 @@ def test_windowed_frames_are_the_whole_frames_and_encode_to_the_same_video(walke
         studio._link_walker(scene, walker)
         studio._place_walker(scene, walker, config)
         _, times = studio._scan_walk(scene, walker, config)
-        first, last = studio._choose_frames(4, times, config)
-        frames = list(range(first, last + 1))
+        middle = studio._choose_frames(4, times, config)
+        leaving = studio._choose_frames(None, times, config)[1] - 3   # the walker leaves the side view
         meshes = studio._windowed_meshes(cameras["side_camera"], walker)
         assert meshes, "the walker is meshes on a rig: its frames can be windowed"
-        for view in ("side", "front"):
+        for view, (first, last) in (("side", middle), ("front", middle), ("side", (leaving, leaving + 3))):
+            frames = list(range(first, last + 1))
             camera = cameras[f"{view}_camera"]
             windowed = [image.copy() for _, image in studio.windowed_frames(
                 scene, camera, first, last, meshes=meshes, walker_objects=studio._walker_objects(walker),
@@ -390,10 +391,11 @@ def test_windowed_frames_are_the_whole_frames_and_encode_to_the_same_video(walke
                 # rounding error away and one of the 8 anti-aliasing samples falls the other way.
                 assert (difference > 0).mean() < 0.005, (view, k)
                 assert (difference > 1).sum() <= 8, (view, k)
-                assert (~chroma_mask(theirs[None])).sum() > 20, (view, k)   # the walker is there
+                if first == middle[0]:
+                    assert (~chroma_mask(theirs[None])).sum() > 20, (view, k)   # the walker is there
 
             # The same frames, into a video by the render and by the sequencer.
-            rendered, encoded = tmp_path / f"{view}_rendered.mp4", tmp_path / f"{view}_encoded.mp4"
+            rendered, encoded = tmp_path / f"{view}_{first}_rendered.mp4", tmp_path / f"{view}_{first}_encoded.mp4"
             scene.camera = camera
             studio._render_whole(scene, rendered, first, last, config, None)
             studio._encode_frames(scene, files, encoded, config)
@@ -586,3 +588,11 @@ def test_studio_can_be_rebuilt_and_removed_without_leftovers():
         studio.remove_studio(scene)
         bpy.data.scenes.remove(scene)
     assert counts() == before
+
+
+@pytest.mark.parametrize("start, stop, expected", [(638, 640, (636, 640)), (0, 1, (0, 4)), (10, 12, (10, 14)),
+                                                   (100, 150, (100, 150))])
+def test_a_sliver_of_walker_gets_a_window_blender_can_render(start, stop, expected):
+    """A walker all but out of view leaves a window of a pixel or two; Blender renders 4 at
+    the least, so the window grows to 4 inside the image."""
+    assert studio._at_least(start, stop, 640) == expected
