@@ -38,7 +38,7 @@ walk's.
 A judged subject filmed in a camera set-up other than the standard models' studio (mix_a:
 3.2 m, 620 px, 25 fps) is solved with that set-up's camera calibration
 (:mod:`blend_assets.calibrate`: the average walk rendered in a copy of the camera, 6 walks,
-about 75 s on a cold cache), as a kiosk with that camera would be set up.  Without it mix_a's
+about 40 s on a cold cache), as a kiosk with that camera would be set up.  Without it mix_a's
 character read its right arm 5.5 ± 0.6 % below the subject's: the standard models were
 measured in another set-up, which reads the arm swing differently (docs/camera_study.md).
 
@@ -50,7 +50,7 @@ With ``floor=True`` (``python3 build.py bench --floor``) a second build per rate
 subject takes the subject's *own* blend rates and arm scales (a perfect solve) through the
 same pipeline, render and measurement: its differences are the floor that the instrument and
 the pipeline (time scaling, stride matching) set, whatever the solver does.  It doubles the
-in-range renders (about 5 min on a cold cache) for a diagnosis, so it is not run by default.
+in-range renders (about 3 min on a cold cache) for a diagnosis, so it is not run by default.
 
 Renders are cached under ``build_tmp/bench/closed_loop/`` by a hash of the subject's
 measured features, the add-on and generator sources and the bundled assets.
@@ -78,7 +78,7 @@ SUBJECTS = ("default", "mix_a", "arms_left_big", "bandai_normal", "child_1.30", 
 QUICK_SUBJECTS = ("default",)
 # Subjects made to lie outside the standard models' range (a height beyond the body models',
 # a real walk swinging its arms beyond the motion models'): reported, not judged, so they walk
-# once (3 start phases would add 12 renders, about 6 min on a cold cache, to numbers nobody
+# once (6 start phases would add 30 renders, about 3 min on a cold cache, to numbers nobody
 # judges).  One walk reads an arm ~6 % RMS off the mean of three.
 OUTSIDE_BY_DESIGN = ("bandai_normal", "child_1.30", "tall_2.00")
 ADDON_SOURCES = ("addon/pipeline.py", "addon/services/character.py", "addon/services/walk.py",

@@ -14,10 +14,10 @@ first.
 Six walks, not the table's three: one walk reads a sweep up to a third apart from the next
 (where its half cycles fall near the picture's sides), and with three walks the closed-loop
 benchmark's 25 fps, 3.2 m, 620 px studio got gains that left its character's left arm 3.7 %
-off; with six, both arms came within 1.1 %.
+off; with six, both arms came within 1.1 % (that benchmark then compared 3 walks a side).
 
-Only the side view is rendered (the arm swing is a side-view feature): about 40 s a walk at
-25 fps, a little over a minute for the six on 2 cores.  The renders are cached under
+Only the side view is rendered (the arm swing is a side-view feature): about 12 s a walk at
+25 fps, under 40 s for the six on 2 cores.  The renders are cached under
 ``build_tmp/calibration/<set-up>/<walk>/``, each stamped with a digest of the camera, the
 walk, the render sources and the package versions, so running it again only measures.
 """
