@@ -23,7 +23,7 @@ Rendering is deterministic (reruns are byte-identical): Workbench with a fixed a
 pattern, flat even light, no dithering, shadows, cavity or outline, no date stamps in the
 metadata, and a constant-rate-factor H.264 encode.  Each frame is rendered through a window
 around the walker and pasted on the empty studio (:func:`windowed_frames`: the whole frame
-but for rounding at a few edge pixels, in a third of the time).  Decoded by OpenCV the
+but for rounding at a few edge pixels, in about 40 % of the time).  Decoded by OpenCV the
 backdrop reads about RGB (99, 243, 124) rather than the exact sRGB (89, 225, 124) of the
 linear chroma colour (0.1, 0.75, 0.2): OpenCV converts YUV with other coefficients than the
 encoder.
@@ -334,24 +334,29 @@ def _root_world_m(rig_eval) -> Vector:
     return rig_eval.matrix_world.translation.copy()
 
 
+def _evaluated_vertices(obj, depsgraph, transform=None) -> np.ndarray:
+    """``(N, 3)`` float: the vertices of the evaluated (deformed) mesh of ``obj`` in world
+    space, or carried on by ``transform`` (4 × 4, e.g. world to camera)."""
+    obj_eval = obj.evaluated_get(depsgraph)
+    mesh = obj_eval.to_mesh()
+    try:
+        co = np.empty(len(mesh.vertices) * 3, dtype=np.float64)
+        mesh.vertices.foreach_get("co", co)
+        matrix = np.array(obj_eval.matrix_world, dtype=np.float64)
+    finally:
+        obj_eval.to_mesh_clear()
+    if transform is not None:
+        matrix = transform @ matrix
+    return co.reshape(-1, 3) @ matrix[:3, :3].T + matrix[:3, 3]
+
+
 def _mesh_z_range_m(meshes, depsgraph) -> tuple[float, float]:
     """Lowest and highest world z of the evaluated (deformed) meshes."""
     low, high = math.inf, -math.inf
     for obj in meshes:
-        obj_eval = obj.evaluated_get(depsgraph)
-        mesh = obj_eval.to_mesh()
-        try:
-            count = len(mesh.vertices)
-            if count == 0:
-                continue
-            co = np.empty(count * 3, dtype=np.float64)
-            mesh.vertices.foreach_get("co", co)
-            co = co.reshape(-1, 3)
-            matrix = np.array(obj_eval.matrix_world, dtype=np.float64)
-            z = co @ matrix[2, :3] + matrix[2, 3]
+        z = _evaluated_vertices(obj, depsgraph)[:, 2]
+        if len(z):
             low, high = min(low, float(z.min())), max(high, float(z.max()))
-        finally:
-            obj_eval.to_mesh_clear()
     return low, high
 
 
@@ -625,7 +630,7 @@ def _render_whole(scene, path, first, last, config, on_frame):
 # aliasing samples is a pass over the whole frame, whatever the render border), and the
 # walker covers a fifth of it or less.  So each frame is rendered through a window around
 # the walker (the camera's sensor cut down to the window, the optical axis kept: the same
-# pixels, a third of the time) and pasted on the empty studio, rendered once.  With the
+# pixels, in 40 % of the time on one core) and pasted on the empty studio, rendered once.  With the
 # studio's settings nothing the walker draws reaches beyond its outline (no shadows,
 # cavity or outline), so the frames are the whole renders but for rounding: in under half
 # a percent of the pixels, at the walker's edges, a vertex projected through the window
@@ -663,18 +668,9 @@ def _window_px(depsgraph, meshes, world_to_camera, *, focal_px, axis_px, size_px
     width, height = size_px
     low, high = np.array([math.inf, math.inf]), np.array([-math.inf, -math.inf])
     for obj in meshes:
-        obj_eval = obj.evaluated_get(depsgraph)
-        mesh = obj_eval.to_mesh()
-        try:
-            count = len(mesh.vertices)
-            if count == 0:
-                continue
-            co = np.empty(count * 3, dtype=np.float64)
-            mesh.vertices.foreach_get("co", co)
-            to_camera = world_to_camera @ np.array(obj_eval.matrix_world, dtype=np.float64)
-            local = co.reshape(-1, 3) @ to_camera[:3, :3].T + to_camera[:3, 3]
-        finally:
-            obj_eval.to_mesh_clear()
+        local = _evaluated_vertices(obj, depsgraph, world_to_camera)
+        if len(local) == 0:
+            continue
         depth = -local[:, 2]    # Blender cameras look along their local -Z
         if depth.min() <= clip_start_m:
             return 0, 0, width, height
@@ -867,8 +863,9 @@ def render_walk(out_dir, *, character=None, config: StudioConfig = StudioConfig(
         front.mp4 already in ``out_dir`` is then left as it is.
     windowed : bool
         Render each frame through a window around the walker and paste it on the empty
-        studio (the same videos, byte for byte, in about a third of the time; whole frames
-        where the walker has more than meshes).  False renders whole frames.
+        studio: the whole frames but for rounding at a few edge pixels, in about 40 % of the
+        time (whole frames where the walker is more than meshes).  False renders whole
+        frames.
 
     Returns
     -------
