@@ -27,7 +27,7 @@ have read is reported beside the result (each walk against the mean of the walks
 is how sure each arm's difference is: walk k of the character against walk k of the subject,
 the mean of those paired differences and its standard error, so a difference is called
 inside or outside the target only when it is more than two standard errors from ±3 %.  Six
-walks, not three (the protocol until the studio's renders became three times cheaper): with
+walks, not three (the protocol until the studio's renders became 2.5 times cheaper): with
 three, the standard errors were 0.4–3 %, and the small arm of arms_left_big stayed
 undecided.  The
 later start phases, of the subject and of the character, are rendered from the side only
