@@ -94,8 +94,9 @@ def time_one_person(folder: Path, *, repeats: int = 5) -> dict:
 
 
 _MEMORY_CHILD = r"""
-import json, resource, sys, tracemalloc
+import json, sys, tracemalloc
 sys.path.insert(0, sys.argv[2])
+from benchmarks.bench_measure import peak_rss_mb
 from gait_core import CameraSetup
 from gait_core.pipeline import measure_walk
 folder, traced = sys.argv[1], sys.argv[3] == "traced"
@@ -105,16 +106,40 @@ result = measure_walk(side=folder + "/side.mp4", front=folder + "/front.mp4",
                       camera=CameraSetup.load(folder + "/camera.json"))
 print(json.dumps({"frames": len(result.side_volume) + len(result.front_volume),
                   "python_peak_mb": tracemalloc.get_traced_memory()[1] / 2**20 if traced else None,
-                  "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+                  "max_rss_mb": peak_rss_mb()}))
 """
+
+
+def peak_rss_mb() -> float:
+    """This process's own peak resident set size, MB.
+
+    Linux keeps ``ru_maxrss`` across fork and exec, so a child started by a process holding
+    900 MB reads at least 900 MB whatever it does itself (the clean-clone bench read 949 MB
+    for a 290 MB measurement).  ``VmHWM`` in ``/proc/self/status`` is the peak of the
+    process's own address space; ``ru_maxrss`` is the fallback elsewhere.
+    """
+    import resource
+
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024   # kB
+    except OSError:
+        pass
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / 2**20 if sys.platform == "darwin" else peak / 1024   # bytes on macOS, kB elsewhere
 
 
 def peak_memory(folder: Path) -> dict:
     """Peak memory of one measurement in a fresh process (so earlier work does not count)."""
     def child(mode):
-        output = subprocess.run([sys.executable, "-c", _MEMORY_CHILD, str(folder), str(ROOT), mode],
-                                check=True, capture_output=True, text=True).stdout
-        return json.loads(output.strip().splitlines()[-1])
+        done = subprocess.run([sys.executable, "-c", _MEMORY_CHILD, str(folder), str(ROOT), mode],
+                              capture_output=True, text=True)
+        if done.returncode != 0:
+            raise RuntimeError(f"the memory measurement of {folder} failed ({mode}):\n"
+                               + "\n".join(done.stderr.strip().splitlines()[-5:]))
+        return json.loads(done.stdout.strip().splitlines()[-1])
 
     traced, untraced = child("traced"), child("untraced")
     return {"frames": untraced["frames"], "python_peak_mb": traced["python_peak_mb"],

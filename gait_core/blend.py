@@ -108,8 +108,8 @@ __all__ = [
     "BlendResult", "AsymmetryControls",
     "solve_blend_rates", "body_blend_rates", "motion_blend_rates",
     "motion_feature_values", "body_feature_values", "asymmetry_controls",
-    "arm_swing_response", "arm_scale_for_area", "arm_asymmetry_noise", "blend_arm_asymmetry",
-    "left_walk_share",
+    "arm_swing_response", "arm_swing_responses", "arm_scale_for_area", "arm_asymmetry_noise",
+    "blend_arm_asymmetry", "left_walk_share",
     "body_effects", "refer_to_motion_body",
     "BODY_MODELS", "MOTION_MODELS", "BODY_FEATURES", "MOTION_FEATURES", "TYPICAL_SCALES", "LEAN_MODEL",
     "OPPOSITE_MOTION_MODELS",
@@ -1230,27 +1230,34 @@ def arm_scale_for_area(area: float, response) -> float:
         Swept area of one arm (front + back), GSV pixels.
     response : sequence of (scale, area) pairs
         At least two points, e.g. the arm_swing_small / average / arm_swing_large models'
-        angle scales and their measured per-arm areas.
+        angle scales and their measured areas of one arm.
 
     Returns
     -------
     float
-        Piecewise-linear interpolation, extended linearly beyond the end points (the caller
-        clamps the result).
+        On three points, the quadratic through them when it rises over the whole range of
+        useful scales (0 to twice the largest): the area grows ever faster with the angle
+        (the arm first has to clear the trunk), and straight lines between the points read
+        the small arm of an asymmetric walker too small (closed loop, arms_left_big: the
+        right arm's scale 0.535 where 0.58 was needed).  Otherwise, and beyond the
+        quadratic's reach, piecewise-linear interpolation extended linearly beyond the end
+        points.  The caller clamps the result.
 
     Examples
     --------
-    >>> arm_scale_for_area(300.0, [(0.4, 150.0), (1.0, 200.0), (1.6, 450.0)])
+    >>> arm_scale_for_area(300.0, [(0.4, 150.0), (1.0, 200.0), (1.6, 450.0)])   # no rising quadratic
     1.24
+    >>> round(arm_scale_for_area(450.0, [(0.4, 110.0), (1.0, 290.0), (1.6, 600.0)]), 3)
+    1.341
     """
-    points = sorted((float(a), float(s)) for s, a in response)
-    areas = np.array([p[0] for p in points])
-    scales = np.array([p[1] for p in points])
-    if len(points) < 2 or np.any(np.diff(areas) <= 0) or np.any(np.diff(scales) <= 0):
-        raise FeaturesFileError("arm_swing_response must hold at least two (scale, area) points with "
-                                f"both increasing together, got {list(response)!r}.",
-                                source="arm_swing_response",
-                                hint="rebuild the standard models (python3 build.py assets)")
+    scales, areas = _response_points(response)
+    quadratic = _rising_quadratic(scales, areas)
+    if quadratic is not None:
+        a, b, c = quadratic
+        disc = b * b - 4.0 * a * (c - area)
+        if disc >= 0.0:
+            # The root on the rising branch, in the form that stays exact as a -> 0.
+            return float(round(2.0 * (area - c) / (b + np.sqrt(disc)), 12))
     if area <= areas[0]:
         i = 0
     elif area >= areas[-1]:
@@ -1261,6 +1268,29 @@ def arm_scale_for_area(area: float, response) -> float:
     return float(round(scales[i] + slope * (area - areas[i]), 12))
 
 
+def _response_points(response) -> tuple[np.ndarray, np.ndarray]:
+    """(scales, areas) of a response, sorted; both must grow together."""
+    points = sorted((float(s), float(a)) for s, a in response)
+    scales = np.array([p[0] for p in points])
+    areas = np.array([p[1] for p in points])
+    if len(points) < 2 or np.any(np.diff(areas) <= 0) or np.any(np.diff(scales) <= 0):
+        raise FeaturesFileError("arm_swing_response must hold at least two (scale, area) points with "
+                                f"both increasing together, got {list(response)!r}.",
+                                source="arm_swing_response",
+                                hint="rebuild the standard models (python3 build.py assets)")
+    return scales, areas
+
+
+def _rising_quadratic(scales: np.ndarray, areas: np.ndarray) -> tuple[float, float, float] | None:
+    """(a, b, c) of ``a s² + b s + c`` through exactly three points, if it rises on [0, 2 max s]."""
+    if len(scales) != 3:
+        return None
+    a, b, c = (float(v) for v in np.polyfit(scales, areas, 2))
+    if b > 0 and 2.0 * a * (2.0 * scales[-1]) + b > 0:
+        return a, b, c
+    return None
+
+
 def _arm_areas(row) -> tuple[float, float] | None:
     """(left, right) swept area of each arm, front + back, of a table row; None if incomplete."""
     values = [row.get(f"arm_swing_{way}_{side}") for side in ("left", "right") for way in ("front", "back")]
@@ -1269,13 +1299,18 @@ def _arm_areas(row) -> tuple[float, float] | None:
     return float(values[0] + values[1]), float(values[2] + values[3])
 
 
-def arm_swing_response(table) -> list[tuple[float, float]] | None:
-    """(angle scale, per-arm swept area) of the standard motions that differ only in arm swing.
+def arm_swing_response(table, *, arm: str | None = None) -> list[tuple[float, float]] | None:
+    """(angle scale, swept area of one arm) of the standard motions that differ only in arm swing.
 
     Parameters
     ----------
     table : dict
         The standard-models table; needs ``motion_arm_scale`` (written by the asset build).
+    arm : {"left", "right"}, optional
+        The table's left or right arm.  The models walk to the left of the side image, so
+        their left arm is the one near the camera, whose area grows faster with the angle
+        (the bundled models: 108, 292 and 604 px at 0.4, 1.0 and 1.6; the far arm 144, 298
+        and 547).  Default: the mean of the two.
 
     Returns
     -------
@@ -1283,6 +1318,8 @@ def arm_swing_response(table) -> list[tuple[float, float]] | None:
         None when the table has no arm scales (an older table) or fewer than two usable
         models, or the areas do not grow with the scale.
     """
+    if arm not in (None, "left", "right"):
+        raise ValueError(f"arm must be None, 'left' or 'right', got {arm!r}")
     scales = table.get("motion_arm_scale") if isinstance(table, dict) else None
     if not scales:
         return None
@@ -1292,12 +1329,67 @@ def arm_swing_response(table) -> list[tuple[float, float]] | None:
         if row is None or model not in scales:
             continue
         areas = _arm_areas(row)
-        if areas is not None:   # one arm's area: the mean of the two (the models are symmetric)
-            points.append((float(scales[model]), 0.5 * sum(areas)))
+        if areas is not None:
+            area = 0.5 * sum(areas) if arm is None else areas[0 if arm == "left" else 1]
+            points.append((float(scales[model]), area))
     points.sort()
     if len(points) < 2 or any(b[1] <= a[1] for a, b in zip(points, points[1:])):
         return None
     return points
+
+
+def arm_swing_responses(table, *, direction) -> dict[str, list[tuple[float, float]]] | None:
+    """The arm-swing response of each of a person's arms, by which one was near the camera.
+
+    Parameters
+    ----------
+    table : dict
+        The standard-models table.
+    direction : {"left", "right"}, float or None
+        As for :func:`blend_arm_asymmetry`: the person's walking direction in the side image
+        or the share of their walks that went to the left.  A walk to the left has the left
+        arm near the camera, as the table's models; a walk to the right swaps the arms, and
+        a share mixes the two responses point by point.  None: both arms get the two-arm
+        mean response.
+
+    Returns
+    -------
+    dict or None
+        ``{"left": response, "right": response}`` for :func:`asymmetry_controls`; None when
+        the table has no usable response.
+
+    Examples
+    --------
+    >>> table = {"motion_arm_scale": {"arm_swing_small": 0.4, "average": 1.0},
+    ...          "motion": {"arm_swing_small": {"arm_swing_front_left": 80.0, "arm_swing_back_left": 20.0,
+    ...                                         "arm_swing_front_right": 100.0, "arm_swing_back_right": 40.0},
+    ...                     "average": {"arm_swing_front_left": 220.0, "arm_swing_back_left": 80.0,
+    ...                                 "arm_swing_front_right": 200.0, "arm_swing_back_right": 80.0}}}
+    >>> arm_swing_responses(table, direction="right")["left"]
+    [(0.4, 140.0), (1.0, 280.0)]
+    >>> arm_swing_responses(table, direction=0.5)["left"]
+    [(0.4, 120.0), (1.0, 290.0)]
+    """
+    if direction is None:
+        mean = arm_swing_response(table)
+        return None if mean is None else {"left": mean, "right": mean}
+    if direction in ("left", "right"):
+        left_share = 1.0 if direction == "left" else 0.0
+    else:
+        left_share = _finite_number(direction, what="direction", source="arm_swing_responses",
+                                    allow_missing=False)
+        if not 0.0 <= left_share <= 1.0:
+            raise FeaturesFileError(f"direction must be 'left', 'right' or a share of walks in [0, 1], "
+                                    f"got {direction!r}.", source="arm_swing_responses")
+    left, right = arm_swing_response(table, arm="left"), arm_swing_response(table, arm="right")
+    if left is None or right is None or [s for s, _ in left] != [s for s, _ in right]:
+        mean = arm_swing_response(table)
+        return None if mean is None else {"left": mean, "right": mean}
+
+    def mixed(near, far):
+        return [(s, left_share * a + (1.0 - left_share) * b) for (s, a), (_, b) in zip(near, far)]
+
+    return {"left": mixed(left, right), "right": mixed(right, left)}
 
 
 def arm_asymmetry_noise(table) -> float | None:
@@ -1433,6 +1525,19 @@ def blend_arm_asymmetry(table, motion_rates, *, direction) -> float:
     return asymmetry * (2.0 * left_share - 1.0) + 0.0
 
 
+def _per_arm(response) -> dict | None:
+    """``{"left": response, "right": response}`` from one response for both arms or a mapping."""
+    if response is None:
+        return None
+    if isinstance(response, Mapping):
+        missing = {"left", "right"} - set(response)
+        if missing:
+            raise FeaturesFileError(f"arm_swing_response has no {' or '.join(sorted(missing))} arm.",
+                                    source="arm_swing_response")
+        return {"left": response["left"], "right": response["right"]}
+    return {"left": response, "right": response}
+
+
 def asymmetry_controls(features, *, reference_arm_swing: float | None = None, enabled: bool = True,
                        arm_swing_response=None, arm_asymmetry_noise: float = 0.0,
                        blend_arm_asymmetry: float = 0.0,
@@ -1457,12 +1562,17 @@ def asymmetry_controls(features, *, reference_arm_swing: float | None = None, en
         averaging 1).
     enabled : bool, optional
         False returns the identity controls (1, 1, 0).
-    arm_swing_response : sequence of (scale, area), optional
-        Swept area of one arm at known angle scales (:func:`arm_swing_response` of the
-        standard-models table).  The area grows much faster than the angle (the arm first
-        has to clear the trunk), so dividing areas over-shoots: the character's arm then
-        swept up to 1.5 times the person's in the closed-loop benchmark.  Default: the area
-        ratio.
+    arm_swing_response : sequence of (scale, area), or mapping of "left"/"right" to one, optional
+        Swept area of one arm at known angle scales: one response for both arms
+        (:func:`arm_swing_response` of the standard-models table) or one per arm
+        (:func:`arm_swing_responses`, by which arm was near the camera).  The area grows much
+        faster than the angle (the arm first has to clear the trunk), so dividing areas
+        over-shoots: the character's arm then swept up to 1.5 times the person's in the
+        closed-loop benchmark.  Each arm's scale is the one that sweeps its target area over
+        the one that sweeps its area in the blend, on its own response.  The near arm's
+        response is the steeper: with one response for both, the closed-loop subject
+        arms_left_big read its arms +4.7 % (big, near) and +3.4 % (small, far) against the
+        person's, with one per arm −1.1 % and −2.4 %.  Default: the area ratio.
     arm_asymmetry_noise : float, optional
         Spread of the measured arm asymmetry ``(left − right) / mean`` of a symmetric walker
         (:func:`arm_asymmetry_noise` of the standard-models table, whose motions are symmetric).
@@ -1524,35 +1634,40 @@ def asymmetry_controls(features, *, reference_arm_swing: float | None = None, en
         notes.append("arm swing of one arm was not measured; both arms keep the blended swing.")
     else:
         mean = 0.5 * (sides["left"] + sides["right"])
-        if mean > 0 and (noise > 0 or blend_asym != 0):
-            # What the arm scales must add to the blend's own near/far difference.
+        targets = dict(sides)   # the areas the scaled arms of the blend should sweep
+        if mean > 0 and noise > 0:
+            # The person's asymmetry beyond the blend's own near/far difference is what the
+            # arm scales build; that part is shrunk, the blend's own is kept as it is.
             asym = (sides["left"] - sides["right"]) / mean - blend_asym
-            gain = asym ** 2 / (asym ** 2 + noise ** 2) if noise > 0 else 1.0
+            gain = asym ** 2 / (asym ** 2 + noise ** 2)
             if gain < 0.5:
                 beyond = " beyond the blend's own" if blend_asym != 0 else ""
                 notes.append(f"arm asymmetry {asym:+.2f}{beyond} is within the measurement's own spread "
                              f"({noise:.2f}); kept at {gain:.0%}.")
-            kept = gain * asym
-            sides = {"left": mean * (1 + 0.5 * kept), "right": mean * (1 - 0.5 * kept)}
+            total = blend_asym + gain * asym
+            targets = {"left": mean * (1 + 0.5 * total), "right": mean * (1 - 0.5 * total)}
         reference = reference_arm_swing
         if reference is not None:
             reference = _finite_number(reference, what="reference_arm_swing", source="reference_arm_swing",
                                        allow_missing=False)
         if reference is None:
-            reference = 0.5 * (sides["left"] + sides["right"])
+            reference = mean
         if not reference > 0:
             notes.append("the reference arm swing is zero; both arms keep the blended swing.")
         else:
-            if arm_swing_response is not None:
-                base = arm_scale_for_area(reference, arm_swing_response)
-                if base > 0:
-                    raw = {side: arm_scale_for_area(sides[side], arm_swing_response) / base for side in sides}
+            # Each arm of the blend: the reference swing with the blend's own near/far difference.
+            blended = {"left": reference * (1 + 0.5 * blend_asym), "right": reference * (1 - 0.5 * blend_asym)}
+            responses = _per_arm(arm_swing_response)
+            raw = {}
+            for side in sides:
+                base = None if responses is None else arm_scale_for_area(blended[side], responses[side])
+                if base is not None and base > 0:
+                    raw[side] = arm_scale_for_area(targets[side], responses[side]) / base
                 else:
-                    notes.append("the reference arm swing lies below the arm models' response; "
-                                 "using the area ratio.")
-                    raw = {side: sides[side] / reference for side in sides}
-            else:
-                raw = {side: sides[side] / reference for side in sides}
+                    if base is not None:
+                        notes.append(f"the blend's {side} arm swing lies below the arm models' response; "
+                                     "using the area ratio.")
+                    raw[side] = targets[side] / blended[side]
             clamped = {side: min(high, max(low, value)) for side, value in raw.items()}
             for side in sides:
                 if clamped[side] != raw[side]:

@@ -87,3 +87,19 @@ def test_studio_render_table_compares_the_best_of_each_way():
     assert "| whole | 12.00 | 0.250 s |" in table          # per frame of the 48
     assert "| 4.80 | 0.100 s |" in table
     assert "| speed-up | 2.50 × | |" in table
+
+
+def test_peak_memory_is_the_measurements_own_not_the_parents(tmp_path):
+    """The child's peak RSS must not inherit the bench process's (Linux keeps ru_maxrss
+    across fork and exec: a clean-clone bench read 949 MB for a 290 MB measurement)."""
+    import numpy as np
+
+    from benchmarks import bench_measure
+
+    ballast = np.ones(150_000_000)   # 1.2 GB resident in this process while the child runs
+    folder = bench_measure.make_videos(tmp_path / "pair", frames=150)
+    memory = bench_measure.peak_memory(folder)
+    assert ballast.sum() == 150_000_000
+    assert memory["frames"] == 300
+    assert 50 < memory["max_rss_mb"] < 900
+    assert 0 < memory["python_peak_mb"] < memory["max_rss_mb"]

@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 
 import gait_core.blend as blend
 from gait_core.blend import (BODY_FEATURES, BODY_MODELS, MOTION_FEATURES, MOTION_MODELS, arm_asymmetry_noise,
-                             arm_scale_for_area, arm_swing_response, asymmetry_controls, body_blend_rates,
+                             arm_scale_for_area, arm_swing_response, arm_swing_responses, asymmetry_controls,
+                             body_blend_rates,
                              motion_blend_rates, motion_feature_values, solve_blend_rates)
 from gait_core.errors import FeaturesFileError, GaitInputError
 from gait_core.features import GaitFeatures
@@ -380,6 +381,48 @@ def test_arm_scales_follow_the_measured_area_response_of_the_bundled_models():
     assert controls.arm_swing_scale_right == pytest.approx(1.0)
     by_area = asymmetry_controls(walker, reference_arm_swing=average, arm_scale_range=(0.2, 3.0))
     assert by_area.arm_swing_scale_left == pytest.approx(large / average) and large / average > 1.6
+
+
+def test_each_arm_follows_its_own_response_the_near_arm_the_steeper():
+    table = standard_models_table()
+    near, far = arm_swing_response(table, arm="left"), arm_swing_response(table, arm="right")
+    # The models walk to the left of the side image: their left arm is the near one, and
+    # its area grows faster with the angle than the far arm's.
+    assert near[-1][1] - near[0][1] > far[-1][1] - far[0][1]
+    to_the_left, to_the_right = (arm_swing_responses(table, direction=d) for d in ("left", "right"))
+    assert to_the_left == {"left": near, "right": far}
+    assert to_the_right == {"left": far, "right": near}
+    # A person walking to the left whose near arm sweeps what the near arm of arm_swing_large
+    # sweeps and whose far arm sweeps the average model's far arm, on an average blend: 1.6 and 1.0.
+    (_, near_large), (_, far_average) = near[-1], far[1]
+    average_left, average_right = near[1][1], far[1][1]
+    mean = 0.5 * (average_left + average_right)
+    walker = person(arm_swing_front_left=0.7 * near_large, arm_swing_back_left=0.3 * near_large,
+                    arm_swing_front_right=0.7 * far_average, arm_swing_back_right=0.3 * far_average,
+                    leg_phase_asymmetry_frames=0.0, gait_period_frames=32.0)
+    controls = asymmetry_controls(walker, reference_arm_swing=mean, arm_swing_response=to_the_left,
+                                  blend_arm_asymmetry=(average_left - average_right) / mean,
+                                  arm_scale_range=(0.2, 3.0))
+    assert controls.arm_swing_scale_left == pytest.approx(1.6)
+    assert controls.arm_swing_scale_right == pytest.approx(1.0)
+    # One response for both arms reads the near arm's area as a larger angle than it is.
+    shared = asymmetry_controls(walker, reference_arm_swing=mean, arm_swing_response=arm_swing_response(table),
+                                blend_arm_asymmetry=(average_left - average_right) / mean,
+                                arm_scale_range=(0.2, 3.0))
+    assert shared.arm_swing_scale_left > 1.6 + 0.02
+    with pytest.raises(FeaturesFileError, match="no right arm"):
+        asymmetry_controls(walker, arm_swing_response={"left": near})
+
+
+def test_the_response_between_the_arm_models_is_the_rising_quadratic_through_them():
+    response = [(0.4, 110.0), (1.0, 290.0), (1.6, 600.0)]
+    a, b, c = np.polyfit([0.4, 1.0, 1.6], [110.0, 290.0, 600.0], 2)
+    for scale in (0.3, 0.55, 1.3, 1.9):
+        assert arm_scale_for_area(a * scale ** 2 + b * scale + c, response) == pytest.approx(scale)
+    # Below the straight line between two points (the area grows ever faster): a larger scale.
+    assert arm_scale_for_area(200.0, response) > 0.4 + 0.6 * (200.0 - 110.0) / (290.0 - 110.0)
+    # A quadratic that would fall somewhere in use is not taken: straight lines instead.
+    assert arm_scale_for_area(300.0, [(0.4, 150.0), (1.0, 200.0), (1.6, 450.0)]) == pytest.approx(1.24)
 
 
 def test_arm_asymmetry_within_the_measurement_noise_is_shrunk_and_a_clear_one_kept():

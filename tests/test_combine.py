@@ -111,8 +111,8 @@ def test_walks_both_ways_keep_each_walks_direction_and_cancel_the_blends_near_fa
 
 def test_the_solve_of_walks_both_ways_builds_the_persons_asymmetry_alone(three_walks, tmp_path):
     from addon.services.blend import solve_features, standard_models
-    from gait_core.blend import (arm_asymmetry_noise, arm_swing_response, asymmetry_controls,
-                                 refer_to_motion_body)
+    from gait_core.blend import (arm_asymmetry_noise, arm_swing_response, arm_swing_responses,
+                                 asymmetry_controls, left_walk_share, refer_to_motion_body)
 
     walker = SyntheticWalker(height_m=1.66, speed_m_per_s=1.25, arm_forward_left_deg=34.0,
                              arm_forward_right_deg=22.0, direction="right")
@@ -124,11 +124,16 @@ def test_the_solve_of_walks_both_ways_builds_the_persons_asymmetry_alone(three_w
     result = solve_features(person)
     scales = result["asymmetry"]
     assert scales["arm_swing_scale_left"] > scales["arm_swing_scale_right"]
-    # The blend's own near/far difference cancels over a walk each way: nothing is taken off.
+    # The blend's own near/far difference cancels over a walk each way: nothing is taken off,
+    # and each arm, near the camera in one walk and far in the other, has the two-arm response.
     table = standard_models()
+    responses = arm_swing_responses(table, direction=left_walk_share(person))
+    assert left_walk_share(person) == 0.5
+    for arm in ("left", "right"):
+        assert [a for _, a in responses[arm]] == pytest.approx([a for _, a in arm_swing_response(table)])
     expected = asymmetry_controls(refer_to_motion_body(person, result["motion"]["body_effects"]),
                                   reference_arm_swing=result["motion"]["reconstructed"]["arm_swing"],
-                                  arm_swing_response=arm_swing_response(table),
+                                  arm_swing_response=responses,
                                   arm_asymmetry_noise=arm_asymmetry_noise(table) or 0.0, blend_arm_asymmetry=0.0)
     assert scales["arm_swing_scale_left"] == pytest.approx(expected.arm_swing_scale_left)
     assert scales["arm_swing_scale_right"] == pytest.approx(expected.arm_swing_scale_right)

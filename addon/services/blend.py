@@ -95,8 +95,8 @@ def _solve(features, *, table: dict) -> dict:
     # The blend's own swept area of one arm: the scales then also make up for swing the
     # blend could not reach (see gait_core.blend.asymmetry_controls).
     reference = rec.get("arm_swing")
-    response_of = core.backend_function("gait_core.blend", ("arm_swing_response",), feature=feature,
-                                        owner="the blend solver")
+    responses_of = core.backend_function("gait_core.blend", ("arm_swing_responses",), feature=feature,
+                                         owner="the blend solver")
     noise_of = core.backend_function("gait_core.blend", ("arm_asymmetry_noise",), feature=feature,
                                      owner="the blend solver")
     own_asymmetry = core.backend_function("gait_core.blend", ("blend_arm_asymmetry",), feature=feature,
@@ -104,10 +104,12 @@ def _solve(features, *, table: dict) -> dict:
     share_of = core.backend_function("gait_core.blend", ("left_walk_share",), feature=feature,
                                      owner="the blend solver")
     # Combined walks both ways: each arm was the near one in some of them.
-    blended = own_asymmetry(table, motion.rates, direction=share_of(features))
+    direction = share_of(features)
+    blended = own_asymmetry(table, motion.rates, direction=direction)
+    # Each arm on its own response: the arm near the camera sweeps more area per degree.
     controls = asymmetry(referred, reference_arm_swing=reference, enabled=True,
-                         arm_swing_response=response_of(table), arm_asymmetry_noise=noise_of(table) or 0.0,
-                         blend_arm_asymmetry=blended)
+                         arm_swing_response=responses_of(table, direction=direction),
+                         arm_asymmetry_noise=noise_of(table) or 0.0, blend_arm_asymmetry=blended)
     return {"schema": "gait-blend-rates/1", "body": body.to_dict(), "motion": motion.to_dict(),
             "asymmetry": controls.to_dict()}
 
