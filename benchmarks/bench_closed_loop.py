@@ -12,11 +12,11 @@ Targets (inside the range): every feature within 3 % (height within 1.5 cm).  St
 angle) is judged against 3 % of the standard motion models' spread in it; the leg-phase
 asymmetry (frames, near 0) is shown but not judged.
 
-The subject walks ``START_PHASES`` (6) times: the same walk started a sixth of a stride
-further back each time (so a sixth of a cycle later at every point of the picture), and its
-features are those walks combined (:func:`gait_core.combine_walks`, the mean), as a kiosk
-that lets a visitor walk past several times would measure them.  The character is solved
-from them, rendered at the same six start phases and re-measured the same way.  One walk
+The subject walks ``START_PHASES`` (12) times: the same walk started a twelfth of a stride
+further back each time (so a twelfth of a cycle later at every point of the picture), and
+its features are those walks combined (:func:`gait_core.combine_walks`, the mean), as a
+kiosk that lets a visitor walk past several times would measure them.  The character is
+solved from them, rendered at the same twelve start phases and re-measured the same way.  One walk
 is not enough to judge a character by: one render's arm swing depends on where its half
 cycles fall in the picture (the arms' parallax near the image's sides), and the same walk
 read an arm 6 % RMS, up to 19 %, apart from one start phase to the next.  With a one-walk
@@ -26,11 +26,14 @@ the same chain run with the subject's own rates, they were within 1 %.  What one
 have read is reported beside the result (each walk against the mean of the walks), and so
 is how sure each arm's difference is: walk k of the character against walk k of the subject,
 the mean of those paired differences and its standard error, so a difference is called
-inside or outside the target only when it is more than two standard errors from ±3 %.  Six
-walks, not three (the protocol until the studio's renders became 2.5 times cheaper): with
-three, the standard errors were 0.4–3 %, and the small arm of arms_left_big stayed
-undecided.  The
-later start phases, of the subject and of the character, are rendered from the side only
+inside or outside the target only when it is more than two standard errors from ±3 %.
+Twelve walks, not six (the protocol of session 12) or three (before the studio's renders
+became 2.5 times cheaper): even the mean of six walks moves by more than half the target
+when the render changes by nothing a viewer could see.  mix_a's character built with arm
+scales 1.000 and again with 0.999 read its left arm 1.7 % apart over the same six start
+phases, and the six-walk bench judged it +3.6 % and +4.5 % (FAIL) on two runs whose
+characters differed by 0.0002 in an arm scale; over twelve walks it reads −0.4 ± 0.9 %.
+The paired standard errors went from 0.5–1.6 % to 0.4–1.4 %.  The later start phases, of the subject and of the character, are rendered from the side only
 (:attr:`StudioCase.side_only`, about 40 % less render time): the front view gives the body
 width alone, which the start phase does not change, so both sides' width is their first
 walk's.
@@ -72,7 +75,7 @@ from . import bench_accuracy as acc
 ROOT = Path(__file__).resolve().parents[1]
 WORK = ROOT / "build_tmp" / "bench" / "closed_loop"
 RENDER_VERSION = 2   # 2: the later start phases from the side only
-START_PHASES = 6        # renders per character, started k / START_PHASES of a stride apart
+START_PHASES = 12       # renders per character, started k / START_PHASES of a stride apart
 QUICK_START_PHASES = 1
 SUBJECTS = ("default", "mix_a", "arms_left_big", "bandai_normal", "child_1.30", "tall_2.00")
 QUICK_SUBJECTS = ("default",)

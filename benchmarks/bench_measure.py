@@ -249,7 +249,7 @@ def markdown(results: dict) -> str:
             lines.append(f"| machine load average (1/5/15 min) at the end | {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} |")
         lines.append("")
     lines += ["### Peak memory of one measurement (fresh process, synthetic pair)", "",
-              "| frames (side + front) | Python peak (tracemalloc) | max RSS |", "|---:|---:|---:|"]
+              "| frames (side + front) | Python peak (tracemalloc) | peak RSS (the process's own, VmHWM) |", "|---:|---:|---:|"]
     for _, m in sorted(results["memory"].items(), key=lambda kv: int(kv[0])):
         lines.append(f"| {m['frames']} | {m['python_peak_mb']:.1f} MB | {m['max_rss_mb']:.0f} MB |")
     lines.append("")

@@ -1237,11 +1237,12 @@ def arm_scale_for_area(area: float, response) -> float:
     float
         On three points, the quadratic through them when it rises over the whole range of
         useful scales (0 to twice the largest): the area grows ever faster with the angle
-        (the arm first has to clear the trunk), and straight lines between the points read
-        the small arm of an asymmetric walker too small (closed loop, arms_left_big: the
-        right arm's scale 0.535 where 0.58 was needed).  Otherwise, and beyond the
-        quadratic's reach, piecewise-linear interpolation extended linearly beyond the end
-        points.  The caller clamps the result.
+        (the arm first has to clear the trunk), so a straight line between two points lies
+        above the response and gives too small a scale (closed loop, arms_left_big's small
+        far arm: 0.535 on straight lines, 0.566 on the quadratic, which its character read
+        2.4 % below the person's).  Otherwise, and beyond the quadratic's reach,
+        piecewise-linear interpolation extended linearly beyond the end points.  The caller
+        clamps the result.
 
     Examples
     --------
@@ -1572,7 +1573,8 @@ def asymmetry_controls(features, *, reference_arm_swing: float | None = None, en
         the one that sweeps its area in the blend, on its own response.  The near arm's
         response is the steeper: with one response for both, the closed-loop subject
         arms_left_big read its arms +4.7 % (big, near) and +3.4 % (small, far) against the
-        person's, with one per arm −1.1 % and −2.4 %.  Default: the area ratio.
+        person's, with one per arm −1.1 % and −2.4 % (6 walks a side; −1.1 % and −2.2 %
+        over 12).  Default: the area ratio.
     arm_asymmetry_noise : float, optional
         Spread of the measured arm asymmetry ``(left − right) / mean`` of a symmetric walker
         (:func:`arm_asymmetry_noise` of the standard-models table, whose motions are symmetric).
