@@ -23,7 +23,7 @@ Frame rate: the 60 fps case of the accuracy benchmark (``mix_c``), when it is re
 measured again on every 2nd, 3rd and 4th frame (each offset), which is the same walk filmed
 at 30, 20 and 15 fps.
 
-Not part of ``python3 build.py bench`` (42 renders, about 27 min on a cold cache here).
+Not part of ``python3 build.py bench`` (42 renders, about 8 min on a cold cache here).
 Run ``python -m benchmarks.study_camera``; it prints the tables and writes
 ``docs/camera_study.md``.  Renders are cached under ``build_tmp/bench/camera_study/``.
 """
