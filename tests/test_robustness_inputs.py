@@ -452,18 +452,30 @@ def test_ctrl_c_in_the_cli_exits_130_and_writes_nothing(long_videos, tmp_path):
 def test_ten_minute_video_measures_with_bounded_memory(tmp_path):
     """18 000 frames at 640×480 (10 min at 30 fps; the studio walk repeated) through the CLI:
     the child process's peak resident memory stays far below the 16.6 GB of decoded frames."""
-    import resource
-
+    if not Path("/proc/self/status").exists():
+        pytest.skip("needs /proc (the child's own peak RSS, VmHWM)")
     walk = SyntheticWalker()
     _, frames = walk.render("side")
     path = write_video(tmp_path / "ten minutes.avi", [frames[i % len(frames)] for i in range(18000)],
                        fourcc="MJPG")
     (tmp_path / "camera.json").write_text(json.dumps(walk.camera_setup().to_dict()))
+    # The CLI's own entry point, with the process's own peak RSS written at exit: ru_maxrss
+    # (RUSAGE_CHILDREN) would carry this pytest process's over fork and exec.
+    peak_file = tmp_path / "peak_kb.txt"
+    entry = ("import atexit, runpy, sys\n"
+             "def peak():\n"
+             "    with open('/proc/self/status') as status:\n"
+             "        kb = next(line for line in status if line.startswith('VmHWM:')).split()[1]\n"
+             f"    open({str(peak_file)!r}, 'w').write(kb)\n"
+             "atexit.register(peak)\n"
+             "sys.argv = ['gait_core', *sys.argv[1:]]\n"
+             "runpy.run_module('gait_core', run_name='__main__', alter_sys=True)\n")
     started = time.perf_counter()
-    done = run_cli("measure", "--side", path, "--camera", tmp_path / "camera.json", "--out", tmp_path / "f.json",
-                   "--quiet", timeout=1800)
+    done = subprocess.run([sys.executable, "-c", entry, "measure", "--side", str(path), "--camera",
+                           str(tmp_path / "camera.json"), "--out", str(tmp_path / "f.json"), "--quiet"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=1800)
     elapsed = time.perf_counter() - started
-    peak_bytes = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024
+    peak_bytes = int(peak_file.read_text()) * 1024
     print(f"10 min 640×480: {elapsed:.0f} s, peak RSS {peak_bytes / 1e6:.0f} MB")
     assert done.returncode == 0, done.stderr
     assert GaitFeatures.load(tmp_path / "f.json").height_m == pytest.approx(1.70, abs=0.02)
