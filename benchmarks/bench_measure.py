@@ -4,7 +4,8 @@ Two clip pairs: the virtual studio's default walk (H.264, the 4 m section plus i
 :data:`benchmarks.bench_accuracy.DEFAULT_CASE`) and a synthetic MPEG-4 Part 2 (mp4v) pair
 from ``gait_core.synthetic``.  Every ratio is measured side by side in one run, on the same
 files.  Throughput: the studio pair measured 100 times by a process pool of 2 (one person
-per core, as a kiosk with two cores would run), against the one-core time.
+per core, as a kiosk with two cores would run), each worker pinned to a core of its own and,
+beside it, free to move, against the one-core time.
 
 Run through ``python3 build.py bench``; standalone: ``python -m benchmarks.bench_measure``.
 """
@@ -146,11 +147,18 @@ def peak_memory(folder: Path) -> dict:
             "max_rss_mb": untraced["max_rss_mb"]}
 
 
-def _pool_init():
+def _pool_init(counter=None):
+    """A pool worker: all cores, or with ``counter`` (a shared int) the next core to itself."""
     import cv2
 
     if _ALL_CPUS is not None:
-        os.sched_setaffinity(0, set(_ALL_CPUS))
+        if counter is None:
+            os.sched_setaffinity(0, set(_ALL_CPUS))
+        else:
+            with counter.get_lock():
+                index = counter.value
+                counter.value += 1
+            os.sched_setaffinity(0, {_ALL_CPUS[index % len(_ALL_CPUS)]})
     cv2.setNumThreads(1)
 
 
@@ -164,18 +172,27 @@ def _pool_task(folder: str) -> float:
     return time.perf_counter() - started
 
 
-def throughput(folder: Path, *, people: int = 100, workers: int = 2) -> dict:
-    """Wall time for ``people`` measurements of one clip pair by a pool of ``workers`` processes."""
+def throughput(folder: Path, *, people: int = 100, workers: int = 2, pinned: bool = False) -> dict:
+    """Wall time for ``people`` measurements of one clip pair by a pool of ``workers`` processes.
+
+    ``pinned``: each worker keeps to a core of its own.  A measurement runs two threads (the
+    frame reader decodes ahead while the main thread segments); pinned, two workers measured
+    414 people a minute here, free to move 357 (same run).  Either way one measurement took
+    1.5–1.8 times as long as alone on one core.
+    """
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_pool_init) as pool:
+    initargs = (context.Value("i", 0),) if pinned and _ALL_CPUS is not None else ()
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_pool_init,
+                             initargs=initargs) as pool:
         list(pool.map(_pool_task, [str(folder)] * workers))   # warm up: imports, first calls
         started = time.perf_counter()
         latencies = list(pool.map(_pool_task, [str(folder)] * people))
         wall = time.perf_counter() - started
-    return {"people": people, "workers": workers, "wall_s": wall, "per_person_wall_s": wall / people,
+    return {"people": people, "workers": workers, "pinned": bool(initargs), "wall_s": wall,
+            "per_person_wall_s": wall / people,
             "people_per_min": 60.0 * people / wall, "latency_mean_s": float(sum(latencies) / people),
             "latency_max_s": float(max(latencies)),
             "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None}
@@ -188,7 +205,9 @@ def run(*, quick: bool = False, log=print) -> dict:
     out = {"load_average_start": list(os.getloadavg()) if hasattr(os, "getloadavg") else None}
     if studio is not None:
         # Before pinning: the pool's workers must not inherit a one-core mask.
-        out["throughput"] = throughput(studio, people=10 if quick else 100)
+        people = 10 if quick else 100
+        out["throughput_pinned"] = throughput(studio, people=people, pinned=True)
+        out["throughput"] = throughput(studio, people=people)
     _pin_to_one_core()
     short = make_videos(WORK / "150", frames=150)
     repeats = 2 if quick else 5
@@ -233,20 +252,30 @@ def markdown(results: dict) -> str:
                                                                     for _, t in pairs) + " |")
     lines += ["", "Silhouette stages include decoding; analysis is period, key frames and features. "
               "Original work: 2.84 s per person (Pentium 4, 3.2 GHz).", ""]
-    if results.get("throughput"):
-        tp = results["throughput"]
+    runs = [(name, results[key]) for name, key in (("one worker per core (pinned)", "throughput_pinned"),
+                                                   ("workers free to move", "throughput")) if results.get(key)]
+    if runs:
+        tp = runs[0][1]
         one = results.get("one_person_studio") or results["one_person"]
-        load = tp.get("load_average")
         lines += [f"### Throughput: the studio pair measured {tp['people']} times, process pool of {tp['workers']}", "",
-                  "| | value |", "|---|---:|",
-                  f"| wall time | {tp['wall_s']:.2f} s |",
-                  f"| people per minute | {tp['people_per_min']:.0f} |",
-                  f"| wall time per person | {tp['per_person_wall_s']:.3f} s |",
-                  f"| mean / max time of one measurement in the pool | {tp['latency_mean_s']:.3f} / {tp['latency_max_s']:.3f} s |",
-                  f"| speed-up over one core ({one['measure_s']:.3f} s each) | "
-                  f"{one['measure_s'] / tp['per_person_wall_s']:.2f} × |"]
-        if load:
-            lines.append(f"| machine load average (1/5/15 min) at the end | {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} |")
+                  "Pinned: each worker process keeps to a core of its own (`os.sched_setaffinity`), as a kiosk "
+                  "should run them. Free: the scheduler moves the workers' threads (a measurement's frame "
+                  "reader decodes ahead in a thread of its own) between the cores.", "",
+                  "| | " + " | ".join(name for name, _ in runs) + " |", "|---|" + "---:|" * len(runs)]
+
+        def row(label, cell):
+            lines.append(f"| {label} | " + " | ".join(cell(t) for _, t in runs) + " |")
+
+        row("wall time", lambda t: f"{t['wall_s']:.2f} s")
+        row("people per minute", lambda t: f"{t['people_per_min']:.0f}")
+        row("wall time per person", lambda t: f"{t['per_person_wall_s']:.3f} s")
+        row("mean / max time of one measurement in the pool",
+            lambda t: f"{t['latency_mean_s']:.3f} / {t['latency_max_s']:.3f} s")
+        row(f"speed-up over one core ({one['measure_s']:.3f} s each)",
+            lambda t: f"{one['measure_s'] / t['per_person_wall_s']:.2f} ×")
+        if all(t.get("load_average") for _, t in runs):
+            row("machine load average (1/5/15 min) at the end",
+                lambda t: "{:.1f} / {:.1f} / {:.1f}".format(*t["load_average"]))
         lines.append("")
     lines += ["### Peak memory of one measurement (fresh process, synthetic pair)", "",
               "| frames (side + front) | Python peak (tracemalloc) | peak RSS (the process's own, VmHWM) |", "|---:|---:|---:|"]
