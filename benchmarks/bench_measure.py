@@ -116,7 +116,7 @@ def peak_rss_mb() -> float:
 
     Linux keeps ``ru_maxrss`` across fork and exec, so a child started by a process holding
     900 MB reads at least 900 MB whatever it does itself (the clean-clone bench read 949 MB
-    for a 290 MB measurement).  ``VmHWM`` in ``/proc/self/status`` is the peak of the
+    for a measurement whose own peak is 144 MB).  ``VmHWM`` in ``/proc/self/status`` is the peak of the
     process's own address space; ``ru_maxrss`` is the fallback elsewhere.
     """
     import resource

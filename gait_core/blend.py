@@ -1371,19 +1371,9 @@ def arm_swing_responses(table, *, direction) -> dict[str, list[tuple[float, floa
     >>> arm_swing_responses(table, direction=0.5)["left"]
     [(0.4, 120.0), (1.0, 290.0)]
     """
-    if direction is None:
-        mean = arm_swing_response(table)
-        return None if mean is None else {"left": mean, "right": mean}
-    if direction in ("left", "right"):
-        left_share = 1.0 if direction == "left" else 0.0
-    else:
-        left_share = _finite_number(direction, what="direction", source="arm_swing_responses",
-                                    allow_missing=False)
-        if not 0.0 <= left_share <= 1.0:
-            raise FeaturesFileError(f"direction must be 'left', 'right' or a share of walks in [0, 1], "
-                                    f"got {direction!r}.", source="arm_swing_responses")
+    left_share = _left_share(direction, source="arm_swing_responses")
     left, right = arm_swing_response(table, arm="left"), arm_swing_response(table, arm="right")
-    if left is None or right is None or [s for s, _ in left] != [s for s, _ in right]:
+    if left_share is None or left is None or right is None or [s for s, _ in left] != [s for s, _ in right]:
         mean = arm_swing_response(table)
         return None if mean is None else {"left": mean, "right": mean}
 
@@ -1463,6 +1453,20 @@ def left_walk_share(features) -> float | None:
     return known.count("left") / len(known)
 
 
+def _left_share(direction, *, source: str) -> float | None:
+    """Share of walks to the left of the side image: 1 for "left", 0 for "right", a share as
+    given (checked to lie in [0, 1]); None when the direction is not known."""
+    if direction is None:
+        return None
+    if direction in ("left", "right"):
+        return 1.0 if direction == "left" else 0.0
+    share = _finite_number(direction, what="direction", source=source, allow_missing=False)
+    if not 0.0 <= share <= 1.0:
+        raise FeaturesFileError(f"direction must be 'left', 'right' or a share of walks in [0, 1], "
+                                f"got {direction!r}.", source=source)
+    return share
+
+
 def blend_arm_asymmetry(table, motion_rates, *, direction) -> float:
     """Arm asymmetry ``(left − right) / mean`` that the blended motion itself reads.
 
@@ -1501,16 +1505,9 @@ def blend_arm_asymmetry(table, motion_rates, *, direction) -> float:
     >>> blend_arm_asymmetry(table, {"a": 1.0}, direction=0.5)
     0.0
     """
-    if direction is None:
+    left_share = _left_share(direction, source="blend_arm_asymmetry")
+    if left_share is None:
         return 0.0
-    if direction in ("left", "right"):
-        left_share = 1.0 if direction == "left" else 0.0
-    else:
-        left_share = _finite_number(direction, what="direction", source="blend_arm_asymmetry",
-                                    allow_missing=False)
-        if not 0.0 <= left_share <= 1.0:
-            raise FeaturesFileError(f"direction must be 'left', 'right' or a share of walks in [0, 1], "
-                                    f"got {direction!r}.", source="blend_arm_asymmetry")
     rows = (table.get("motion") or {}) if isinstance(table, dict) else {}
     left = right = 0.0
     for model, rate in dict(motion_rates).items():
