@@ -461,13 +461,10 @@ def test_ten_minute_video_measures_with_bounded_memory(tmp_path):
     (tmp_path / "camera.json").write_text(json.dumps(walk.camera_setup().to_dict()))
     # The CLI's own entry point, with the process's own peak RSS written at exit: ru_maxrss
     # (RUSAGE_CHILDREN) would carry this pytest process's over fork and exec.
-    peak_file = tmp_path / "peak_kb.txt"
+    peak_file = tmp_path / "peak_mb.txt"
     entry = ("import atexit, runpy, sys\n"
-             "def peak():\n"
-             "    with open('/proc/self/status') as status:\n"
-             "        kb = next(line for line in status if line.startswith('VmHWM:')).split()[1]\n"
-             f"    open({str(peak_file)!r}, 'w').write(kb)\n"
-             "atexit.register(peak)\n"
+             "from benchmarks.bench_measure import peak_rss_mb\n"
+             f"atexit.register(lambda: open({str(peak_file)!r}, 'w').write(repr(peak_rss_mb())))\n"
              "sys.argv = ['gait_core', *sys.argv[1:]]\n"
              "runpy.run_module('gait_core', run_name='__main__', alter_sys=True)\n")
     started = time.perf_counter()
@@ -475,7 +472,7 @@ def test_ten_minute_video_measures_with_bounded_memory(tmp_path):
                            str(tmp_path / "camera.json"), "--out", str(tmp_path / "f.json"), "--quiet"],
                           cwd=ROOT, capture_output=True, text=True, timeout=1800)
     elapsed = time.perf_counter() - started
-    peak_bytes = int(peak_file.read_text()) * 1024
+    peak_bytes = float(peak_file.read_text()) * 2**20
     print(f"10 min 640×480: {elapsed:.0f} s, peak RSS {peak_bytes / 1e6:.0f} MB")
     assert done.returncode == 0, done.stderr
     assert GaitFeatures.load(tmp_path / "f.json").height_m == pytest.approx(1.70, abs=0.02)
