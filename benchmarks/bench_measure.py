@@ -4,8 +4,9 @@ Two clip pairs: the virtual studio's default walk (H.264, the 4 m section plus i
 :data:`benchmarks.bench_accuracy.DEFAULT_CASE`) and a synthetic MPEG-4 Part 2 (mp4v) pair
 from ``gait_core.synthetic``.  Every ratio is measured side by side in one run, on the same
 files.  Throughput: the studio pair measured 100 times by a process pool of 2 (one person
-per core, as a kiosk with two cores would run), each worker pinned to a core of its own and,
-beside it, free to move, against the one-core time.
+per core, as a kiosk with two cores would run), each worker pinned to a core of its own,
+free to move, and pinned without the measurement's one-thread limit on the math libraries
+(:mod:`gait_core.threads`), against the one-core time.
 
 Run through ``python3 build.py bench``; standalone: ``python -m benchmarks.bench_measure``.
 """
@@ -162,23 +163,32 @@ def _pool_init(counter=None):
     cv2.setNumThreads(1)
 
 
-def _pool_task(folder: str) -> float:
+def _pool_task(folder: str, libraries_own_threads: bool = False) -> float:
     from gait_core import CameraSetup
-    from gait_core.pipeline import measure_walk
+    from gait_core import pipeline
 
+    options = dict(side=f"{folder}/side.mp4", front=f"{folder}/front.mp4",
+                   camera=CameraSetup.load(f"{folder}/camera.json"))
     started = time.perf_counter()
-    measure_walk(side=f"{folder}/side.mp4", front=f"{folder}/front.mp4",
-                 camera=CameraSetup.load(f"{folder}/camera.json"))
+    if libraries_own_threads:
+        # The measurement without its one-thread limit on OpenBLAS and OpenCV (as before
+        # gait_core.threads): for the side-by-side row only.
+        pipeline._measure_walk(side_background=None, front_background=None, key="auto", key_tolerance=None,
+                               fps=None, progress=None, cancel=None, **options)
+    else:
+        pipeline.measure_walk(**options)
     return time.perf_counter() - started
 
 
-def throughput(folder: Path, *, people: int = 100, workers: int = 2, pinned: bool = False) -> dict:
+def throughput(folder: Path, *, people: int = 100, workers: int = 2, pinned: bool = False,
+               libraries_own_threads: bool = False) -> dict:
     """Wall time for ``people`` measurements of one clip pair by a pool of ``workers`` processes.
 
     ``pinned``: each worker keeps to a core of its own.  A measurement runs two threads (the
-    frame reader decodes ahead while the main thread segments); pinned, two workers measured
-    414 people a minute here, free to move 357 (same run).  Either way one measurement took
-    1.5–1.8 times as long as alone on one core.
+    frame reader decodes ahead while the main thread segments).  ``libraries_own_threads``:
+    measure without the measurement's one-thread limit on OpenBLAS and OpenCV (whose
+    workers, spinning on the other core after each product, made one measurement in the pool
+    take 1.4–1.8 times as long as alone).
     """
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
@@ -187,11 +197,13 @@ def throughput(folder: Path, *, people: int = 100, workers: int = 2, pinned: boo
     initargs = (context.Value("i", 0),) if pinned and _ALL_CPUS is not None else ()
     with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_pool_init,
                              initargs=initargs) as pool:
-        list(pool.map(_pool_task, [str(folder)] * workers))   # warm up: imports, first calls
+        own = [libraries_own_threads] * workers
+        list(pool.map(_pool_task, [str(folder)] * workers, own))   # warm up: imports, first calls
         started = time.perf_counter()
-        latencies = list(pool.map(_pool_task, [str(folder)] * people))
+        latencies = list(pool.map(_pool_task, [str(folder)] * people, [libraries_own_threads] * people))
         wall = time.perf_counter() - started
-    return {"people": people, "workers": workers, "pinned": bool(initargs), "wall_s": wall,
+    return {"people": people, "workers": workers, "pinned": bool(initargs),
+            "libraries_own_threads": bool(libraries_own_threads), "wall_s": wall,
             "per_person_wall_s": wall / people,
             "people_per_min": 60.0 * people / wall, "latency_mean_s": float(sum(latencies) / people),
             "latency_max_s": float(max(latencies)),
@@ -208,6 +220,7 @@ def run(*, quick: bool = False, log=print) -> dict:
         people = 10 if quick else 100
         out["throughput_pinned"] = throughput(studio, people=people, pinned=True)
         out["throughput"] = throughput(studio, people=people)
+        out["throughput_own_threads"] = throughput(studio, people=people, pinned=True, libraries_own_threads=True)
     _pin_to_one_core()
     short = make_videos(WORK / "150", frames=150)
     repeats = 2 if quick else 5
@@ -252,15 +265,19 @@ def markdown(results: dict) -> str:
                                                                     for _, t in pairs) + " |")
     lines += ["", "Silhouette stages include decoding; analysis is period, key frames and features. "
               "Original work: 2.84 s per person (Pentium 4, 3.2 GHz).", ""]
-    runs = [(name, results[key]) for name, key in (("one worker per core (pinned)", "throughput_pinned"),
-                                                   ("workers free to move", "throughput")) if results.get(key)]
+    runs = [(name, results[key]) for name, key in (
+        ("one worker per core (pinned)", "throughput_pinned"), ("workers free to move", "throughput"),
+        ("pinned, math libraries' own threads (before)", "throughput_own_threads")) if results.get(key)]
     if runs:
         tp = runs[0][1]
         one = results.get("one_person_studio") or results["one_person"]
         lines += [f"### Throughput: the studio pair measured {tp['people']} times, process pool of {tp['workers']}", "",
                   "Pinned: each worker process keeps to a core of its own (`os.sched_setaffinity`), as a kiosk "
                   "should run them. Free: the scheduler moves the workers' threads (a measurement's frame "
-                  "reader decodes ahead in a thread of its own) between the cores.", "",
+                  "reader decodes ahead in a thread of its own) between the cores. A measurement limits "
+                  "OpenBLAS and OpenCV to one thread while it runs (`gait_core.threads`); the last column "
+                  "measures without that limit, as before: the libraries' workers, spinning after each "
+                  "product on the other worker's core, slow both down.", "",
                   "| | " + " | ".join(name for name, _ in runs) + " |", "|---|" + "---:|" * len(runs)]
 
         def row(label, cell):

@@ -19,6 +19,7 @@ from .camera import CameraSetup, ViewCamera
 from .errors import CameraParameterError, GaitInputError, ViewMismatchError, WalkTooShortError
 from .features import GaitFeatures
 from .gsv import build_silhouette_volume
+from .threads import single_threaded
 from .volume import SilhouetteVolume
 
 __all__ = ["measure", "measure_walk", "Measurement", "steady_walk", "view_shape", "looks_like_front_view",
@@ -281,7 +282,21 @@ def measure_walk(side=None, front=None, *, camera: CameraSetup | None = None, si
     Returns
     -------
     Measurement
+
+    Notes
+    -----
+    The measurement runs on one core: while it runs, OpenBLAS and OpenCV are limited to one
+    thread each (:func:`gait_core.threads.single_threaded`), so that measurements in
+    parallel processes, one per core, do not slow each other down.
     """
+    with single_threaded():
+        return _measure_walk(side, front, camera=camera, side_background=side_background,
+                             front_background=front_background, key=key, key_tolerance=key_tolerance,
+                             fps=fps, progress=progress, cancel=cancel)
+
+
+def _measure_walk(side, front, *, camera, side_background, front_background, key, key_tolerance, fps,
+                  progress, cancel) -> Measurement:
     if side is None and front is None:
         raise GaitInputError("nothing to measure: give a side and/or a front video.", source="measure")
     camera = camera or CameraSetup()
