@@ -23,6 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 WORK = ROOT / "build_tmp" / "bench" / "measure"
 PER_PERSON_TARGET_S = 0.3
 DECODE_RATIO_TARGET = 1.5
+THROUGHPUT_ROUNDS = 3
 # The cores this process may use before it pins itself to one (the pool gets them back).
 _ALL_CPUS = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
 
@@ -210,6 +211,17 @@ def throughput(folder: Path, *, people: int = 100, workers: int = 2, pinned: boo
             "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None}
 
 
+def _pooled_rounds(runs: list) -> dict:
+    """Rounds of :func:`throughput` as one: the median round's figures, every round's rate,
+    and the latencies over all rounds."""
+    middle = sorted(runs, key=lambda r: r["people_per_min"])[len(runs) // 2]
+    people = sum(r["people"] for r in runs)
+    return {**middle, "rounds_people_per_min": [r["people_per_min"] for r in runs],
+            "latency_mean_s": sum(r["latency_mean_s"] * r["people"] for r in runs) / people,
+            "latency_max_s": max(r["latency_max_s"] for r in runs),
+            "load_average": runs[-1]["load_average"]}
+
+
 def run(*, quick: bool = False, log=print) -> dict:
     from . import bench_accuracy as acc
 
@@ -218,9 +230,17 @@ def run(*, quick: bool = False, log=print) -> dict:
     if studio is not None:
         # Before pinning: the pool's workers must not inherit a one-core mask.
         people = 10 if quick else 100
-        out["throughput_pinned"] = throughput(studio, people=people, pinned=True)
+        # The pinned pools with and without the one-thread limit take turns, THROUGHPUT_ROUNDS
+        # times: without it, a round is slow or not by where the libraries' workers happen to
+        # run (438-621 people a minute here in six rounds of 60), and one round can miss that.
+        rounds: dict = {"throughput_pinned": [], "throughput_own_threads": []}
+        for _ in range(1 if quick else THROUGHPUT_ROUNDS):
+            rounds["throughput_pinned"].append(throughput(studio, people=people, pinned=True))
+            rounds["throughput_own_threads"].append(
+                throughput(studio, people=people, pinned=True, libraries_own_threads=True))
+        for key, runs in rounds.items():
+            out[key] = _pooled_rounds(runs)
         out["throughput"] = throughput(studio, people=people)
-        out["throughput_own_threads"] = throughput(studio, people=people, pinned=True, libraries_own_threads=True)
     _pin_to_one_core()
     short = make_videos(WORK / "150", frames=150)
     repeats = 2 if quick else 5
@@ -271,7 +291,9 @@ def markdown(results: dict) -> str:
     if runs:
         tp = runs[0][1]
         one = results.get("one_person_studio") or results["one_person"]
-        lines += [f"### Throughput: the studio pair measured {tp['people']} times, process pool of {tp['workers']}", "",
+        rounds = len(tp.get("rounds_people_per_min", ())) or 1
+        lines += [f"### Throughput: the studio pair measured {tp['people']} times, process pool of {tp['workers']}"
+                  + (f" ({rounds} rounds of the pinned pools, taking turns)" if rounds > 1 else ""), "",
                   "Pinned: each worker process keeps to a core of its own (`os.sched_setaffinity`), as a kiosk "
                   "should run them. Free: the scheduler moves the workers' threads (a measurement's frame "
                   "reader decodes ahead in a thread of its own) between the cores. A measurement limits "
@@ -285,8 +307,11 @@ def markdown(results: dict) -> str:
 
         row("wall time", lambda t: f"{t['wall_s']:.2f} s")
         row("people per minute", lambda t: f"{t['people_per_min']:.0f}")
+        if any(len(t.get("rounds_people_per_min", ())) > 1 for _, t in runs):
+            row("people per minute, each round (the median above)",
+                lambda t: " / ".join(f"{v:.0f}" for v in t.get("rounds_people_per_min", [t["people_per_min"]])))
         row("wall time per person", lambda t: f"{t['per_person_wall_s']:.3f} s")
-        row("mean / max time of one measurement in the pool",
+        row("mean / max time of one measurement in the pool (all rounds)",
             lambda t: f"{t['latency_mean_s']:.3f} / {t['latency_max_s']:.3f} s")
         row(f"speed-up over one core ({one['measure_s']:.3f} s each)",
             lambda t: f"{one['measure_s'] / t['per_person_wall_s']:.2f} ×")
