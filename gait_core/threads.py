@@ -5,10 +5,11 @@ pools of their own.  numpy, scipy and OpenCV each bring a copy of OpenBLAS, whos
 after each product, spin for a while on whatever core they run on.  Alone, that spinning
 costs nothing visible: the second core is idle.  With one measurement per core (a kiosk
 measuring many people), each measurement's spinning workers take the other measurement's
-core: on this project's 2-core machine a pair of measurements each took 1.4 × as long as
-one alone, their gait-period stage 5 ×, and each as fast as alone with one BLAS thread.
-The products a measurement makes (frames' Gram matrices, small least squares) gain
-nothing from a second thread.
+core: on this project's 2-core machine, two measurements side by side each took 1.4–1.6 ×
+as long as one alone (their side-view analysis, whose gait period is a Gram matrix of the
+frames, 5 ×), and as long as alone with one BLAS thread; a pool of two pinned workers
+measured 439–493 people a minute, and 585–613 with the limit (BENCHMARKS.md).  The products
+a measurement makes gain nothing from a second thread: alone, it takes as long either way.
 
 :func:`single_threaded` limits OpenBLAS and OpenCV to one thread while a measurement runs
 and restores what was set before.
