@@ -232,7 +232,7 @@ def run(*, quick: bool = False, log=print) -> dict:
         people = 10 if quick else 100
         # The pinned pools with and without the one-thread limit take turns, THROUGHPUT_ROUNDS
         # times: without it, a round is slow or not by where the libraries' workers happen to
-        # run (438-621 people a minute here in six rounds of 60), and one round can miss that.
+        # run (438-621 people a minute here in five rounds of 60), and one round can miss that.
         rounds: dict = {"throughput_pinned": [], "throughput_own_threads": []}
         for _ in range(1 if quick else THROUGHPUT_ROUNDS):
             rounds["throughput_pinned"].append(throughput(studio, people=people, pinned=True))
