@@ -13,11 +13,14 @@ Run through ``python3 build.py bench``; standalone: ``python -m benchmarks.bench
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 WORK = ROOT / "build_tmp" / "bench" / "measure"
@@ -94,6 +97,78 @@ def time_one_person(folder: Path, *, repeats: int = 5) -> dict:
     return {"frames": count, "decode_only_s": decode_s, "measure_s": total, "stages_s": stages,
             "ratio_to_decode": total / decode_s, "frames_per_s": count / total,
             "decode_frames_per_s": count / decode_s}
+
+
+def stage_breakdown(folder: Path, *, repeats: int = 5) -> dict:
+    """Where a measurement's time goes, stage by stage (best of ``repeats``, milliseconds).
+
+    The streamed measurement decodes, segments and places GSV frames by turns, frame by
+    frame (with a reader thread decoding ahead), so its own stage timings lump them
+    together.  Here each view's frames are decoded into memory first, then segmented
+    (chroma key or background subtraction, outline snapping, blob selection, sub-pixel head
+    and sole rows: ``SilhouetteExtractor``), then placed in the GSV, each stage timed
+    alone; the analyses are timed on the measurement's own volumes, the gait period
+    (autocorrelation of the side GSV) apart from the rest.
+    """
+    from gait_core import CameraSetup
+    from gait_core.analysis import analyse_front
+    from gait_core.gsv import _gsv_frames, choose_segmenter
+    from gait_core.period import estimate_gait_period
+    from gait_core.pipeline import _analyse_steady_side, measure_walk
+    from gait_core.silhouette import SilhouetteExtractor
+    from gait_core.sources import open_frames
+    from gait_core.threads import single_threaded
+    from gait_core.volume import GSV_HEIGHT_PX, GSV_WIDTH_PX
+
+    camera = CameraSetup.load(folder / "camera.json")
+    best: dict = {}
+
+    def keep(stage, seconds):
+        best[stage] = min(best.get(stage, math.inf), 1000.0 * seconds)
+
+    with single_threaded():   # as the measurement itself runs
+        result = measure_walk(side=folder / "side.mp4", front=folder / "front.mp4", camera=camera)
+        side_camera = result.side_volume and camera.side.with_image_size(
+            result.side_volume.image_width_px, result.side_volume.image_height_px)
+        for _ in range(repeats):
+            for view in ("side", "front"):
+                started = time.perf_counter()
+                with open_frames(folder / f"{view}.mp4") as source:
+                    first = source.first_frame()
+                    images = [image for _, image in source]
+                keep(f"{view}: decode", time.perf_counter() - started)
+                started = time.perf_counter()
+                with open_frames(folder / f"{view}.mp4") as source:
+                    segmenter = choose_segmenter(source, first)
+                keep(f"{view}: segmenter set-up (first frame)", time.perf_counter() - started)
+                started = time.perf_counter()
+                extractor = SilhouetteExtractor(segmenter, image_shape=first.shape[:2])
+                silhouettes = []
+                for image in images:
+                    silhouettes += extractor.push(image)
+                silhouettes += extractor.finish()
+                keep(f"{view}: segmentation", time.perf_counter() - started)
+                found = [s for s in silhouettes if s is not None and s.bottom_px > s.top_px]
+                outs = [(np.zeros((GSV_HEIGHT_PX, GSV_WIDTH_PX), bool),
+                         np.zeros((GSV_HEIGHT_PX, GSV_WIDTH_PX), np.uint8)) for _ in found]
+                started = time.perf_counter()
+                _gsv_frames([(s.contours, s.origin, s.step, s.row_step, s.top_px, s.bottom_px, s.centroid_x_px,
+                              s.edge_coverage, *out) for s, out in zip(found, outs)],
+                            height_px=GSV_HEIGHT_PX, width_px=GSV_WIDTH_PX, cleared=True)
+                keep(f"{view}: GSV placement", time.perf_counter() - started)
+            if result.side_volume is not None:
+                started = time.perf_counter()
+                estimate_gait_period(result.side_volume.frames[result.side_volume.usable], fps=result.side_volume.fps)
+                keep("side: gait period (of the usable frames)", time.perf_counter() - started)
+                started = time.perf_counter()
+                _analyse_steady_side(result.side_volume, side_camera)
+                keep("side: whole analysis (period, key frames, features)", time.perf_counter() - started)
+            if result.front_volume is not None:
+                started = time.perf_counter()
+                analyse_front(result.front_volume, height_m=result.side.walking_height_m,
+                              period_frames=result.side.gait_period_frames)
+                keep("front: analysis (key frames, width)", time.perf_counter() - started)
+    return {"stages_ms": best, "frames": {"side": len(result.side_volume), "front": len(result.front_volume)}}
 
 
 _MEMORY_CHILD = r"""
@@ -248,6 +323,7 @@ def run(*, quick: bool = False, log=print) -> dict:
     if studio is not None:
         out["one_person_studio"] = time_one_person(studio, repeats=repeats)
         out["one_person_studio"]["source"] = str(studio.relative_to(ROOT))
+        out["stages_studio"] = stage_breakdown(studio, repeats=repeats)
     memory = {"150": peak_memory(short)}
     if not quick:
         memory["1500"] = peak_memory(make_videos(WORK / "1500", frames=150, repeat=10))
@@ -259,6 +335,39 @@ def run(*, quick: bool = False, log=print) -> dict:
 
 def _verdict(ok: bool) -> str:
     return "**PASS**" if ok else "**FAIL**"
+
+
+_STAGE_ROWS = (  # label, key after "<view>: " in stage_breakdown's results
+    ("decode (into memory)", "decode"),
+    ("segmenter set-up (first frame)", "segmenter set-up (first frame)"),
+    ("segmentation: key, outline snapping, blob, sub-pixel head and sole rows", "segmentation"),
+    ("GSV placement", "GSV placement"),
+)
+
+
+def _stages_markdown(results: dict) -> list[str]:
+    stages, one = results.get("stages_studio"), results.get("one_person_studio")
+    if not stages or not one:
+        return []
+    ms = stages["stages_ms"]
+    views = ("side", "front")
+    side_analysis = ms.get("side: whole analysis (period, key frames, features)")
+    analysis = {"side": side_analysis, "front": ms.get("front: analysis (key frames, width)")}
+    lines = ["### Where the time goes: the studio default walk, stage by stage", "",
+             "Each view's frames decoded into memory first, then each stage timed alone (best of the runs, one "
+             "core; `stage_breakdown`). The streamed measurement above does the same work frame by frame.", "",
+             "| stage | side | front |", "|---|---:|---:|"]
+    for label, key in _STAGE_ROWS:
+        lines.append(f"| {label} | " + " | ".join(f"{ms[f'{v}: {key}']:.1f} ms" for v in views) + " |")
+    period = ms.get("side: gait period (of the usable frames)")
+    lines.append("| analysis" + (f" (side: the gait period {period:.1f} ms of it)" if period is not None else "")
+                 + " | " + " | ".join(f"{analysis[v]:.1f} ms" if analysis[v] is not None else "—" for v in views) + " |")
+    beyond = {v: sum(ms[f"{v}: {key}"] for _, key in _STAGE_ROWS[1:]) + (analysis[v] or 0.0) for v in views}
+    lines.append("| **all but decoding** | " + " | ".join(f"**{beyond[v]:.1f} ms**" for v in views) + " |")
+    budget = 1000.0 * (DECODE_RATIO_TARGET - 1.0) * one["decode_only_s"]
+    lines += ["", f"At {DECODE_RATIO_TARGET:g} × decode-only ({1000 * one['decode_only_s']:.0f} ms here), everything "
+              f"but decoding would have {budget:.0f} ms; it takes {sum(beyond.values()):.0f} ms.", ""]
+    return lines
 
 
 def markdown(results: dict) -> str:
@@ -285,6 +394,7 @@ def markdown(results: dict) -> str:
                                                                     for _, t in pairs) + " |")
     lines += ["", "Silhouette stages include decoding; analysis is period, key frames and features. "
               "Original work: 2.84 s per person (Pentium 4, 3.2 GHz).", ""]
+    lines += _stages_markdown(results)
     runs = [(name, results[key]) for name, key in (
         ("one worker per core (pinned)", "throughput_pinned"), ("workers free to move", "throughput"),
         ("pinned, math libraries' own threads (before)", "throughput_own_threads")) if results.get(key)]
