@@ -18,6 +18,7 @@ import os
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -128,8 +129,8 @@ def stage_breakdown(folder: Path, *, repeats: int = 5) -> dict:
 
     with single_threaded():   # as the measurement itself runs
         result = measure_walk(side=folder / "side.mp4", front=folder / "front.mp4", camera=camera)
-        side_camera = result.side_volume and camera.side.with_image_size(
-            result.side_volume.image_width_px, result.side_volume.image_height_px)
+        side_camera = result.side_volume and replace(camera.side.with_image_size(
+            result.side_volume.image_width_px, result.side_volume.image_height_px), fps=result.side_volume.fps)
         for _ in range(repeats):
             for view in ("side", "front"):
                 started = time.perf_counter()

@@ -7,9 +7,10 @@ costs nothing visible: the second core is idle.  With one measurement per core (
 measuring many people), each measurement's spinning workers take the other measurement's
 core: on this project's 2-core machine, two measurements side by side each took 1.4–1.6 ×
 as long as one alone (their side-view analysis, whose gait period is a Gram matrix of the
-frames, 5 ×), and as long as alone with one BLAS thread; a pool of two pinned workers
-measured 439–493 people a minute, and 585–613 with the limit (BENCHMARKS.md).  The products
-a measurement makes gain nothing from a second thread: alone, it takes as long either way.
+frames, 5 ×), and as long as alone with one BLAS thread.  How much a pool loses depends
+on where the workers happen to run: 20–30 % of its people a minute in some bench runs,
+nothing in others (BENCHMARKS.md, *Throughput*).  The products a measurement makes gain
+nothing from a second thread: alone, it takes as long either way.
 
 :func:`single_threaded` limits OpenBLAS and OpenCV to one thread while a measurement runs
 and restores what was set before.
