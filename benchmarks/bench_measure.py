@@ -136,12 +136,12 @@ def stage_breakdown(folder: Path, *, repeats: int = 5) -> dict:
                 started = time.perf_counter()
                 with open_frames(folder / f"{view}.mp4") as source:
                     first = source.first_frame()
-                    images = [image for _, image in source]
-                keep(f"{view}: decode", time.perf_counter() - started)
-                started = time.perf_counter()
-                with open_frames(folder / f"{view}.mp4") as source:
+                    set_up = time.perf_counter()
                     segmenter = choose_segmenter(source, first)
-                keep(f"{view}: segmenter set-up (first frame)", time.perf_counter() - started)
+                    set_up = time.perf_counter() - set_up
+                    images = [image for _, image in source]
+                keep(f"{view}: decode", time.perf_counter() - started - set_up)
+                keep(f"{view}: segmenter set-up (first frame)", set_up)
                 started = time.perf_counter()
                 extractor = SilhouetteExtractor(segmenter, image_shape=first.shape[:2])
                 silhouettes = []
