@@ -149,6 +149,9 @@ def stage_breakdown(folder: Path, *, repeats: int = 5) -> dict:
                     silhouettes += extractor.push(image)
                 silhouettes += extractor.finish()
                 keep(f"{view}: segmentation", time.perf_counter() - started)
+                started = time.perf_counter()
+                _floor_pass(images, silhouettes, segmenter)
+                keep(f"{view}: floor", time.perf_counter() - started)
                 found = [s for s in silhouettes if s is not None and s.bottom_px > s.top_px]
                 outs = [(np.zeros((GSV_HEIGHT_PX, GSV_WIDTH_PX), bool),
                          np.zeros((GSV_HEIGHT_PX, GSV_WIDTH_PX), np.uint8)) for _ in found]
@@ -170,6 +173,34 @@ def stage_breakdown(folder: Path, *, repeats: int = 5) -> dict:
                               period_frames=result.side.gait_period_frames)
                 keep("front: analysis (key frames, width)", time.perf_counter() - started)
     return {"stages_ms": best, "frames": {"side": len(result.side_volume), "front": len(result.front_volume)}}
+
+
+def _floor_pass(images, silhouettes, segmenter) -> None:
+    """The least a measurement of this design does per frame, for reference: on each frame's
+    own region and grid (the tracked box around its silhouette), copy the pixels out, key
+    them, find the outer contours and warp the mask into the GSV; none of the outline
+    snapping, blob selection, sub-pixel head and sole rows or soft GSV edges."""
+    import cv2
+
+    from gait_core.volume import GSV_HEIGHT_PX, GSV_WIDTH_PX
+
+    gsv = np.zeros((GSV_HEIGHT_PX, GSV_WIDTH_PX), np.uint8)
+    for image, found in zip(images, silhouettes):
+        if found is None or not found.bottom_px > found.top_px:
+            continue
+        (y0, x0), row_step, step = found.origin, found.row_step, found.step
+        height = found.bottom_px - found.top_px
+        y1 = min(image.shape[0], math.ceil(found.bottom_px + 4 + 0.03 * height))
+        x1 = min(image.shape[1], math.ceil(found.right_px + 6 + 0.06 * height))
+        crop = np.ascontiguousarray(image[y0:y1:row_step, x0:x1])
+        mask = segmenter.foreground(crop, origin=(y0, x0), step=(row_step, 1))
+        if step > 1:
+            mask = np.ascontiguousarray(mask[:, ::step])
+        cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        scale = GSV_HEIGHT_PX / height
+        warp = np.array([[step * scale, 0.0, (x0 - found.centroid_x_px) * scale + 0.5 * GSV_WIDTH_PX],
+                         [0.0, row_step * scale, (y0 - found.top_px) * scale]])
+        cv2.warpAffine(mask, warp, (GSV_WIDTH_PX, GSV_HEIGHT_PX), dst=gsv, flags=cv2.INTER_LINEAR)
 
 
 _MEMORY_CHILD = r"""
@@ -287,6 +318,26 @@ def throughput(folder: Path, *, people: int = 100, workers: int = 2, pinned: boo
             "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None}
 
 
+def throughput_measure_many(folder: Path, *, people: int = 100, workers: int = 2) -> dict:
+    """:func:`throughput` through ``gait_core.batch.measure_many``, as a user runs it: its pool
+    (pinned) is started by the call, so the workers' start and first calls are included."""
+    from gait_core import CameraSetup
+    from gait_core.batch import Walk, measure_many
+
+    walk = Walk(side=folder / "side.mp4", front=folder / "front.mp4", camera=CameraSetup.load(folder / "camera.json"))
+    started = time.perf_counter()
+    results = list(measure_many([walk] * people, workers=workers))
+    wall = time.perf_counter() - started
+    failed = [r.error for r in results if not r.ok]
+    if failed:
+        raise RuntimeError(f"measure_many failed on {len(failed)} of {people} walks: {failed[0]}")
+    latencies = [r.seconds for r in results]
+    return {"people": people, "workers": workers, "pinned": True, "libraries_own_threads": False,
+            "wall_s": wall, "per_person_wall_s": wall / people, "people_per_min": 60.0 * people / wall,
+            "latency_mean_s": float(sum(latencies) / people), "latency_max_s": float(max(latencies)),
+            "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None}
+
+
 def _pooled_rounds(runs: list) -> dict:
     """Rounds of :func:`throughput` as one: the median round's figures, every round's rate,
     and the latencies over all rounds."""
@@ -317,6 +368,7 @@ def run(*, quick: bool = False, log=print) -> dict:
         for key, runs in rounds.items():
             out[key] = _pooled_rounds(runs)
         out["throughput"] = throughput(studio, people=people)
+        out["throughput_measure_many"] = throughput_measure_many(studio, people=people)
     _pin_to_one_core()
     short = make_videos(WORK / "150", frames=150)
     repeats = 2 if quick else 5
@@ -366,8 +418,19 @@ def _stages_markdown(results: dict) -> list[str]:
     beyond = {v: sum(ms[f"{v}: {key}"] for _, key in _STAGE_ROWS[1:]) + (analysis[v] or 0.0) for v in views}
     lines.append("| **all but decoding** | " + " | ".join(f"**{beyond[v]:.1f} ms**" for v in views) + " |")
     budget = 1000.0 * (DECODE_RATIO_TARGET - 1.0) * one["decode_only_s"]
+    floor = {v: ms.get(f"{v}: floor") for v in views}
+    if all(value is not None for value in floor.values()):
+        lines.append("| for reference, the floor: region copy, key, outer contours, GSV warp (no snapping, blob "
+                     "selection, sub-pixel rows, soft edges) | " + " | ".join(f"{floor[v]:.1f} ms" for v in views) + " |")
     lines += ["", f"At {DECODE_RATIO_TARGET:g} × decode-only ({1000 * one['decode_only_s']:.0f} ms here), everything "
-              f"but decoding would have {budget:.0f} ms; it takes {sum(beyond.values()):.0f} ms.", ""]
+              f"but decoding would have {budget:.0f} ms; it takes {sum(beyond.values()):.0f} ms."]
+    if all(value is not None for value in floor.values()):
+        least = sum(floor.values()) + sum(value or 0.0 for value in analysis.values())
+        lines.append(f"The floor and the analyses alone take {least:.0f} ms: the features that the floor leaves "
+                     "out (outline snapping for widths, sub-pixel head and sole rows for heights, soft GSV edges) "
+                     f"have {budget - least:.0f} ms between them, and take "
+                     f"{sum(beyond.values()) - least:.0f} ms.")
+    lines.append("")
     return lines
 
 
@@ -398,7 +461,8 @@ def markdown(results: dict) -> str:
     lines += _stages_markdown(results)
     runs = [(name, results[key]) for name, key in (
         ("one worker per core (pinned)", "throughput_pinned"), ("workers free to move", "throughput"),
-        ("pinned, math libraries' own threads (before)", "throughput_own_threads")) if results.get(key)]
+        ("pinned, math libraries' own threads (before)", "throughput_own_threads"),
+        ("`measure_many` (pinned; its pool's start included)", "throughput_measure_many")) if results.get(key)]
     if runs:
         tp = runs[0][1]
         one = results.get("one_person_studio") or results["one_person"]
@@ -408,9 +472,12 @@ def markdown(results: dict) -> str:
                   "Pinned: each worker process keeps to a core of its own (`os.sched_setaffinity`), as a kiosk "
                   "should run them. Free: the scheduler moves the workers' threads (a measurement's frame "
                   "reader decodes ahead in a thread of its own) between the cores. A measurement limits "
-                  "OpenBLAS and OpenCV to one thread while it runs (`gait_core.threads`); the last column "
+                  "OpenBLAS and OpenCV to one thread while it runs (`gait_core.threads`); the third column "
                   "measures without that limit, as before: the libraries' workers, spinning after each "
-                  "product on the other worker's core, slow both down.", "",
+                  "product on the other worker's core, slow both down. The fourth is the batch that users "
+                  "run, `gait_core.batch.measure_many` (`python -m gait_core measure-many`): it pins its "
+                  "workers, and starts its pool in the call, so its wall time includes the workers' start "
+                  "and first calls (the other pools are warmed up first).", "",
                   "| | " + " | ".join(name for name, _ in runs) + " |", "|---|" + "---:|" * len(runs)]
 
         def row(label, cell):

@@ -12,7 +12,8 @@ registers without paying for them).
 
 Main entry points: :func:`measure` (videos → :class:`GaitFeatures`), :func:`measure_walk`
 (the same with the intermediate results), :func:`combine_walks` (several walks of one
-person → one :class:`GaitFeatures`), :func:`save_sheet`, :func:`solve_blend_rates`,
+person → one :class:`GaitFeatures`), :func:`measure_many` (many :class:`Walk` s, one worker
+process per core), :func:`save_sheet`, :func:`solve_blend_rates`,
 :class:`CameraCalibration` (a camera set-up's arm swing referred to the standard models' studio).
 """
 from importlib import import_module
@@ -34,7 +35,7 @@ _LAZY = {
     "second_moment_about_vertical": "keyframes", "analyse_side": "analysis", "analyse_front": "analysis",
     "solve_blend_rates": "blend", "body_blend_rates": "blend", "motion_blend_rates": "blend",
     "asymmetry_controls": "blend", "BlendResult": "blend", "combine_walks": "combine",
-    "CameraCalibration": "calibration",
+    "CameraCalibration": "calibration", "measure_many": "batch", "Walk": "batch",
 }
 
 __all__ = ["CameraSetup", "ViewCamera", "focal_px_from_mm", "GaitFeatures", "FEATURES_SCHEMA",

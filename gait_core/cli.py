@@ -1,7 +1,9 @@
-"""Command line: ``python -m gait_core measure ...`` and ``python -m gait_core combine ...``.
+"""Command line: ``python -m gait_core measure ...``, ``combine ...`` and ``measure-many ...``.
 
 Exit codes: 0 success, 2 bad input (one line on stderr naming the file or parameter, what is
 wrong and what to do), 130 cancelled with Ctrl-C.  Anything else is a bug: please report it.
+``measure-many`` goes on past a walk that fails (its error line names the walk) and exits with 2
+at the end if any did; the features files of the others are written.
 
 The outputs (``--out`` and ``--sheet``) are written all or nothing: both complete, or neither
 changed (a full disk or Ctrl-C while writing leaves no half file and no lone features file).
@@ -85,6 +87,24 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--out", type=Path, required=True, help="combined features JSON to write")
     c.add_argument("--force", action="store_true", help="replace an existing output file")
     c.add_argument("--quiet", action="store_true", help="print nothing but errors")
+
+    b = commands.add_parser(
+        "measure-many", help="measure many walks, one folder each, one worker process per core",
+        description="Measure every walk folder given (side.<video> and/or front.<video>, optional "
+                    "side_background.<video>, front_background.<video> and camera.json) in parallel, "
+                    "one worker process per CPU core, each kept to a core of its own. Writes "
+                    "OUT_DIR/<folder name>.features.json per walk; a walk that fails is reported and "
+                    "the others go on.")
+    b.add_argument("folders", type=Path, nargs="+", metavar="FOLDER", help="walk folders")
+    b.add_argument("--out-dir", type=Path, required=True, help="folder for the features files (created)")
+    b.add_argument("--camera", type=Path, help="camera.json for the walks whose folder has none")
+    b.add_argument("--jobs", type=int, default=None,
+                   help="worker processes (default: one per CPU core this process may use)")
+    b.add_argument("--key", default="auto", metavar="green|blue|none|B,G,R|auto", help="as for measure")
+    b.add_argument("--key-tolerance", type=float, default=None, help="as for measure")
+    b.add_argument("--fps", type=float, help="as for measure")
+    b.add_argument("--force", action="store_true", help="measure again walks whose features file exists")
+    b.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return parser
 
 
@@ -257,6 +277,72 @@ def run_combine(args) -> int:
     return 0
 
 
+def run_measure_many(args) -> int:
+    import time
+
+    from .batch import measure_many, walk_from_folder
+    from .camera import CameraSetup
+    from .features import write_json_atomic
+
+    for option, value in (("--fps", args.fps), ("--key-tolerance", args.key_tolerance)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise CameraParameterError(f"{option} {value:g} must be a positive number.", source="command line")
+    if args.jobs is not None and args.jobs < 1:
+        raise GaitInputError(f"--jobs {args.jobs} must be 1 or more.", source="command line",
+                             hint="Omit it for one worker per CPU core.")
+    if args.out_dir.exists() and not args.out_dir.is_dir():
+        raise OutputFileError("is a file; --out-dir needs a folder.", source=str(args.out_dir))
+    names: dict = {}
+    for folder in args.folders:
+        other = names.setdefault(folder.name, folder)
+        if other != folder:
+            raise GaitInputError(f"{other} and {folder} have the same name; their features files would "
+                                 "collide.", source="command line", hint="Rename one of the folders.")
+    camera = CameraSetup.load(args.camera) if args.camera is not None else None
+    key = parse_key(args.key)
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+    total = len(args.folders)
+    walks, failed, kept = [], [], 0
+    for folder in args.folders:
+        target = args.out_dir / f"{folder.name}.features.json"
+        if target.exists() and not args.force:
+            kept += 1
+            if not args.quiet:
+                print(f"{folder.name}: kept {target} (exists; --force measures again)")
+            continue
+        try:
+            walks.append(walk_from_folder(folder, camera=camera))
+        except GaitInputError as error:   # reported with the others' results; the batch goes on
+            failed.append(folder.name)
+            print(f"{folder.name}: error: {error.message}", file=sys.stderr)
+    started, done = time.perf_counter(), 0
+    for result in measure_many(walks, camera=camera, workers=args.jobs, key=key,
+                               key_tolerance=args.key_tolerance, fps=args.fps):
+        name = result.walk.name
+        if result.features is None:
+            failed.append(name)
+            print(f"{name}: error: {result.error}", file=sys.stderr)
+            continue
+        target = args.out_dir / f"{name}.features.json"
+        write_json_atomic(target, result.features.to_json(), force=True)
+        done += 1
+        if not args.quiet:
+            f = result.features
+
+            def fmt(value, unit, digits=2):
+                return "—" if value is None else f"{value:.{digits}f} {unit}"
+
+            print(f"{name}: height {fmt(f.height_m, 'm')}, speed {fmt(f.speed_m_per_s, 'm/s')}, period "
+                  f"{fmt(f.gait_period_s, 's')} ({result.seconds:.2f} s) -> {target}"
+                  + (f"; {len(f.warnings)} warning(s) in the file" if f.warnings else ""))
+    wall = time.perf_counter() - started
+    if not args.quiet:
+        rate = f" in {wall:.1f} s ({60 * done / wall:.0f} a minute)" if done and wall > 0 else ""
+        print(f"measured {done} of {total} walks{rate}" + (f"; kept {kept}" if kept else "")
+              + (f"; {len(failed)} failed: {', '.join(failed)}" if failed else ""))
+    return 2 if failed else 0
+
+
 def main(argv=None) -> int:
     quiet_video_decoders()
     parser = build_parser()
@@ -266,6 +352,8 @@ def main(argv=None) -> int:
             return run_measure(args)
         if args.command == "combine":
             return run_combine(args)
+        if args.command == "measure-many":
+            return run_measure_many(args)
         parser.error(f"unknown command {args.command!r}")
     except GaitInputError as error:
         print(f"error: {error.message}", file=sys.stderr)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
+import sys
 import threading
 from contextlib import contextmanager
 
@@ -40,6 +41,7 @@ _lock = threading.Lock()
 _depth = 0
 _saved: list = []          # (setter, count) of each library, and OpenCV's, while limited
 _libraries: list | None = None
+_libraries_modules = -1    # len(sys.modules) when _libraries was found
 
 
 def _loaded_library_paths() -> list[str]:
@@ -62,9 +64,15 @@ def _loaded_library_paths() -> list[str]:
 
 
 def _openblas_libraries() -> list:
-    """``(get, set)`` ctypes functions of every OpenBLAS loaded in this process (found once)."""
-    global _libraries
-    if _libraries is None:
+    """``(path, get, set)`` ctypes functions of every OpenBLAS loaded in this process.
+
+    Found again only when modules were imported since the last search: scanning the
+    process's mappings costs ~2 ms, and a library comes with the import of the package
+    that brings it (cvxpy's solvers bring their own copy on first use).
+    """
+    global _libraries, _libraries_modules
+    if _libraries is None or _libraries_modules != len(sys.modules):
+        _libraries_modules = len(sys.modules)
         found = []
         for path in _loaded_library_paths():
             try:

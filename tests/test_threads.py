@@ -1,6 +1,9 @@
 """A measurement keeps the math libraries to one thread while it runs, and gives back what was set."""
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 import threading
 from pathlib import Path
 
@@ -11,7 +14,8 @@ from gait_core import CameraSetup
 from gait_core.pipeline import measure_walk
 from gait_core.threads import blas_thread_counts, single_threaded
 
-SAMPLE = Path(__file__).resolve().parents[1] / "samples" / "studio_walk"
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLE = ROOT / "samples" / "studio_walk"
 
 
 @pytest.fixture
@@ -77,3 +81,44 @@ def test_measurements_in_two_threads_restore_the_counts_only_when_both_are_done(
     blas, cv = seen["after the first left"]
     assert set(blas.values()) == {1} and cv == 1
     assert blas_thread_counts() == counts and cv2.getNumThreads() == cv_threads
+
+
+_LATE_LIBRARY = r"""
+import json, os, sys
+import cv2
+from gait_core import CameraSetup
+from gait_core.pipeline import measure_walk
+from gait_core.threads import _openblas_libraries, blas_thread_counts
+
+
+def mapped_openblas():   # the process's own account, not gait_core's
+    with open("/proc/self/maps") as maps:
+        return {os.path.basename(line.split()[-1]) for line in maps if "openblas" in line.lower()}
+
+
+sample, = sys.argv[1:]
+camera = CameraSetup.load(f"{sample}/camera.json")
+measure_walk(side=f"{sample}/side.mp4", front=f"{sample}/front.mp4", camera=camera)
+before = mapped_openblas()
+import scs   # cvxpy's solver: a copy of OpenBLAS of its own, loaded after the first measurement
+late = sorted(mapped_openblas() - before)
+for _, _, setter in _openblas_libraries():
+    setter(2)
+set_to = blas_thread_counts()   # (a build limited to one thread stays at 1)
+seen = []
+measure_walk(side=f"{sample}/side.mp4", front=f"{sample}/front.mp4", camera=camera,
+             cancel=lambda: seen.append(blas_thread_counts()) and False)
+print(json.dumps({"late": late, "set_to": set_to, "inside": seen[len(seen) // 2], "after": blas_thread_counts()}))
+"""
+
+
+def test_a_library_loaded_after_the_first_measurement_is_limited_too():
+    done = subprocess.run([sys.executable, "-c", _LATE_LIBRARY, str(SAMPLE)], capture_output=True, text=True,
+                          cwd=ROOT, timeout=300)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout.strip().splitlines()[-1])
+    if not report["late"]:
+        pytest.skip("scs brings no OpenBLAS of its own here")
+    assert set(report["late"]) <= set(report["inside"]), report
+    assert set(report["inside"].values()) == {1}, report
+    assert report["after"] == report["set_to"], report

@@ -1,0 +1,231 @@
+"""Measure many walks: one worker process per core, each kept to a core of its own.
+
+A measurement is sequential work on one core (:func:`gait_core.measure_walk`), so a batch (a
+kiosk's visitors, a folder of recordings) is measured fastest by one process per core.  Left
+free to move, the workers' threads (each measurement's frame reader decodes ahead in a thread
+of its own when it sees a spare core) compete for the cores: on this project's 2-core bench
+machine a free pool of two measured ~20 % fewer people a minute than a pinned one
+(BENCHMARKS.md, *Throughput*).  :func:`measure_many` pins each worker to a core of its own.
+
+>>> from gait_core.batch import Walk
+>>> Walk(side="visitor_0001/side.mp4", front="visitor_0001/front.mp4").name
+'visitor_0001'
+"""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Callable, Iterable, Iterator
+
+from .camera import CameraSetup
+from .errors import GaitInputError, InputFileError, MeasurementCancelled
+from .features import GaitFeatures
+
+__all__ = ["Walk", "WalkResult", "measure_many", "walk_from_folder", "default_workers"]
+
+# What a walk folder may hold (walk_from_folder), by file name without its extension.
+VIDEO_SUFFIXES = (".mp4", ".mov", ".avi", ".mkv", ".m4v", ".webm", ".mpg", ".mpeg")
+
+
+@dataclass(frozen=True)
+class Walk:
+    """One walk to measure: the recordings and, optionally, their own camera set-up.
+
+    Attributes
+    ----------
+    side, front : path or None
+        Side-view and front-view recordings (video file or frame folder); at least one.
+    side_background, front_background : path or None
+        Empty-scene clips for background subtraction (see :func:`gait_core.measure_walk`).
+    camera : CameraSetup or None
+        This walk's cameras; None: the batch's ``camera``.
+    name : str
+        Shown in reports and used for output file names; default: the folder of the first
+        recording.
+    """
+
+    side: str | os.PathLike | None = None
+    front: str | os.PathLike | None = None
+    side_background: str | os.PathLike | None = None
+    front_background: str | os.PathLike | None = None
+    camera: CameraSetup | None = None
+    name: str = field(default="")
+
+    def __post_init__(self):
+        if not self.name:
+            first = self.side if self.side is not None else self.front
+            object.__setattr__(self, "name", Path(first).parent.name or Path(first).stem if first else "walk")
+
+
+@dataclass(frozen=True)
+class WalkResult:
+    """The outcome of one walk of a batch.
+
+    Attributes
+    ----------
+    index : int
+        Position of the walk in the batch.
+    walk : Walk
+    features : GaitFeatures or None
+        None when the walk could not be measured.
+    error : str or None
+        Why not: the one-line message of the input error (file, problem, hint).
+    seconds : float
+        Wall time of the measurement in its worker, seconds.
+    """
+
+    index: int
+    walk: Walk
+    features: GaitFeatures | None
+    error: str | None
+    seconds: float
+
+    @property
+    def ok(self) -> bool:
+        return self.features is not None
+
+
+def default_workers() -> int:
+    """The CPU cores this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):   # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def walk_from_folder(folder: str | os.PathLike, *, camera: CameraSetup | None = None) -> Walk:
+    """The walk recorded in ``folder``: ``side.<video>`` and/or ``front.<video>`` (mp4, mov,
+    avi, mkv, ...), optional ``side_background.<video>`` / ``front_background.<video>``, and
+    an optional ``camera.json`` that takes precedence over ``camera``.
+
+    Raises
+    ------
+    InputFileError
+        The folder is missing or holds neither a side nor a front recording.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputFileError("is not a folder." if folder.exists() else "folder not found.", source=str(folder),
+                             hint="Give folders that hold side.mp4 and/or front.mp4.")
+
+    def find(stem):
+        found = sorted(p for p in folder.iterdir() if p.stem == stem and p.suffix.lower() in VIDEO_SUFFIXES)
+        return found[0] if found else None
+
+    side, front = find("side"), find("front")
+    if side is None and front is None:
+        raise InputFileError("holds no side.<video> or front.<video> recording.", source=str(folder),
+                             hint="Name the recordings side.mp4 and front.mp4 (any video format).")
+    own_camera = folder / "camera.json"
+    if own_camera.is_file():
+        camera = CameraSetup.load(own_camera)
+    return Walk(side=side, front=front, side_background=find("side_background"),
+                front_background=find("front_background"), camera=camera, name=folder.name)
+
+
+# --------------------------------------------------------------------------- workers
+
+def _worker_init(counter, cores) -> None:
+    """A pool worker: the next core to itself (``cores`` None: free to move); Ctrl-C is the
+    parent's to handle (it stops the pool)."""
+    import cv2
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if cores:
+        with counter.get_lock():
+            index = counter.value
+            counter.value += 1
+        os.sched_setaffinity(0, {cores[index % len(cores)]})
+    cv2.setNumThreads(1)
+
+
+def _measure_one(job) -> WalkResult:
+    index, walk, options = job
+    from .pipeline import measure_walk
+
+    started = time.perf_counter()
+    try:
+        measured = measure_walk(side=walk.side, front=walk.front, camera=walk.camera,
+                                side_background=walk.side_background, front_background=walk.front_background,
+                                **options)
+    except GaitInputError as error:
+        return WalkResult(index, walk, None, error.message, time.perf_counter() - started)
+    except MeasurementCancelled:
+        raise
+    except Exception as error:   # a bug in gait_core: reported with the walk, the batch goes on
+        return WalkResult(index, walk, None, f"internal error ({type(error).__name__}: {error}); "
+                          "please report it with this walk's files.", time.perf_counter() - started)
+    return WalkResult(index, walk, measured.features, None, time.perf_counter() - started)
+
+
+def measure_many(walks: Iterable[Walk], *, camera: CameraSetup | None = None, workers: int | None = None,
+                 pin_workers: bool = True, key="auto", key_tolerance: float | None = None,
+                 fps: float | None = None, cancel: Callable[[], bool] | None = None) -> Iterator[WalkResult]:
+    """Measure many walks in parallel, one worker process per core; results in walk order.
+
+    A walk that cannot be measured (a missing file, nobody in the video, ...) gives a
+    result with its error message; the batch goes on.  Stopping the iteration early (or
+    Ctrl-C) stops the workers.
+
+    Parameters
+    ----------
+    walks : iterable of Walk
+    camera : CameraSetup, optional
+        The cameras of every walk that has none of its own.
+    workers : int, optional
+        Worker processes; default :func:`default_workers` (one per core).  1 measures in
+        this process, one walk after another.
+    pin_workers : bool
+        Keep each worker process to a core of its own (Linux; elsewhere ignored).
+    key, key_tolerance, fps
+        As for :func:`gait_core.measure_walk`, for every walk.
+    cancel : callable() -> bool, optional
+        Polled between walks; returning True stops the workers and raises
+        :class:`~gait_core.MeasurementCancelled`.
+
+    Yields
+    ------
+    WalkResult
+        One per walk, in the order of ``walks``.
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> import gait_core
+    >>> from gait_core.batch import measure_many, walk_from_folder
+    >>> sample = Path(gait_core.__file__).parents[1] / "samples" / "studio_walk"
+    >>> walks = [walk_from_folder(sample)]   # side.mp4, front.mp4, camera.json
+    >>> [(r.walk.name, round(r.features.height_m, 1)) for r in measure_many(walks, workers=1)]
+    [('studio_walk', 1.8)]
+    """
+    jobs = [(index, walk if walk.camera is not None or camera is None else replace(walk, camera=camera),
+             {"key": key, "key_tolerance": key_tolerance, "fps": fps})
+            for index, walk in enumerate(walks)]
+    workers = default_workers() if workers is None else int(workers)
+    if workers < 1:
+        raise GaitInputError(f"workers must be 1 or more (got {workers}).", source="measure_many")
+    if workers == 1 or len(jobs) <= 1:
+        for job in jobs:
+            if cancel is not None and cancel():
+                raise MeasurementCancelled("the batch was cancelled.")
+            yield _measure_one(job)
+        return
+    cores = None
+    if pin_workers and hasattr(os, "sched_setaffinity"):
+        cores = sorted(os.sched_getaffinity(0))
+    context = multiprocessing.get_context()
+    pool = context.Pool(min(workers, len(jobs)), initializer=_worker_init,
+                        initargs=(context.Value("i", 0), cores))
+    try:
+        for result in pool.imap(_measure_one, jobs, chunksize=1):
+            if cancel is not None and cancel():
+                raise MeasurementCancelled("the batch was cancelled.")
+            yield result
+        pool.close()
+    finally:
+        pool.terminate()   # also when the caller stops early, or on Ctrl-C
+        pool.join()

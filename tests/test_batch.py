@@ -1,0 +1,122 @@
+"""Many walks at once: ``measure_many`` and ``python -m gait_core measure-many`` on the bundled
+sample, with a broken walk among good ones."""
+from __future__ import annotations
+
+import json
+import multiprocessing
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from gait_core import CameraSetup, GaitFeatures, MeasurementCancelled
+from gait_core.batch import Walk, measure_many, walk_from_folder
+from gait_core.pipeline import measure_walk
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLE = ROOT / "samples" / "studio_walk"
+
+
+@pytest.fixture(scope="module")
+def alone():
+    """The sample measured on its own, the reference for every batch."""
+    return measure_walk(side=SAMPLE / "side.mp4", front=SAMPLE / "front.mp4",
+                        camera=CameraSetup.load(SAMPLE / "camera.json")).features
+
+
+@pytest.fixture
+def folders(tmp_path):
+    """Three visitors' folders: two copies of the sample, and one whose side video is broken."""
+    made = []
+    for name in ("visitor_1", "visitor_2", "visitor_3"):
+        shutil.copytree(SAMPLE, tmp_path / name)
+        made.append(tmp_path / name)
+    (made[1] / "side.mp4").write_bytes(b"not a video")
+    return made
+
+
+def test_a_batch_gives_each_walk_its_own_result_in_order_and_goes_on_past_a_broken_one(folders, alone):
+    walks = [walk_from_folder(f) for f in folders]
+    results = list(measure_many(walks, workers=2))
+    assert [r.walk.name for r in results] == ["visitor_1", "visitor_2", "visitor_3"]
+    assert [r.ok for r in results] == [True, False, True]
+    assert str(folders[1] / "side.mp4") in results[1].error and "cannot be opened as a video" in results[1].error
+    for result in (results[0], results[2]):   # the same figures as measured alone
+        assert result.features.height_m == pytest.approx(alone.height_m, abs=1e-9)
+        assert result.features.gait_period_frames == pytest.approx(alone.gait_period_frames, abs=1e-9)
+        assert result.features.arm_swing_front_left == pytest.approx(alone.arm_swing_front_left, abs=1e-9)
+        assert result.seconds > 0
+
+
+def test_the_batch_camera_serves_walks_without_one_of_their_own(tmp_path, alone):
+    shutil.copytree(SAMPLE, tmp_path / "visitor")
+    (tmp_path / "visitor" / "camera.json").unlink()
+    walk = walk_from_folder(tmp_path / "visitor")
+    assert walk.camera is None
+    without, = measure_many([walk], workers=1)
+    assert not without.ok and "camera" in without.error.lower()
+    with_camera, = measure_many([walk], camera=CameraSetup.load(SAMPLE / "camera.json"), workers=1)
+    assert with_camera.features.height_m == pytest.approx(alone.height_m, abs=1e-9)
+
+
+def test_stopping_early_or_cancelling_stops_the_workers():
+    walk = Walk(side=SAMPLE / "side.mp4", front=SAMPLE / "front.mp4", camera=CameraSetup.load(SAMPLE / "camera.json"))
+    batch = measure_many([walk] * 6, workers=2)
+    assert next(batch).ok
+    batch.close()   # the caller stops iterating
+    assert multiprocessing.active_children() == []
+    calls = []
+    with pytest.raises(MeasurementCancelled):
+        for _ in measure_many([walk] * 6, workers=2, cancel=lambda: calls.append(1) or len(calls) > 1):
+            pass
+    assert multiprocessing.active_children() == []
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "gait_core", "measure-many", *map(str, args)],
+                          capture_output=True, text=True, cwd=ROOT, timeout=600)
+
+
+def test_the_command_writes_a_features_file_per_walk_keeps_existing_ones_and_names_the_broken_file(
+        folders, tmp_path, alone):
+    out = tmp_path / "features"
+    done = _cli(*folders, "--out-dir", out, "--jobs", "2")
+    assert done.returncode == 2, done.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["visitor_1.features.json", "visitor_3.features.json"]
+    assert f"visitor_2: error: {folders[1] / 'side.mp4'}: cannot be opened as a video" in done.stderr
+    assert "Traceback" not in done.stderr
+    assert "measured 2 of 3 walks" in done.stdout and "1 failed: visitor_2" in done.stdout
+    measured = GaitFeatures.load(out / "visitor_1.features.json")
+    assert measured.height_m == pytest.approx(alone.height_m, abs=1e-9)
+
+    # Mend the broken walk and run again: the existing files are kept, the mended walk measured.
+    shutil.copy(SAMPLE / "side.mp4", folders[1] / "side.mp4")
+    (out / "visitor_1.features.json").write_text(json.dumps({"edited": "by hand"}))
+    again = _cli(*folders, "--out-dir", out)
+    assert again.returncode == 0, again.stderr
+    assert "visitor_1: kept" in again.stdout and "measured 1 of 3 walks" in again.stdout
+    assert json.loads((out / "visitor_1.features.json").read_text()) == {"edited": "by hand"}
+    assert GaitFeatures.load(out / "visitor_2.features.json").height_m == pytest.approx(alone.height_m, abs=1e-9)
+
+    forced = _cli(folders[0], "--out-dir", out, "--force", "--jobs", "1")
+    assert forced.returncode == 0, forced.stderr
+    assert GaitFeatures.load(out / "visitor_1.features.json").height_m == pytest.approx(alone.height_m, abs=1e-9)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--jobs", "0"], "--jobs 0 must be 1 or more"),
+    (["--out-dir", "{file}"], "is a file; --out-dir needs a folder"),
+    (["{same_name}"], "have the same name"),
+])
+def test_the_command_refuses_bad_options_before_measuring(tmp_path, args, message):
+    (tmp_path / "file").write_text("x")
+    (tmp_path / "other" / "studio_walk").mkdir(parents=True)
+    fill = {"file": tmp_path / "file", "same_name": tmp_path / "other" / "studio_walk"}
+    args = [a.format(**fill) for a in args]
+    if "--out-dir" not in args:
+        args += ["--out-dir", str(tmp_path / "out")]
+    done = _cli(SAMPLE, *args)
+    assert done.returncode == 2 and message in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr
