@@ -7,16 +7,28 @@ of its own when it sees a spare core) compete for the cores: on this project's 2
 machine a free pool of two measured ~20 % fewer people a minute than a pinned one
 (BENCHMARKS.md, *Throughput*).  :func:`measure_many` pins each worker to a core of its own.
 
+The workers are fresh interpreters (``python -m gait_core._batch_worker``), neither forked
+nor started by :mod:`multiprocessing`: a fork copies the caller's OpenCV thread pool in
+whatever state its threads left it, and the child's first ``cv2.setNumThreads`` then waited
+forever (seen here after one measurement in the parent); and :mod:`multiprocessing`'s spawn
+imports the caller's script again in each worker, which fails for a script without an
+``if __name__ == "__main__":`` guard.
+
 >>> from gait_core.batch import Walk
 >>> Walk(side="visitor_0001/side.mp4", front="visitor_0001/front.mp4").name
 'visitor_0001'
 """
 from __future__ import annotations
 
-import multiprocessing
 import os
+import pickle
+import queue
 import signal
+import subprocess
+import sys
+import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Iterable, Iterator
@@ -129,20 +141,6 @@ def walk_from_folder(folder: str | os.PathLike, *, camera: CameraSetup | None = 
 
 # --------------------------------------------------------------------------- workers
 
-def _worker_init(counter, cores) -> None:
-    """A pool worker: the next core to itself (``cores`` None: free to move); Ctrl-C is the
-    parent's to handle (it stops the pool)."""
-    import cv2
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if cores:
-        with counter.get_lock():
-            index = counter.value
-            counter.value += 1
-        os.sched_setaffinity(0, {cores[index % len(cores)]})
-    cv2.setNumThreads(1)
-
-
 def _measure_one(job) -> WalkResult:
     index, walk, options = job
     from .pipeline import measure_walk
@@ -162,14 +160,84 @@ def _measure_one(job) -> WalkResult:
     return WalkResult(index, walk, measured.features, None, time.perf_counter() - started)
 
 
+def worker_main(argv: list[str]) -> int:
+    """A worker process (``python -m gait_core._batch_worker [--core K]``): pickled jobs in on
+    stdin, pickled :class:`WalkResult` s out on the original stdout (anything printed goes
+    to stderr), until stdin closes."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's to handle
+    if len(argv) == 2 and argv[0] == "--core" and hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {int(argv[1])})    # before any library starts a thread
+    results = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)
+    jobs = sys.stdin.buffer
+    from . import pipeline  # noqa: F401  (imported while the parent is still starting the others)
+    import cv2
+
+    cv2.setNumThreads(1)
+    while True:
+        try:
+            job = pickle.load(jobs)
+        except EOFError:
+            return 0
+        pickle.dump(_measure_one(job), results)
+        results.flush()
+
+
+class _Worker:
+    """One worker process, fed one job at a time; a reader thread hands its results (None:
+    it died) to the batch's queue."""
+
+    def __init__(self, core: int | None, results: queue.Queue):
+        here = Path(__file__).resolve().parents[1]
+        path = [str(here)] + [p for p in sys.path if p and p != str(here)]
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(path))
+        command = [sys.executable, "-m", "gait_core._batch_worker"] + ([] if core is None else ["--core", str(core)])
+        self.core = core
+        self.job = None
+        self.process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
+        threading.Thread(target=self._read, args=(results,), daemon=True).start()
+
+    def _read(self, results: queue.Queue) -> None:
+        while True:
+            try:
+                result = pickle.load(self.process.stdout)
+            except Exception:   # end of file (the process died or was stopped), or garbage
+                results.put((self, None))
+                return
+            results.put((self, result))
+
+    def give(self, job) -> None:
+        self.job = job
+        try:
+            pickle.dump(job, self.process.stdin)
+            self.process.stdin.flush()
+        except (BrokenPipeError, OSError):
+            pass   # it died: its reader reports that
+
+    def stop(self) -> None:
+        if self.process.poll() is None:
+            self.process.terminate()
+        try:
+            self.process.stdin.close()
+        except OSError:
+            pass
+        try:
+            self.process.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait()
+
+
 def measure_many(walks: Iterable[Walk], *, camera: CameraSetup | None = None, workers: int | None = None,
                  pin_workers: bool = True, key="auto", key_tolerance: float | None = None,
                  fps: float | None = None, cancel: Callable[[], bool] | None = None) -> Iterator[WalkResult]:
     """Measure many walks in parallel, one worker process per core; results in walk order.
 
     A walk that cannot be measured (a missing file, nobody in the video, ...) gives a
-    result with its error message; the batch goes on.  Stopping the iteration early (or
-    Ctrl-C) stops the workers.
+    result with its error message; the batch goes on.  So it does when a worker process
+    dies (killed by the system, a crash in a native library): a fresh worker takes its
+    place and measures its walk again; a walk whose worker dies twice is reported as
+    failed.  Stopping the iteration early (or Ctrl-C) stops the workers.
 
     Parameters
     ----------
@@ -214,18 +282,47 @@ def measure_many(walks: Iterable[Walk], *, camera: CameraSetup | None = None, wo
                 raise MeasurementCancelled("the batch was cancelled.")
             yield _measure_one(job)
         return
-    cores = None
-    if pin_workers and hasattr(os, "sched_setaffinity"):
-        cores = sorted(os.sched_getaffinity(0))
-    context = multiprocessing.get_context()
-    pool = context.Pool(min(workers, len(jobs)), initializer=_worker_init,
-                        initargs=(context.Value("i", 0), cores))
+    cores = sorted(os.sched_getaffinity(0)) if pin_workers and hasattr(os, "sched_setaffinity") else None
+    results: queue.Queue = queue.Queue()
+    workers = [_Worker(None if cores is None else cores[k % len(cores)], results)
+               for k in range(min(workers, len(jobs)))]
+    idle, pending = list(workers), deque(jobs)
+    retried: set = set()
+    done: dict = {}
+    next_index = 0
     try:
-        for result in pool.imap(_measure_one, jobs, chunksize=1):
-            if cancel is not None and cancel():
-                raise MeasurementCancelled("the batch was cancelled.")
-            yield result
-        pool.close()
-    finally:
-        pool.terminate()   # also when the caller stops early, or on Ctrl-C
-        pool.join()
+        while next_index < len(jobs):
+            while idle and pending:
+                idle.pop().give(pending.popleft())
+            worker, result = results.get()
+            if worker not in workers:
+                continue   # a replaced worker's last word
+            if result is None:
+                # The process died (killed by the system, a crash in a native library): a
+                # fresh one takes its place, and its walk gets a second try; a walk that
+                # kills its worker twice is reported as failed.
+                job = worker.job
+                worker.stop()
+                replacement = _Worker(worker.core, results)
+                workers[workers.index(worker)] = replacement
+                idle.append(replacement)
+                if job is not None and job[0] not in done:
+                    if job[0] in retried:
+                        done[job[0]] = WalkResult(job[0], job[1], None, "the process measuring this walk died "
+                                                  "twice (killed by the system, or a crash in a video decoder "
+                                                  "or math library).", 0.0)
+                    else:
+                        retried.add(job[0])
+                        pending.appendleft(job)
+            else:
+                worker.job = None
+                done[result.index] = result
+                idle.append(worker)
+            while next_index in done:
+                if cancel is not None and cancel():
+                    raise MeasurementCancelled("the batch was cancelled.")
+                yield done.pop(next_index)
+                next_index += 1
+    finally:   # also when the caller stops early, on Ctrl-C or on an error
+        for worker in workers:
+            worker.stop()

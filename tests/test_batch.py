@@ -3,7 +3,7 @@ sample, with a broken walk among good ones."""
 from __future__ import annotations
 
 import json
-import multiprocessing
+import os
 import shutil
 import subprocess
 import sys
@@ -17,6 +17,21 @@ from gait_core.pipeline import measure_walk
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "samples" / "studio_walk"
+
+
+def _workers() -> list[int]:
+    """Process ids of this process's batch workers still alive."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        try:
+            stat = (entry / "stat").read_text()
+            command = (entry / "cmdline").read_bytes()
+        except (OSError, ValueError):
+            continue
+        fields = stat.rsplit(")", 1)[-1].split()
+        if int(fields[1]) == os.getpid() and fields[0] != "Z" and b"gait_core._batch_worker" in command:
+            found.append(int(entry.name))
+    return found
 
 
 @pytest.fixture(scope="module")
@@ -66,12 +81,27 @@ def test_stopping_early_or_cancelling_stops_the_workers():
     batch = measure_many([walk] * 6, workers=2)
     assert next(batch).ok
     batch.close()   # the caller stops iterating
-    assert multiprocessing.active_children() == []
+    assert _workers() == []
     calls = []
     with pytest.raises(MeasurementCancelled):
         for _ in measure_many([walk] * 6, workers=2, cancel=lambda: calls.append(1) or len(calls) > 1):
             pass
-    assert multiprocessing.active_children() == []
+    assert _workers() == []
+
+
+def test_a_worker_killed_mid_batch_costs_no_walk():
+    """As when the system's out-of-memory killer picks a worker: its walk is measured again."""
+    import signal
+
+    walk = Walk(side=SAMPLE / "side.mp4", front=SAMPLE / "front.mp4", camera=CameraSetup.load(SAMPLE / "camera.json"))
+    results = []
+    for result in measure_many([walk] * 8, workers=2):
+        results.append(result)
+        if len(results) == 2:
+            os.kill(_workers()[0], signal.SIGKILL)
+    assert [r.index for r in results] == list(range(8))   # none lost, none twice
+    assert all(r.ok for r in results), [r.error for r in results if not r.ok]
+    assert _workers() == []
 
 
 def _cli(*args):
