@@ -174,6 +174,8 @@ def worker_main(argv: list[str]) -> int:
     import cv2
 
     cv2.setNumThreads(1)
+    pickle.dump(_READY, results)
+    results.flush()
     while True:
         try:
             job = pickle.load(jobs)
@@ -181,6 +183,10 @@ def worker_main(argv: list[str]) -> int:
             return 0
         pickle.dump(_measure_one(job), results)
         results.flush()
+
+
+_READY = "gait_core batch worker ready"   # a worker's first word: it started
+_FAILED_TO_START = object()
 
 
 class _Worker:
@@ -198,6 +204,13 @@ class _Worker:
         threading.Thread(target=self._read, args=(results,), daemon=True).start()
 
     def _read(self, results: queue.Queue) -> None:
+        try:
+            started = pickle.load(self.process.stdout) == _READY
+        except Exception:
+            started = False
+        if not started:
+            results.put((self, _FAILED_TO_START))
+            return
         while True:
             try:
                 result = pickle.load(self.process.stdout)
@@ -297,6 +310,11 @@ def measure_many(walks: Iterable[Walk], *, camera: CameraSetup | None = None, wo
             worker, result = results.get()
             if worker not in workers:
                 continue   # a replaced worker's last word
+            if result is _FAILED_TO_START:
+                raise RuntimeError("gait_core's batch worker could not start (`python -m gait_core._batch_worker` "
+                                   f"with {sys.executable}, exit code {worker.process.wait()}); its error, if "
+                                   "it printed one, is above.  Check that this Python can import gait_core and "
+                                   "its dependencies, or measure with workers=1.")
             if result is None:
                 # The process died (killed by the system, a crash in a native library): a
                 # fresh one takes its place, and its walk gets a second try; a walk that

@@ -336,6 +336,8 @@ def run_measure_many(args) -> int:
                   f"{fmt(f.gait_period_s, 's')} ({result.seconds:.2f} s) -> {target}"
                   + (f"; {len(f.warnings)} warning(s) in the file" if f.warnings else ""))
     wall = time.perf_counter() - started
+    order = {folder.name: k for k, folder in enumerate(args.folders)}
+    failed.sort(key=order.get)
     if not args.quiet:
         rate = f" in {wall:.1f} s ({60 * done / wall:.0f} a minute)" if done and wall > 0 else ""
         print(f"measured {done} of {total} walks{rate}" + (f"; kept {kept}" if kept else "")

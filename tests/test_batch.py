@@ -104,6 +104,16 @@ def test_a_worker_killed_mid_batch_costs_no_walk():
     assert _workers() == []
 
 
+def test_workers_that_cannot_start_stop_the_batch_with_a_clear_error(monkeypatch):
+    import gait_core.batch as batch
+
+    monkeypatch.setattr(batch.sys, "executable", "/bin/false")   # an interpreter that exits at once
+    walk = Walk(side=SAMPLE / "side.mp4", camera=CameraSetup.load(SAMPLE / "camera.json"))
+    with pytest.raises(RuntimeError, match="batch worker could not start .* exit code 1"):
+        list(measure_many([walk] * 3, workers=2))
+    assert _workers() == []
+
+
 def _cli(*args):
     return subprocess.run([sys.executable, "-m", "gait_core", "measure-many", *map(str, args)],
                           capture_output=True, text=True, cwd=ROOT, timeout=600)
