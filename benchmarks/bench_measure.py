@@ -310,7 +310,14 @@ def throughput(folder: Path, *, people: int = 100, workers: int = 2, pinned: boo
         started = time.perf_counter()
         latencies = list(pool.map(_pool_task, [str(folder)] * people, [libraries_own_threads] * people))
         wall = time.perf_counter() - started
-    return {"people": people, "workers": workers, "pinned": bool(initargs),
+    return _pool_figures(latencies, wall=wall, workers=workers, pinned=bool(initargs),
+                         libraries_own_threads=libraries_own_threads)
+
+
+def _pool_figures(latencies, *, wall: float, workers: int, pinned: bool, libraries_own_threads: bool) -> dict:
+    """A pool run's figures from its wall time and each measurement's own time (seconds)."""
+    people = len(latencies)
+    return {"people": people, "workers": workers, "pinned": pinned,
             "libraries_own_threads": bool(libraries_own_threads), "wall_s": wall,
             "per_person_wall_s": wall / people,
             "people_per_min": 60.0 * people / wall, "latency_mean_s": float(sum(latencies) / people),
@@ -331,11 +338,8 @@ def throughput_measure_many(folder: Path, *, people: int = 100, workers: int = 2
     failed = [r.error for r in results if not r.ok]
     if failed:
         raise RuntimeError(f"measure_many failed on {len(failed)} of {people} walks: {failed[0]}")
-    latencies = [r.seconds for r in results]
-    return {"people": people, "workers": workers, "pinned": True, "libraries_own_threads": False,
-            "wall_s": wall, "per_person_wall_s": wall / people, "people_per_min": 60.0 * people / wall,
-            "latency_mean_s": float(sum(latencies) / people), "latency_max_s": float(max(latencies)),
-            "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None}
+    return _pool_figures([r.seconds for r in results], wall=wall, workers=workers, pinned=True,
+                         libraries_own_threads=False)
 
 
 def _pooled_rounds(runs: list) -> dict:

@@ -179,6 +179,18 @@ def sheet_png(measurement) -> bytes:
 
 def _check_options(args) -> None:
     """The cheap checks, before any video is opened: numbers in range, outputs writable."""
+    _check_numbers(args)
+    targets = [t for t in (args.out, args.sheet) if t is not None]
+    if len(targets) == 2 and targets[0].absolute() == targets[1].absolute():
+        raise OutputFileError("is given for both --out and --sheet.", source=str(args.out),
+                              hint="Give the sheet its own name, e.g. sheet.png.")
+    for option, target, example in (("--out", args.out, "features.json"), ("--sheet", args.sheet, "sheet.png")):
+        if target is not None:
+            _check_output(option, target, example=example, force=args.force)
+
+
+def _check_numbers(args) -> None:
+    """``--fps`` and ``--key-tolerance`` positive (and a plausible frame rate)."""
     for option, value in (("--fps", args.fps), ("--key-tolerance", args.key_tolerance)):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise CameraParameterError(f"{option} {value:g} must be a positive number.", source="command line",
@@ -187,13 +199,6 @@ def _check_options(args) -> None:
     if args.fps is not None and args.fps > 1000:
         raise CameraParameterError(f"--fps {args.fps:g} is not a plausible frame rate (at most 1000).",
                                    source="command line", hint="Give frames per second, e.g. 30.")
-    targets = [t for t in (args.out, args.sheet) if t is not None]
-    if len(targets) == 2 and targets[0].absolute() == targets[1].absolute():
-        raise OutputFileError("is given for both --out and --sheet.", source=str(args.out),
-                              hint="Give the sheet its own name, e.g. sheet.png.")
-    for option, target, example in (("--out", args.out, "features.json"), ("--sheet", args.sheet, "sheet.png")):
-        if target is not None:
-            _check_output(option, target, example=example, force=args.force)
 
 
 def _check_output(option: str, target: Path, *, example: str, force: bool) -> None:
@@ -284,9 +289,7 @@ def run_measure_many(args) -> int:
     from .camera import CameraSetup
     from .features import write_json_atomic
 
-    for option, value in (("--fps", args.fps), ("--key-tolerance", args.key_tolerance)):
-        if value is not None and not (math.isfinite(value) and value > 0):
-            raise CameraParameterError(f"{option} {value:g} must be a positive number.", source="command line")
+    _check_numbers(args)
     if args.jobs is not None and args.jobs < 1:
         raise GaitInputError(f"--jobs {args.jobs} must be 1 or more.", source="command line",
                              hint="Omit it for one worker per CPU core.")
