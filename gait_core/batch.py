@@ -152,8 +152,6 @@ def _measure_one(job) -> WalkResult:
                                 **options)
     except GaitInputError as error:
         return WalkResult(index, walk, None, error.message, time.perf_counter() - started)
-    except MeasurementCancelled:
-        raise
     except Exception as error:   # a bug in gait_core: reported with the walk, the batch goes on
         return WalkResult(index, walk, None, f"internal error ({type(error).__name__}: {error}); "
                           "please report it with this walk's files.", time.perf_counter() - started)
@@ -171,9 +169,7 @@ def worker_main(argv: list[str]) -> int:
     os.dup2(2, 1)
     jobs = sys.stdin.buffer
     from . import pipeline  # noqa: F401  (imported while the parent is still starting the others)
-    import cv2
 
-    cv2.setNumThreads(1)
     pickle.dump(_READY, results)
     results.flush()
     while True:

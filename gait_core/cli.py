@@ -318,6 +318,9 @@ def run_measure_many(args) -> int:
         except GaitInputError as error:   # reported with the others' results; the batch goes on
             failed.append(folder.name)
             print(f"{folder.name}: error: {error.message}", file=sys.stderr)
+    def fmt(value, unit, digits=2):
+        return "—" if value is None else f"{value:.{digits}f} {unit}"
+
     started, done = time.perf_counter(), 0
     for result in measure_many(walks, camera=camera, workers=args.jobs, key=key,
                                key_tolerance=args.key_tolerance, fps=args.fps):
@@ -331,10 +334,6 @@ def run_measure_many(args) -> int:
         done += 1
         if not args.quiet:
             f = result.features
-
-            def fmt(value, unit, digits=2):
-                return "—" if value is None else f"{value:.{digits}f} {unit}"
-
             print(f"{name}: height {fmt(f.height_m, 'm')}, speed {fmt(f.speed_m_per_s, 'm/s')}, period "
                   f"{fmt(f.gait_period_s, 's')} ({result.seconds:.2f} s) -> {target}"
                   + (f"; {len(f.warnings)} warning(s) in the file" if f.warnings else ""))
