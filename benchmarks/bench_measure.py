@@ -180,27 +180,76 @@ def _floor_pass(images, silhouettes, segmenter) -> None:
     own region and grid (the tracked box around its silhouette), copy the pixels out, key
     them, find the outer contours and warp the mask into the GSV; none of the outline
     snapping, blob selection, sub-pixel head and sole rows or soft GSV edges."""
-    import cv2
-
     from gait_core.volume import GSV_HEIGHT_PX, GSV_WIDTH_PX
 
     gsv = np.zeros((GSV_HEIGHT_PX, GSV_WIDTH_PX), np.uint8)
     for image, found in zip(images, silhouettes):
-        if found is None or not found.bottom_px > found.top_px:
-            continue
-        (y0, x0), row_step, step = found.origin, found.row_step, found.step
-        height = found.bottom_px - found.top_px
-        y1 = min(image.shape[0], math.ceil(found.bottom_px + 4 + 0.03 * height))
-        x1 = min(image.shape[1], math.ceil(found.right_px + 6 + 0.06 * height))
-        crop = np.ascontiguousarray(image[y0:y1:row_step, x0:x1])
-        mask = segmenter.foreground(crop, origin=(y0, x0), step=(row_step, 1))
-        if step > 1:
-            mask = np.ascontiguousarray(mask[:, ::step])
-        cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-        scale = GSV_HEIGHT_PX / height
-        warp = np.array([[step * scale, 0.0, (x0 - found.centroid_x_px) * scale + 0.5 * GSV_WIDTH_PX],
-                         [0.0, row_step * scale, (y0 - found.top_px) * scale]])
-        cv2.warpAffine(mask, warp, (GSV_WIDTH_PX, GSV_HEIGHT_PX), dst=gsv, flags=cv2.INTER_LINEAR)
+        _floor_frame(image, found, segmenter, gsv)
+
+
+def _floor_frame(image, found, segmenter, gsv) -> None:
+    """:func:`_floor_pass`'s calls on one frame (``found``: its silhouette, or None)."""
+    import cv2
+
+    from gait_core.volume import GSV_HEIGHT_PX, GSV_WIDTH_PX
+
+    if found is None or not found.bottom_px > found.top_px:
+        return
+    (y0, x0), row_step, step = found.origin, found.row_step, found.step
+    height = found.bottom_px - found.top_px
+    y1 = min(image.shape[0], math.ceil(found.bottom_px + 4 + 0.03 * height))
+    x1 = min(image.shape[1], math.ceil(found.right_px + 6 + 0.06 * height))
+    crop = np.ascontiguousarray(image[y0:y1:row_step, x0:x1])
+    mask = segmenter.foreground(crop, origin=(y0, x0), step=(row_step, 1))
+    if step > 1:
+        mask = np.ascontiguousarray(mask[:, ::step])
+    cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    scale = GSV_HEIGHT_PX / height
+    warp = np.array([[step * scale, 0.0, (x0 - found.centroid_x_px) * scale + 0.5 * GSV_WIDTH_PX],
+                     [0.0, row_step * scale, (y0 - found.top_px) * scale]])
+    cv2.warpAffine(mask, warp, (GSV_WIDTH_PX, GSV_HEIGHT_PX), dst=gsv, flags=cv2.INTER_LINEAR)
+
+
+def streamed_floor(folder: Path, *, repeats: int = 5) -> dict:
+    """The floor as a measurement runs it: each frame decoded, then the floor's calls on it
+    at once (decoding and work take turns, and compete for the caches, as in the
+    measurement), both views; decode-only by turns with it, same files, same run.
+
+    The regions come from one segmentation beforehand (untimed), so this is what the
+    measurement would cost if everything but the floor's calls and decoding were free.
+    """
+    from gait_core.gsv import choose_segmenter
+    from gait_core.silhouette import SilhouetteExtractor
+    from gait_core.sources import open_frames
+    from gait_core.threads import single_threaded
+    from gait_core.volume import GSV_HEIGHT_PX, GSV_WIDTH_PX
+
+    paths = [folder / "side.mp4", folder / "front.mp4"]
+    views = []
+    for path in paths:
+        with open_frames(path) as source:
+            first = source.first_frame()
+            segmenter = choose_segmenter(source, first)
+            extractor = SilhouetteExtractor(segmenter, image_shape=first.shape[:2])
+            silhouettes = []
+            for _, image in source:
+                silhouettes += extractor.push(image)
+            silhouettes += extractor.finish()
+        views.append((path, segmenter, silhouettes))
+    gsv = np.zeros((GSV_HEIGHT_PX, GSV_WIDTH_PX), np.uint8)
+    decode_times, floor_times = [], []
+    with single_threaded():   # as the measurement itself runs
+        for _ in range(repeats):
+            decode_times.append(decode_only(paths)[0])
+            started = time.perf_counter()
+            for path, segmenter, silhouettes in views:
+                with open_frames(path) as source:
+                    for (_, image), found in zip(source.stream(reuse_buffers=True), silhouettes):
+                        _floor_frame(image, found, segmenter, gsv)
+            floor_times.append(time.perf_counter() - started)
+    decode_s, floor_s = min(decode_times), min(floor_times)
+    return {"decode_only_s": decode_s, "floor_s": floor_s, "ratio_to_decode": floor_s / decode_s,
+            "frames": sum(len(silhouettes) for _, _, silhouettes in views)}
 
 
 _MEMORY_CHILD = r"""
@@ -381,6 +430,7 @@ def run(*, quick: bool = False, log=print) -> dict:
         out["one_person_studio"] = time_one_person(studio, repeats=repeats)
         out["one_person_studio"]["source"] = str(studio.relative_to(ROOT))
         out["stages_studio"] = stage_breakdown(studio, repeats=repeats)
+        out["streamed_floor_studio"] = streamed_floor(studio, repeats=repeats)
     memory = {"150": peak_memory(short)}
     if not quick:
         memory["1500"] = peak_memory(make_videos(WORK / "1500", frames=150, repeat=10))
@@ -434,6 +484,22 @@ def _stages_markdown(results: dict) -> list[str]:
                      "out (outline snapping for widths, sub-pixel head and sole rows for heights, soft GSV edges) "
                      f"have {budget - least:.0f} ms between them, and take "
                      f"{sum(beyond.values()) - least:.0f} ms.")
+    streamed = results.get("streamed_floor_studio")
+    if streamed:
+        analyses = sum(value or 0.0 for value in analysis.values())
+        decode_ms, floor_ms = 1000.0 * streamed["decode_only_s"], 1000.0 * streamed["floor_s"]
+        least = (floor_ms + analyses) / decode_ms
+        lines += ["", "Streamed, as the measurement runs (`streamed_floor`: each frame decoded, then the floor's "
+                  "calls on it at once, both views; decode-only by turns with it): decoding plus the floor takes "
+                  f"{floor_ms:.0f} ms, {streamed['ratio_to_decode']:.2f} × decode-only ({decode_ms:.0f} ms); "
+                  f"with the analyses ({analyses:.0f} ms), **{least:.2f} ×**."]
+        if least > DECODE_RATIO_TARGET:
+            lines.append(f"So even with snapping, blob selection, sub-pixel rows, soft edges, tracking and the "
+                         f"volume's assembly all free, a measurement of this design would miss "
+                         f"{DECODE_RATIO_TARGET:g} × decode-only on this machine.")
+        else:
+            lines.append(f"Everything else has {DECODE_RATIO_TARGET * decode_ms - floor_ms - analyses:.0f} ms "
+                         f"at {DECODE_RATIO_TARGET:g} × decode-only.")
     lines.append("")
     return lines
 

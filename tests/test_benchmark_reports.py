@@ -103,3 +103,38 @@ def test_peak_memory_is_the_measurements_own_not_the_parents(tmp_path):
     assert memory["frames"] == 300
     assert 50 < memory["max_rss_mb"] < 900
     assert 0 < memory["python_peak_mb"] < memory["max_rss_mb"]
+
+
+def test_streamed_floor_decodes_every_frame_of_both_views_and_costs_more_than_decoding(tmp_path):
+    from benchmarks import bench_measure
+
+    folder = bench_measure.make_videos(tmp_path / "pair", frames=90)
+    result = bench_measure.streamed_floor(folder, repeats=2)
+    assert result["frames"] == 180
+    # Decoding plus work on every frame: more than decoding alone, by far less than a
+    # measurement's whole cost per frame (a few ms a frame would mean it decodes twice).
+    assert result["decode_only_s"] < result["floor_s"] < result["decode_only_s"] + 180 * 0.003
+    assert result["ratio_to_decode"] == pytest.approx(result["floor_s"] / result["decode_only_s"])
+
+
+def _stage_results(*, floor_s: float, analysis_ms: float) -> dict:
+    """Stage timings as bench_measure.run returns them: 10 ms each, the given analyses, and
+    a streamed floor against 100 ms of decoding."""
+    from benchmarks import bench_measure
+
+    stages = {f"{view}: {key}": 10.0 for view in ("side", "front") for _, key in bench_measure._STAGE_ROWS}
+    stages["side: whole analysis (period, key frames, features)"] = analysis_ms
+    stages["front: analysis (key frames, width)"] = 0.0
+    return {"stages_studio": {"stages_ms": stages}, "one_person_studio": {"decode_only_s": 0.1},
+            "streamed_floor_studio": {"decode_only_s": 0.1, "floor_s": floor_s, "ratio_to_decode": floor_s / 0.1}}
+
+
+def test_the_streamed_floor_says_whether_any_measurement_of_this_design_can_meet_the_ratio():
+    from benchmarks import bench_measure
+
+    missed = "\n".join(bench_measure._stages_markdown(_stage_results(floor_s=0.14, analysis_ms=20.0)))
+    assert "1.40 × decode-only (100 ms); with the analyses (20 ms), **1.60 ×**" in missed
+    assert "would miss 1.5 × decode-only" in missed
+    room = "\n".join(bench_measure._stages_markdown(_stage_results(floor_s=0.12, analysis_ms=10.0)))
+    assert "**1.30 ×**" in room and "Everything else has 20 ms at 1.5 × decode-only" in room
+    assert "would miss" not in room
