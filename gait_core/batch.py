@@ -28,6 +28,7 @@ import subprocess
 import sys
 import threading
 import time
+import traceback
 from collections import deque
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -88,6 +89,9 @@ class WalkResult:
         Why not: the one-line message of the input error (file, problem, hint).
     seconds : float
         Wall time of the measurement in its worker, seconds.
+    details : str or None
+        For an internal error (a bug in gait_core, not in the input): its traceback, for
+        the bug report.
     """
 
     index: int
@@ -95,6 +99,7 @@ class WalkResult:
     features: GaitFeatures | None
     error: str | None
     seconds: float
+    details: str | None = None
 
     @property
     def ok(self) -> bool:
@@ -154,7 +159,8 @@ def _measure_one(job) -> WalkResult:
         return WalkResult(index, walk, None, error.message, time.perf_counter() - started)
     except Exception as error:   # a bug in gait_core: reported with the walk, the batch goes on
         return WalkResult(index, walk, None, f"internal error ({type(error).__name__}: {error}); "
-                          "please report it with this walk's files.", time.perf_counter() - started)
+                          "please report it with this walk's files.", time.perf_counter() - started,
+                          details=traceback.format_exc())
     return WalkResult(index, walk, measured.features, None, time.perf_counter() - started)
 
 

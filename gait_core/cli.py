@@ -327,7 +327,15 @@ def run_measure_many(args) -> int:
         name = result.walk.name
         if result.features is None:
             failed.append(name)
-            print(f"{name}: error: {result.error}", file=sys.stderr)
+            message = result.error
+            if result.details:   # a bug: its traceback goes to a file, for the report, not on screen
+                report = args.out_dir / f"{name}.internal-error.txt"
+                try:
+                    report.write_text(f"{name}: {result.error}\n\n{result.details}", encoding="utf-8")
+                    message += f" The details are in {report}."
+                except OSError as error:
+                    message += f" (Its details could not be written to {report}: {error.strerror}.)"
+            print(f"{name}: error: {message}", file=sys.stderr)
             continue
         target = args.out_dir / f"{name}.features.json"
         write_json_atomic(target, result.features.to_json(), force=True)

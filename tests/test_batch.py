@@ -160,3 +160,38 @@ def test_the_command_refuses_bad_options_before_measuring(tmp_path, args, messag
     done = _cli(SAMPLE, *args)
     assert done.returncode == 2 and message in done.stderr, done.stderr
     assert "Traceback" not in done.stderr
+
+
+def test_a_bug_while_measuring_a_walk_is_one_line_on_screen_and_its_traceback_goes_to_a_file(
+        folders, tmp_path, monkeypatch, capsys):
+    import gait_core.pipeline as pipeline
+    from gait_core import cli
+
+    shutil.copy(SAMPLE / "side.mp4", folders[1] / "side.mp4")   # all three walks are good input
+    real = pipeline.measure_walk
+
+    def measure_walk_with_a_bug(**options):   # a bug in gait_core, hit by one walk only
+        if "visitor_2" in str(options["side"]):
+            return 1 / 0
+        return real(**options)
+
+    monkeypatch.setattr(pipeline, "measure_walk", measure_walk_with_a_bug)
+    monkeypatch.setenv("OPENCV_LOG_LEVEL", "ERROR")   # as main() sets them, undone after the test
+    monkeypatch.setenv("OPENCV_FFMPEG_LOGLEVEL", "-8")
+
+    results = list(measure_many([walk_from_folder(f) for f in folders], workers=1))
+    assert [r.ok for r in results] == [True, False, True]
+    assert results[1].error.startswith("internal error (ZeroDivisionError: division by zero)")
+    assert "Traceback" in results[1].details and "measure_walk_with_a_bug" in results[1].details
+    assert results[0].details is None and results[2].details is None
+
+    out = tmp_path / "features"
+    assert cli.main(["measure-many", *map(str, folders), "--out-dir", str(out), "--jobs", "1"]) == 2
+    shown = capsys.readouterr().err
+    report = out / "visitor_2.internal-error.txt"
+    assert [line for line in shown.splitlines() if line.startswith("visitor_2")] == [
+        f"visitor_2: error: {results[1].error} The details are in {report}."]
+    assert "Traceback" not in shown
+    assert "ZeroDivisionError" in report.read_text() and "measure_walk_with_a_bug" in report.read_text()
+    assert sorted(p.name for p in out.iterdir()) == ["visitor_1.features.json", "visitor_2.internal-error.txt",
+                                                     "visitor_3.features.json"]
