@@ -963,6 +963,18 @@ def feature_table(summary: dict) -> list[str]:
     return lines
 
 
+def verdicts(results: dict) -> list[dict]:
+    """The issue's targets over all cases, as the *All cases* table judges them: ``{"target",
+    "figure", "ok"}`` each (for the report's *Targets at a glance*)."""
+    found = []
+    for line in feature_table(results["summary"]):
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if len(cells) == 7 and cells[6].startswith("**") and cells[6] != "**no case**":
+            found.append({"target": f"{cells[0]}: {cells[5]}", "figure": cells[2],
+                          "ok": cells[6].strip("*").startswith("PASS")})
+    return found
+
+
 def markdown(results: dict) -> str:
     rows = results["rows"]
     lines = ["## Accuracy against ground truth (virtual studio, truth from the 3-D scene)", "",

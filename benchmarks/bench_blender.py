@@ -128,6 +128,15 @@ def run(*, quick: bool = False, log=print) -> dict:
             "build_target_s": BUILD_TARGET_S, "studio_render": studio_speed}
 
 
+def verdicts(results: dict) -> list[dict]:
+    """The build-time target (for the report's *Targets at a glance*)."""
+    if "error" in results:
+        return [{"target": "character build", "figure": f"not run: {results['error']}", "ok": None}]
+    build_s = results["median"]["build_cold_s"]
+    return [{"target": f"character build (first, in a fresh Blender) ≤ {results['build_target_s']:g} s",
+             "figure": f"{build_s:.2f} s", "ok": build_s <= results["build_target_s"]}]
+
+
 def markdown(results: dict) -> str:
     lines = ["## Blender side: register, build, preview (fresh bpy process each)", ""]
     if "error" in results:

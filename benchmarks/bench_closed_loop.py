@@ -483,6 +483,15 @@ def _paired_section(rows) -> list[str]:
     return lines
 
 
+def verdicts(results: dict) -> list[dict]:
+    """The inside-the-range target (for the report's *Targets at a glance*)."""
+    inside = [r for r in results["rows"] if r.get("inside")]
+    within = sum(1 for r in inside if r.get("all_within"))
+    return [{"target": "subjects inside the standard models' range: every feature within 3 % (height 1.5 cm)",
+             "figure": f"{within} of {results['inside_count']} subjects",
+             "ok": bool(results["inside_pass"])}]
+
+
 def markdown(results: dict) -> str:
     rows = results["rows"]
     phases = results.get("start_phases", 1)

@@ -452,14 +452,29 @@ _STAGE_ROWS = (  # label, key after "<view>: " in stage_breakdown's results
 )
 
 
+def _analyses_ms(stages_ms: dict) -> dict:
+    """Each view's analysis time, ms (None where that view was not analysed)."""
+    return {"side": stages_ms.get("side: whole analysis (period, key frames, features)"),
+            "front": stages_ms.get("front: analysis (key frames, width)")}
+
+
+def _least_ratio(results: dict) -> float | None:
+    """Decoding plus the floor's calls, streamed, plus the analyses, over decode-only: the
+    least any measurement of this design could take (None without a streamed floor)."""
+    streamed, stages = results.get("streamed_floor_studio"), results.get("stages_studio")
+    if not streamed or not stages:
+        return None
+    analyses = sum(value or 0.0 for value in _analyses_ms(stages["stages_ms"]).values())
+    return (1000.0 * streamed["floor_s"] + analyses) / (1000.0 * streamed["decode_only_s"])
+
+
 def _stages_markdown(results: dict) -> list[str]:
     stages, one = results.get("stages_studio"), results.get("one_person_studio")
     if not stages or not one:
         return []
     ms = stages["stages_ms"]
     views = ("side", "front")
-    side_analysis = ms.get("side: whole analysis (period, key frames, features)")
-    analysis = {"side": side_analysis, "front": ms.get("front: analysis (key frames, width)")}
+    analysis = _analyses_ms(ms)
     lines = ["### Where the time goes: the studio default walk, stage by stage", "",
              "Each view's frames decoded into memory first, then each stage timed alone (best of the runs, one "
              "core; `stage_breakdown`). The streamed measurement above does the same work frame by frame.", "",
@@ -485,10 +500,10 @@ def _stages_markdown(results: dict) -> list[str]:
                      f"have {budget - least:.0f} ms between them, and take "
                      f"{sum(beyond.values()) - least:.0f} ms.")
     streamed = results.get("streamed_floor_studio")
-    if streamed:
+    least = _least_ratio(results)
+    if least is not None:
         analyses = sum(value or 0.0 for value in analysis.values())
         decode_ms, floor_ms = 1000.0 * streamed["decode_only_s"], 1000.0 * streamed["floor_s"]
-        least = (floor_ms + analyses) / decode_ms
         lines += ["", "Streamed, as the measurement runs (`streamed_floor`: each frame decoded, then the floor's "
                   "calls on it at once, both views; decode-only by turns with it): decoding plus the floor takes "
                   f"{floor_ms:.0f} ms, {streamed['ratio_to_decode']:.2f} × decode-only ({decode_ms:.0f} ms); "
@@ -502,6 +517,21 @@ def _stages_markdown(results: dict) -> list[str]:
                          f"at {DECODE_RATIO_TARGET:g} × decode-only.")
     lines.append("")
     return lines
+
+
+def verdicts(results: dict) -> list[dict]:
+    """The speed targets, on the studio pair where it was rendered (for the report's
+    *Targets at a glance*)."""
+    one = results.get("one_person_studio") or results["one_person"]
+    pair = "studio pair" if results.get("one_person_studio") else "synthetic pair"
+    ratio = f"{one['ratio_to_decode']:.2f} ×"
+    least = _least_ratio(results)
+    if least is not None:
+        ratio += f" (decoding, the floor's calls and the analyses alone: {least:.2f} ×; *Where the time goes*)"
+    return [{"target": f"measurement ≤ {DECODE_RATIO_TARGET:g} × decode-only ({pair}, one core)",
+             "figure": ratio, "ok": one["ratio_to_decode"] <= DECODE_RATIO_TARGET},
+            {"target": f"≤ {PER_PERSON_TARGET_S:g} s per person ({pair}, one core)",
+             "figure": f"{one['measure_s']:.3f} s", "ok": one["measure_s"] <= PER_PERSON_TARGET_S}]
 
 
 def markdown(results: dict) -> str:

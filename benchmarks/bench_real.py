@@ -93,6 +93,15 @@ def _fmt(value, digits=2):
     return "—" if value is None else f"{value:.{digits}f}"
 
 
+def verdicts(results: dict) -> list[dict]:
+    """The period-spread target (for the report's *Targets at a glance*)."""
+    if "skipped" in results:
+        return [{"target": "CASIA-B walk-to-walk period CV", "figure": f"skipped: {results['skipped']}", "ok": None}]
+    cv = results["spread"]["gait_period_frames"]["cv"]
+    return [{"target": f"CASIA-B walk-to-walk period CV ≤ {100 * results['period_cv_target']:.0f} %",
+             "figure": "—" if cv is None else f"{100 * cv:.1f} %", "ok": bool(results["period_pass"])}]
+
+
 def markdown(results: dict) -> str:
     lines = ["## Real footage: six CASIA-B walks of one person (walk-to-walk spread)", ""]
     if "skipped" in results:

@@ -102,11 +102,56 @@ def main(argv=None) -> int:
               f"{m['processor']}, {m['cores']} cores, Python {m['python']}, numpy {m['numpy']}, "
               f"OpenCV {m.get('opencv', '?')}, gait_core {m['gait_core']}. "
               "Machine-readable: [benchmarks/latest.json](benchmarks/latest.json).", ""]
-    (ROOT / "BENCHMARKS.md").write_text("\n".join(header + texts) + "\n", encoding="utf-8")
+    results["verdicts"] = _verdicts(results)
+    (ROOT / "BENCHMARKS.md").write_text("\n".join(header + _glance(results["verdicts"]) + texts) + "\n",
+                                        encoding="utf-8")
     (ROOT / "benchmarks" / "latest.json").write_text(json.dumps(results, indent=2, default=float) + "\n",
                                                      encoding="utf-8")
     print("bench: wrote BENCHMARKS.md and benchmarks/latest.json")
     return 0
+
+
+_SECTION_LABELS = {"bench_accuracy": "accuracy", "bench_real": "real footage", "bench_closed_loop": "closed loop",
+                   "bench_measure": "speed", "bench_blend": "blend solve", "bench_blender": "Blender"}
+
+
+def _verdicts(results: dict) -> list[dict]:
+    """Every section's targets, judged as its own tables judge them: ``{"section", "target",
+    "figure", "ok"}`` (``ok`` None: not judged, e.g. skipped)."""
+    found = []
+    for name in SECTIONS:
+        key = name.rsplit(".", 1)[-1]
+        section = results.get(key)
+        if not isinstance(section, dict):
+            continue
+        if "error" in section:
+            found.append({"section": key, "target": "the whole section", "figure": "failed", "ok": False})
+            continue
+        try:
+            judge = getattr(importlib.import_module(name), "verdicts", None)
+            for verdict in judge(section) if judge is not None else ():
+                found.append({"section": key, **verdict})
+        except Exception as error:  # saved by an older version of the section
+            found.append({"section": key, "target": "its targets", "ok": None,
+                          "figure": f"could not be read ({type(error).__name__}: {error})"})
+    return found
+
+
+def _glance(verdicts: list[dict]) -> list[str]:
+    """The report's first table: each target, this run's figure, PASS or FAIL."""
+    if not verdicts:
+        return []
+    lines = ["## Targets at a glance", "", "| section | target | this run | result |", "|---|---|---|---|"]
+    for v in verdicts:
+        result = "—" if v["ok"] is None else ("**PASS**" if v["ok"] else "**FAIL**")
+        lines.append(f"| {_SECTION_LABELS.get(v['section'], v['section'])} | {v['target']} | {v['figure']} "
+                     f"| {result} |")
+    judged = [v for v in verdicts if v["ok"] is not None]
+    failed = [v for v in judged if not v["ok"]]
+    missed = "; ".join(f"{_SECTION_LABELS.get(v['section'], v['section'])}, {v['target']}" for v in failed)
+    met = f"{len(judged) - len(failed)} of {len(judged)} targets met"
+    lines += ["", met + (f"; not met: {missed}." if failed else "."), ""]
+    return lines
 
 
 def _previous_results(*, quick: bool) -> dict:

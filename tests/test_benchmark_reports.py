@@ -138,3 +138,57 @@ def test_the_streamed_floor_says_whether_any_measurement_of_this_design_can_meet
     room = "\n".join(bench_measure._stages_markdown(_stage_results(floor_s=0.12, analysis_ms=10.0)))
     assert "**1.30 ×**" in room and "Everything else has 20 ms at 1.5 × decode-only" in room
     assert "would miss" not in room
+
+
+_JUDGED_SECTION = '''
+def run(*, quick=False):
+    if __name__ == "fake_broken":
+        raise RuntimeError("renderer missing")
+    return {"speed_s": 0.25 if __name__ == "fake_fast" else 0.5}
+
+def verdicts(results):
+    return [{"target": "≤ 0.3 s", "figure": f"{results['speed_s']} s", "ok": results["speed_s"] <= 0.3}]
+
+def markdown(results):
+    return f"## {__name__}\\n"
+'''
+
+
+def test_the_report_opens_with_every_sections_targets_judged_as_its_tables_judge_them(tmp_path, monkeypatch):
+    import json
+    import sys
+
+    from benchmarks import run as bench_run
+
+    names = ("fake_fast", "fake_slow", "fake_broken", "fake_unjudged")
+    for name in names[:3]:
+        (tmp_path / f"{name}.py").write_text(_JUDGED_SECTION)
+    (tmp_path / "fake_unjudged.py").write_text(_FAKE_SECTION)   # no verdicts(): no row
+    (tmp_path / "benchmarks").mkdir()
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(bench_run, "ROOT", tmp_path)
+    monkeypatch.setattr(bench_run, "SECTIONS", names)
+    monkeypatch.setattr(sys, "path", list(sys.path))
+
+    assert bench_run.main([]) == 0
+    text = (tmp_path / "BENCHMARKS.md").read_text()
+    glance = text[text.index("## Targets at a glance"):text.index("## fake_fast")]
+    assert "| fake_fast | ≤ 0.3 s | 0.25 s | **PASS** |" in glance
+    assert "| fake_slow | ≤ 0.3 s | 0.5 s | **FAIL** |" in glance
+    assert "| fake_broken | the whole section | failed | **FAIL** |" in glance
+    assert "fake_unjudged" not in glance
+    assert "1 of 3 targets met; not met: fake_slow, ≤ 0.3 s; fake_broken, the whole section." in glance
+    saved = json.loads((tmp_path / "benchmarks" / "latest.json").read_text())["verdicts"]
+    assert [(v["section"], v["ok"]) for v in saved] == [("fake_fast", True), ("fake_slow", False),
+                                                        ("fake_broken", False)]
+
+
+def test_the_speed_verdicts_judge_the_studio_pair_and_give_the_least_any_measurement_could_take():
+    from benchmarks import bench_measure
+
+    results = _stage_results(floor_s=0.14, analysis_ms=20.0)
+    results["one_person_studio"].update(ratio_to_decode=2.36, measure_s=0.236)
+    ratio, per_person = bench_measure.verdicts(results)
+    assert ratio["ok"] is False and ratio["figure"].startswith("2.36 × (decoding, the floor's calls and the "
+                                                               "analyses alone: 1.60 ×")
+    assert per_person == {"target": "≤ 0.3 s per person (studio pair, one core)", "figure": "0.236 s", "ok": True}
