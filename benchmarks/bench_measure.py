@@ -508,13 +508,15 @@ def _stages_markdown(results: dict) -> list[str]:
                   "calls on it at once, both views; decode-only by turns with it): decoding plus the floor takes "
                   f"{floor_ms:.0f} ms, {streamed['ratio_to_decode']:.2f} × decode-only ({decode_ms:.0f} ms); "
                   f"with the analyses ({analyses:.0f} ms), **{least:.2f} ×**."]
+        taken = 1000.0 * one["measure_s"] - floor_ms - analyses
         if least > DECODE_RATIO_TARGET:
-            lines.append(f"So even with snapping, blob selection, sub-pixel rows, soft edges, tracking and the "
-                         f"volume's assembly all free, a measurement of this design would miss "
-                         f"{DECODE_RATIO_TARGET:g} × decode-only on this machine.")
+            lines.append(f"So even with everything else free (snapping, blob selection, sub-pixel rows, soft edges, "
+                         f"tracking, the volume's assembly: {taken:.0f} ms today), a measurement of this design "
+                         f"would miss {DECODE_RATIO_TARGET:g} × decode-only on this machine.")
         else:
-            lines.append(f"Everything else has {DECODE_RATIO_TARGET * decode_ms - floor_ms - analyses:.0f} ms "
-                         f"at {DECODE_RATIO_TARGET:g} × decode-only.")
+            lines.append(f"At {DECODE_RATIO_TARGET:g} × decode-only, everything else (snapping, blob selection, "
+                         f"sub-pixel rows, soft edges, tracking, the volume's assembly) would have "
+                         f"{DECODE_RATIO_TARGET * decode_ms - floor_ms - analyses:.0f} ms; it takes {taken:.0f} ms.")
     lines.append("")
     return lines
 

@@ -118,14 +118,14 @@ def test_streamed_floor_decodes_every_frame_of_both_views_and_costs_more_than_de
 
 
 def _stage_results(*, floor_s: float, analysis_ms: float) -> dict:
-    """Stage timings as bench_measure.run returns them: 10 ms each, the given analyses, and
-    a streamed floor against 100 ms of decoding."""
+    """Stage timings as bench_measure.run returns them: 10 ms each, the given analyses, a
+    0.25 s measurement, and a streamed floor against 100 ms of decoding."""
     from benchmarks import bench_measure
 
     stages = {f"{view}: {key}": 10.0 for view in ("side", "front") for _, key in bench_measure._STAGE_ROWS}
     stages["side: whole analysis (period, key frames, features)"] = analysis_ms
     stages["front: analysis (key frames, width)"] = 0.0
-    return {"stages_studio": {"stages_ms": stages}, "one_person_studio": {"decode_only_s": 0.1},
+    return {"stages_studio": {"stages_ms": stages}, "one_person_studio": {"decode_only_s": 0.1, "measure_s": 0.25},
             "streamed_floor_studio": {"decode_only_s": 0.1, "floor_s": floor_s, "ratio_to_decode": floor_s / 0.1}}
 
 
@@ -134,9 +134,9 @@ def test_the_streamed_floor_says_whether_any_measurement_of_this_design_can_meet
 
     missed = "\n".join(bench_measure._stages_markdown(_stage_results(floor_s=0.14, analysis_ms=20.0)))
     assert "1.40 × decode-only (100 ms); with the analyses (20 ms), **1.60 ×**" in missed
-    assert "would miss 1.5 × decode-only" in missed
+    assert "the volume's assembly: 90 ms today), a measurement of this design would miss 1.5 × decode-only" in missed
     room = "\n".join(bench_measure._stages_markdown(_stage_results(floor_s=0.12, analysis_ms=10.0)))
-    assert "**1.30 ×**" in room and "Everything else has 20 ms at 1.5 × decode-only" in room
+    assert "**1.30 ×**" in room and "the volume's assembly) would have 20 ms; it takes 120 ms." in room
     assert "would miss" not in room
 
 
