@@ -969,9 +969,9 @@ def verdicts(results: dict) -> list[dict]:
     found = []
     for line in feature_table(results["summary"]):
         cells = [c.strip() for c in line.strip("|").split("|")]
-        if len(cells) == 7 and cells[6].startswith("**") and cells[6] != "**no case**":
-            found.append({"target": f"{cells[0]}: {cells[5]}", "figure": cells[2],
-                          "ok": cells[6].strip("*").startswith("PASS")})
+        verdict = cells[6].strip("*") if len(cells) == 7 else ""
+        if verdict.startswith(("PASS", "FAIL")):   # not the diagnostics, nor "no case"
+            found.append({"target": f"{cells[0]}: {cells[5]}", "figure": cells[2], "ok": verdict.startswith("PASS")})
     return found
 
 

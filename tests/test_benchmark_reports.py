@@ -192,3 +192,13 @@ def test_the_speed_verdicts_judge_the_studio_pair_and_give_the_least_any_measure
     assert ratio["ok"] is False and ratio["figure"].startswith("2.36 × (decoding, the floor's calls and the "
                                                                "analyses alone: 1.60 ×")
     assert per_person == {"target": "≤ 0.3 s per person (studio pair, one core)", "figure": "0.236 s", "ok": True}
+
+
+def test_accuracy_targets_not_measured_at_all_are_failed_at_a_glance_too():
+    from benchmarks import bench_accuracy
+
+    nothing = bench_accuracy.verdicts({"summary": bench_accuracy.summarize([])})
+    # The nine targets over all cases, every one failed; the asymmetry signs have no case to judge.
+    assert len(nothing) == 9 and not any(v["ok"] for v in nothing)
+    assert {"target": "height (body, rest pose): MAE ≤ 1 cm", "figure": "—", "ok": False} in nothing
+    assert not any("asymmetry" in v["target"] for v in nothing)
