@@ -142,7 +142,7 @@ def markdown(results: dict) -> str:
     if "error" in results:
         return "\n".join(lines + [f"Not run: {results['error']}.", ""])
     m, n = results["median"], len(results["runs"])
-    build_ok = m["build_cold_s"] <= results["build_target_s"]
+    build_ok = verdicts(results)[0]["ok"]
     rows = [("import bpy (Blender 5.0 module)", m["import_bpy_s"], ""),
             ("import the add-on package", m["import_addon_s"], ""),
             ("add-on register()", m["register_s"], ""),

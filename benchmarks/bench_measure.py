@@ -458,14 +458,16 @@ def _analyses_ms(stages_ms: dict) -> dict:
             "front": stages_ms.get("front: analysis (key frames, width)")}
 
 
-def _least_ratio(results: dict) -> float | None:
-    """Decoding plus the floor's calls, streamed, plus the analyses, over decode-only: the
-    least any measurement of this design could take (None without a streamed floor)."""
+def _least(results: dict) -> tuple[float, float, float, float] | None:
+    """The least any measurement of this design could take: ``(decode-only ms, decoding plus
+    the floor's calls streamed ms, both views' analyses ms, (floor + analyses) / decode-only)``,
+    or None without a streamed floor."""
     streamed, stages = results.get("streamed_floor_studio"), results.get("stages_studio")
     if not streamed or not stages:
         return None
-    analyses = sum(value or 0.0 for value in _analyses_ms(stages["stages_ms"]).values())
-    return (1000.0 * streamed["floor_s"] + analyses) / (1000.0 * streamed["decode_only_s"])
+    decode_ms, floor_ms = 1000.0 * streamed["decode_only_s"], 1000.0 * streamed["floor_s"]
+    analyses_ms = sum(value or 0.0 for value in _analyses_ms(stages["stages_ms"]).values())
+    return decode_ms, floor_ms, analyses_ms, (floor_ms + analyses_ms) / decode_ms
 
 
 def _stages_markdown(results: dict) -> list[str]:
@@ -499,14 +501,12 @@ def _stages_markdown(results: dict) -> list[str]:
                      "out (outline snapping for widths, sub-pixel head and sole rows for heights, soft GSV edges) "
                      f"have {budget - least:.0f} ms between them, and take "
                      f"{sum(beyond.values()) - least:.0f} ms.")
-    streamed = results.get("streamed_floor_studio")
-    least = _least_ratio(results)
-    if least is not None:
-        analyses = sum(value or 0.0 for value in analysis.values())
-        decode_ms, floor_ms = 1000.0 * streamed["decode_only_s"], 1000.0 * streamed["floor_s"]
+    streamed = _least(results)
+    if streamed is not None:
+        decode_ms, floor_ms, analyses, least = streamed
         lines += ["", "Streamed, as the measurement runs (`streamed_floor`: each frame decoded, then the floor's "
                   "calls on it at once, both views; decode-only by turns with it): decoding plus the floor takes "
-                  f"{floor_ms:.0f} ms, {streamed['ratio_to_decode']:.2f} × decode-only ({decode_ms:.0f} ms); "
+                  f"{floor_ms:.0f} ms, {floor_ms / decode_ms:.2f} × decode-only ({decode_ms:.0f} ms); "
                   f"with the analyses ({analyses:.0f} ms), **{least:.2f} ×**."]
         taken = 1000.0 * one["measure_s"] - floor_ms - analyses
         if least > DECODE_RATIO_TARGET:
@@ -527,9 +527,9 @@ def verdicts(results: dict) -> list[dict]:
     one = results.get("one_person_studio") or results["one_person"]
     pair = "studio pair" if results.get("one_person_studio") else "synthetic pair"
     ratio = f"{one['ratio_to_decode']:.2f} ×"
-    least = _least_ratio(results)
+    least = _least(results)
     if least is not None:
-        ratio += f" (decoding, the floor's calls and the analyses alone: {least:.2f} ×; *Where the time goes*)"
+        ratio += f" (decoding, the floor's calls and the analyses alone: {least[3]:.2f} ×; *Where the time goes*)"
     return [{"target": f"measurement ≤ {DECODE_RATIO_TARGET:g} × decode-only ({pair}, one core)",
              "figure": ratio, "ok": one["ratio_to_decode"] <= DECODE_RATIO_TARGET},
             {"target": f"≤ {PER_PERSON_TARGET_S:g} s per person ({pair}, one core)",
