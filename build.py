@@ -3,17 +3,21 @@
 
 Usage::
 
-    python3 build.py test [pytest args...]   # set up .venv, run the whole test suite
+    python3 build.py test [pytest args...]   # set up both venvs, run the whole test suite (the
+                                             # args go to the main suite) and the Blender 4.5 part
+    python3 build.py test45 [pytest args...] # only the Blender 4.5 LTS part (tests/bpy45/)
     python3 build.py demo                    # set up .venv, run the main job on the bundled sample
     python3 build.py assets                  # rebuild blend_assets/ (.blend + standard_models.json)
     python3 build.py calibrate --camera camera.json --out calibration.json
                                              # the arm swing of your camera set-up vs the studio's
     python3 build.py extension               # build dist/gait_character-<version>-<platform>.zip
     python3 build.py bench [--quick]         # write BENCHMARKS.md and benchmarks/latest.json
-    python3 build.py setup                   # only create / refresh .venv
+    python3 build.py setup                   # only create / refresh .venv and .venv-bpy45
 
 Runs under any Python 3.11 (no third-party packages needed): everything else happens inside
-``.venv``, which is created on first use and rebuilt when the requirement files change.
+``.venv`` (bpy 5.0, requirements-dev.txt) and, for the tests, ``.venv-bpy45`` (bpy 4.5 LTS,
+requirements-bpy45.txt: the same runtime pins), each created on first use and rebuilt when
+its requirement files change.
 """
 from __future__ import annotations
 
@@ -22,22 +26,42 @@ import os
 import subprocess
 import sys
 import venv
+from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
-VENV = ROOT / ".venv"
-REQUIREMENT_FILES = (ROOT / "requirements.txt", ROOT / "requirements-dev.txt")
-STAMP = VENV / ".gait-character-requirements.sha256"
 SUPPORTED_PYTHON = (3, 11)
+STAMP_NAME = ".gait-character-requirements.sha256"
+# The Blender 4.5 LTS part of the suite: run in .venv-bpy45 after the main suite.
+BPY45_TESTS = "tests/bpy45"
 
 
-def _venv_python() -> Path:
-    return VENV / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
+@dataclass(frozen=True)
+class Environment:
+    """A virtual environment of the project: its folder and the requirement file it installs."""
+    folder: Path
+    requirements: Path          # what pip installs (-r of requirements.txt inside)
+    stamped: tuple              # every file whose content the stamp covers
+
+    @property
+    def python(self) -> Path:
+        return self.folder / ("Scripts/python.exe" if os.name == "nt" else "bin/python")
+
+    @property
+    def stamp(self) -> Path:
+        return self.folder / STAMP_NAME
 
 
-def _requirements_digest() -> str:
+MAIN_ENV = Environment(ROOT / ".venv", ROOT / "requirements-dev.txt",
+                       (ROOT / "requirements.txt", ROOT / "requirements-dev.txt"))
+BPY45_ENV = Environment(ROOT / ".venv-bpy45", ROOT / "requirements-bpy45.txt",
+                        (ROOT / "requirements.txt", ROOT / "requirements-bpy45.txt"))
+VENV = MAIN_ENV.folder
+
+
+def _requirements_digest(env: Environment = MAIN_ENV) -> str:
     digest = hashlib.sha256()
-    for path in REQUIREMENT_FILES:
+    for path in env.stamped:
         digest.update(path.read_bytes())
     digest.update(f"{sys.version_info[:2]}".encode())
     return digest.hexdigest()
@@ -48,39 +72,59 @@ def _run(cmd: list[str | os.PathLike], **kwargs) -> int:
     return subprocess.call([str(c) for c in cmd], cwd=kwargs.pop("cwd", ROOT), **kwargs)
 
 
-def ensure_venv() -> Path:
-    """Create ``.venv`` if it is missing or stale and install the pinned requirements."""
+def ensure_venv(env: Environment = MAIN_ENV) -> Path:
+    """Create ``env`` if it is missing or stale and install its pinned requirements."""
     if sys.version_info[:2] != SUPPORTED_PYTHON:
         sys.exit(
             f"build.py: Python {SUPPORTED_PYTHON[0]}.{SUPPORTED_PYTHON[1]} is required "
-            f"(bpy 5.0 is built for it); this is {sys.version.split()[0]}. "
+            f"(bpy 4.5 and 5.0 are built for it); this is {sys.version.split()[0]}. "
             "Run it with python3.11."
         )
-    wanted = _requirements_digest()
-    python = _venv_python()
-    if python.exists() and STAMP.exists() and STAMP.read_text().strip() == wanted:
+    wanted = _requirements_digest(env)
+    python = env.python
+    name = env.folder.relative_to(ROOT)
+    if python.exists() and env.stamp.exists() and env.stamp.read_text().strip() == wanted:
         return python
-    print(f"build.py: setting up {VENV.relative_to(ROOT)} (pinned requirements)", flush=True)
+    print(f"build.py: setting up {name} (pinned requirements of {env.requirements.name})", flush=True)
     if not python.exists():
-        venv.EnvBuilder(with_pip=True, clear=True).create(VENV)
+        venv.EnvBuilder(with_pip=True, clear=True).create(env.folder)
     pip = [python, "-m", "pip", "--disable-pip-version-check"]
     if _run(pip + ["install", "--quiet", "--upgrade", "pip"]) != 0:
-        sys.exit("build.py: could not upgrade pip inside .venv")
-    if _run(pip + ["install", "--quiet", "-r", ROOT / "requirements-dev.txt"]) != 0:
-        sys.exit("build.py: installing requirements-dev.txt failed (see pip's message above)")
-    STAMP.write_text(wanted + "\n")
+        sys.exit(f"build.py: could not upgrade pip inside {name}")
+    if _run(pip + ["install", "--quiet", "-r", env.requirements]) != 0:
+        sys.exit(f"build.py: installing {env.requirements.name} into {name} failed (see pip's message above)")
+    env.stamp.write_text(wanted + "\n")
     return python
 
 
 def cmd_setup(_args: list[str]) -> int:
     ensure_venv()
+    ensure_venv(BPY45_ENV)
     return 0
 
 
+def _run_bpy45_part(args: list[str]) -> int:
+    python = ensure_venv(BPY45_ENV)
+    # The comparison with 5.0 runs a script in the main environment too.
+    env = dict(os.environ, GAIT_BPY50_PYTHON=str(MAIN_ENV.python))
+    return _run([python, "-m", "pytest", BPY45_TESTS, *args], env=env)
+
+
 def cmd_test(args: list[str]) -> int:
+    """The main suite (bpy 5.0, with ``args``), then the Blender 4.5 part; fails if either fails."""
     python = ensure_venv()
-    code = _run([python, "-m", "pytest", *args])
-    return code
+    ensure_venv(BPY45_ENV)
+    main_code = _run([python, "-m", "pytest", *args])
+    lts_code = _run_bpy45_part([])
+    verdict = lambda code: "passed" if code == 0 else f"FAILED (exit {code})"
+    print(f"build.py test: main suite (bpy 5.0) {verdict(main_code)}; "
+          f"Blender 4.5 LTS part ({BPY45_TESTS}) {verdict(lts_code)}", flush=True)
+    return main_code or lts_code
+
+
+def cmd_test45(args: list[str]) -> int:
+    ensure_venv()  # the 4.5-vs-5.0 comparison needs both
+    return _run_bpy45_part(args)
 
 
 def cmd_demo(args: list[str]) -> int:
@@ -111,6 +155,7 @@ def cmd_bench(args: list[str]) -> int:
 COMMANDS = {
     "setup": cmd_setup,
     "test": cmd_test,
+    "test45": cmd_test45,
     "demo": cmd_demo,
     "assets": cmd_assets,
     "calibrate": cmd_calibrate,

@@ -22,9 +22,10 @@ Actions
   (``bone.matrix_local``), so any roll works; the root motion is solved for the rig's own
   rest bones (so a taller or shorter blended body does not skate either).
 
-Blender 5.0 layered actions (slots, layers, keyframe strips, channelbags) are used; Blender
-4.4/4.5 have the same API (without ``bpy_extras.anim_utils.action_ensure_channelbag_for_slot``,
-which is replaced here); older versions fall back to ``Action.fcurves``.
+Layered actions (slots, layers, keyframe strips, channelbags) are written and assigned through
+:mod:`blend_assets._action_api`, the one layer that knows how Blender 4.5 LTS and 5.0 differ.
+Re-writing an action of the same name never deletes one that another rig or an NLA strip uses
+(it is kept as ``<name>.previous``).
 """
 from __future__ import annotations
 
@@ -35,6 +36,7 @@ import numpy as np
 
 import bpy
 
+from . import _action_api
 from . import gait_kinematics as gk
 from . import skeleton
 
@@ -118,30 +120,25 @@ def build_bare_armature(name: str = "GaitRig", *, collection=None):
 
 # ----- writing actions ------------------------------------------------------------------
 def _new_action(name: str, rig_obj):
+    """A new action ``name`` for ``rig_obj``: ``(action, channelbag)``.
+
+    An existing action of that name is replaced only when nothing but ``rig_obj`` (as its
+    active action) and its fake user uses it; if another rig, an NLA strip or anything else
+    does, it is kept, renamed ``<name>.previous``, so nobody's animation is lost.
+    """
     old = bpy.data.actions.get(name)
-    if old is not None:
-        bpy.data.actions.remove(old)
-    action = bpy.data.actions.new(name)
-    action.use_fake_user = True
-    if hasattr(action, "slots"):  # Blender 4.4+: layered actions
-        slot = action.slots.new(id_type="OBJECT", name=rig_obj.name)
-        try:
-            from bpy_extras.anim_utils import action_ensure_channelbag_for_slot
-        except ImportError:  # Blender 4.4 / 4.5
-            action_ensure_channelbag_for_slot = None
-        if action_ensure_channelbag_for_slot is not None:
-            channels = action_ensure_channelbag_for_slot(action, slot)
+    if old is not None and old.library is None:
+        if _action_api.other_users(old, rig_obj):
+            _action_api.keep_aside(old)
         else:
-            layer = action.layers[0] if action.layers else action.layers.new("Layer")
-            strip = layer.strips[0] if layer.strips else layer.strips.new(type="KEYFRAME")
-            channels = strip.channelbag(slot, ensure=True)
-        return action, channels.fcurves
-    action.id_root = "OBJECT"  # Blender < 4.4
-    return action, action.fcurves
+            bpy.data.actions.remove(old)
+    action, _slot, channels = _action_api.new_action(name, slot_name=rig_obj.name)
+    action.use_fake_user = True
+    return action, channels
 
 
-def _keys(fcurves, data_path, index, group, frames, values, cycle_mode):
-    fc = fcurves.new(data_path, index=index, group_name=group)
+def _keys(channels, data_path, index, group, frames, values, cycle_mode):
+    fc = _action_api.new_fcurve(channels, data_path, index=index, group=group)
     fc.keyframe_points.add(len(frames))
     co = np.empty(2 * len(frames))
     co[0::2] = frames
@@ -176,12 +173,12 @@ def _write_cycle_action(rig_obj, name, cycle, frames, *, period_frames, cyclic, 
         flip = np.sum(basis[b] * basis[b - 1], axis=-1) < 0
         basis[b, flip] *= -1.0
 
-    action, fcurves = _new_action(name, rig_obj)
+    action, channels = _new_action(name, rig_obj)
     rot_mode = "REPEAT" if cyclic else None
     for i, bone in enumerate(skeleton.BONE_NAMES):
         path = f'pose.bones["{bone}"].rotation_quaternion'
         for k in range(4):
-            _keys(fcurves, path, k, bone, frames, basis[:, i, k], rot_mode)
+            _keys(channels, path, k, bone, frames, basis[:, i, k], rot_mode)
     for bone, loc_m, mode in (("root", root_m, "REPEAT_OFFSET"), ("hips", hips_m, "REPEAT")):
         rest = np.array(rig_obj.data.bones[bone].matrix_local.to_3x3())
         # The parent (none / root) is never rotated, so the armature-space offset maps to
@@ -189,7 +186,7 @@ def _write_cycle_action(rig_obj, name, cycle, frames, *, period_frames, cyclic, 
         local = loc_m @ rest  # (F, 3): rest^T @ loc for each frame
         path = f'pose.bones["{bone}"].location'
         for k in range(3):
-            _keys(fcurves, path, k, bone, frames, local[:, k], mode if cyclic else None)
+            _keys(channels, path, k, bone, frames, local[:, k], mode if cyclic else None)
     action.use_frame_range = True
     action.frame_start, action.frame_end = float(frames[0]), float(frames[-1])
     action.use_cyclic = bool(cyclic)
@@ -221,7 +218,8 @@ def _prepare_rig(rig_obj):
 def create_walk_actions(rig_obj) -> dict:
     """Write the 7 standard walk actions for ``rig_obj``.
 
-    Existing actions of the same names are replaced.  The rig's pose bones are switched to
+    Existing actions of the same names are replaced (kept as ``<name>.previous`` when anything
+    besides this rig uses them).  The rig's pose bones are switched to
     quaternion rotation; no action is assigned (see :func:`assign_action`).
 
     Parameters
@@ -266,7 +264,9 @@ def mix_walk_actions(rig_obj, rates, *, name: str = "gait.mix", cycles: int = 4,
         Blend rates of the motion models (names in ``gait_kinematics.MODEL_NAMES``), >= 0,
         normalized to sum 1.
     name : str
-        Action name (an existing action of that name is replaced).
+        Action name.  An existing action of that name is replaced; if anything besides this
+        rig's active action uses it (another rig, an NLA strip), it is kept, renamed
+        ``<name>.previous``.
     cycles : int
         Gait cycles to key (1..1000), starting at frame 0 with a right heel strike.
     period_s : float, optional
@@ -326,11 +326,7 @@ def assign_action(rig_obj, action) -> None:
     if action is None:
         raise _error("no action given", source=rig_obj.name, hint="pass one of create_walk_actions()'s actions")
     _prepare_rig(rig_obj)
-    ad = rig_obj.animation_data or rig_obj.animation_data_create()
-    ad.action = action
-    if hasattr(ad, "action_slot") and len(getattr(action, "slots", ())):
-        if ad.action_slot is None or ad.action_slot.handle not in {s.handle for s in action.slots}:
-            ad.action_slot = action.slots[0]
+    _action_api.assign(rig_obj, action)
 
 
 def sample_action(rig_obj, action, frames, *, contacts: bool = True) -> dict:
@@ -359,8 +355,7 @@ def sample_action(rig_obj, action, frames, *, contacts: bool = True) -> dict:
 
     _check_rig(rig_obj)
     scene = bpy.context.scene
-    ad = rig_obj.animation_data or rig_obj.animation_data_create()
-    previous = (ad.action, getattr(ad, "action_slot", None))
+    previous = _action_api.assigned(rig_obj)
     frame_before = (scene.frame_current, scene.frame_subframe)
     rest = rest_pose_of(rig_obj)
     bones = rig_obj.data.bones
@@ -385,8 +380,6 @@ def sample_action(rig_obj, action, frames, *, contacts: bool = True) -> dict:
                     posed = world @ pb.matrix @ bones[bone].matrix_local.inverted() @ point
                     out[point_name].append(tuple(posed))
     finally:
-        ad.action = previous[0]
-        if previous[1] is not None and hasattr(ad, "action_slot"):
-            ad.action_slot = previous[1]
+        _action_api.restore(rig_obj, previous)
         scene.frame_set(frame_before[0], subframe=frame_before[1])
     return {k: np.array(v, float) for k, v in out.items()}

@@ -222,10 +222,9 @@ def blender():
 
 
 def _channelbag_fcurves(action):
-    if hasattr(action, "layers") and len(action.layers):
-        return [fc for strip in action.layers[0].strips for bag in strip.channelbags
-                for fc in bag.fcurves]
-    return list(action.fcurves)
+    from blend_assets import _action_api
+
+    return _action_api.fcurves(action)
 
 
 @pytest.mark.blender
@@ -312,3 +311,50 @@ def test_mixed_action_rejects_bad_counts(blender):
         motion.mix_walk_actions(rig, {"average": 1.0}, period_s=0.1)
     with pytest.raises(GaitInputError, match="not an armature"):
         motion.create_walk_actions(bpy.data.objects.new("NotARig", None))
+
+
+def _walk_pose(bpy, rig, frame):
+    bpy.context.scene.frame_set(frame)
+    return {b.name: tuple(round(v, 6) for v in b.rotation_quaternion) for b in rig.pose.bones}
+
+
+@pytest.mark.blender
+def test_remix_keeps_the_old_action_that_another_rig_and_an_nla_strip_use(blender):
+    """Data loss (issue 24): a re-mix under the same name deleted the old action even when
+    another rig played it and an NLA strip held it; both became None."""
+    bpy, motion, rig, actions = blender
+    rates = {"average": 0.7, "stoop_large": 0.3}
+    old = motion.mix_walk_actions(rig, rates, name="gait.remix", cycles=1)
+    motion.assign_action(rig, old)
+    other = motion.build_bare_armature("AnimatorsRig")
+    motion.assign_action(other, old)
+    holder = bpy.data.objects.new("NlaHolder", None)
+    bpy.context.scene.collection.objects.link(holder)
+    track = holder.animation_data_create().nla_tracks.new()
+    strip = track.strips.new("walk", 1, old)
+    old_frames = tuple(old.frame_range)
+    pose_before = _walk_pose(bpy, other, 10)
+
+    new = motion.mix_walk_actions(rig, {"average": 0.2, "arm_swing_large": 0.8}, name="gait.remix", cycles=2)
+    motion.assign_action(rig, new)
+
+    assert new.name == "gait.remix" and rig.animation_data.action == new
+    assert other.animation_data.action is not None and other.animation_data.action == strip.action
+    kept = other.animation_data.action
+    assert kept != new and kept.name == "gait.remix.previous"
+    assert tuple(kept.frame_range) == old_frames and len(_channelbag_fcurves(kept)) > 0
+    assert _walk_pose(bpy, other, 10) == pose_before  # still animates the other rig the same way
+    assert track.strips["walk"].action == kept
+
+
+@pytest.mark.blender
+def test_remix_of_an_action_only_the_character_uses_replaces_it(blender):
+    bpy, motion, rig, actions = blender
+    first = motion.mix_walk_actions(rig, {"average": 1.0}, name="gait.own", cycles=1)
+    first.use_fake_user = False
+    motion.assign_action(rig, first)
+    before = len(bpy.data.actions)
+    second = motion.mix_walk_actions(rig, {"stoop_large": 1.0}, name="gait.own", cycles=1)
+    motion.assign_action(rig, second)
+    assert second.name == "gait.own" and len(bpy.data.actions) == before
+    assert bpy.data.actions.get("gait.own.previous") is None
