@@ -86,7 +86,8 @@ QUICK_SUBJECTS = ("default",)
 OUTSIDE_BY_DESIGN = ("bandai_normal", "child_1.30", "tall_2.00")
 ADDON_SOURCES = ("addon/pipeline.py", "addon/services/character.py", "addon/services/walk.py",
                  "addon/services/assets.py", "addon/services/blend.py", "blend_assets/gait_character.blend",
-                 "blend_assets/standard_models.json", "gait_core/blend.py")  # the solver decides the character
+                 "blend_assets/standard_models.json",
+                 *sorted(f"gait_core/blend/{p.name}" for p in (ROOT / "gait_core" / "blend").glob("*.py")))  # the solver decides the character
 RELATIVE_TARGET = 0.03
 HEIGHT_TARGET_M = 0.015
 FEATURES = (  # key, label, how compared

@@ -9,7 +9,8 @@ import pytest
 
 import gait_core
 
-MODULES = sorted(m.name for m in pkgutil.iter_modules(gait_core.__path__, prefix="gait_core.")
+# Subpackages too (gait_core.blend's private modules hold most of its examples).
+MODULES = sorted(m.name for m in pkgutil.walk_packages(gait_core.__path__, prefix="gait_core.")
                  if m.name != "gait_core.__main__")
 
 
