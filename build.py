@@ -134,12 +134,12 @@ def cmd_demo(args: list[str]) -> int:
 
 def cmd_assets(args: list[str]) -> int:
     python = ensure_venv()
-    return _run([python, "-m", "blend_assets.build", *args])
+    return _run([python, "-m", "blend_assets.factory.build", *args])
 
 
 def cmd_calibrate(args: list[str]) -> int:
     python = ensure_venv()
-    return _run([python, "-m", "blend_assets.calibrate", *args])
+    return _run([python, "-m", "blend_assets.factory.calibrate", *args])
 
 
 def cmd_extension(args: list[str]) -> int:

@@ -59,7 +59,7 @@ RENDER_VERSION = 2
 # What every render runs (blend_assets/), and what a motion-capture case's retargeting adds:
 # a change to the BVH reader then re-renders the 5 mocap cases, not all 23.
 GENERATOR_SOURCES = ("skeleton.py", "character_data.py", "character.py", "gait_kinematics.py",
-                     "motion.py", "studio_config.py", "studio.py")
+                     "motion.py", "factory/studio_config.py", "factory/studio.py")
 MOCAP_SOURCES = ("retarget.py", "bvh.py")
 BODY_MODELS = ("tall_large", "tall_small", "short_large", "short_small")
 MOTION_MODELS = ("average", "arm_swing_large", "arm_swing_small", "stoop_large", "stoop_small",
@@ -393,7 +393,7 @@ def empty_studio_scene(studio_overrides: dict):
     ``(scene, StudioConfig)``."""
     import bpy
 
-    from blend_assets.studio_config import StudioConfig
+    from blend_assets.factory.studio_config import StudioConfig
 
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
@@ -453,7 +453,7 @@ def _worker(params_path) -> int:
     out = Path(params["out_dir"])
     import bpy
 
-    from blend_assets import studio
+    from blend_assets.factory import studio
 
     started = time.perf_counter()
     rig, _body, config, info = _build_case_character(case)

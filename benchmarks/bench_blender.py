@@ -82,8 +82,8 @@ if hasattr(os, "sched_setaffinity"):   # per core, as the benchmarks and the ass
     os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
 sys.path.insert(0, sys.argv[1])
 import bpy
-from blend_assets import studio
-from blend_assets.studio_config import StudioConfig
+from blend_assets.factory import studio
+from blend_assets.factory.studio_config import StudioConfig
 folder, frames = sys.argv[2], int(sys.argv[3])
 walk = {"character": {"motion": {"average": 1.0}}, "config": StudioConfig()}
 studio.render_walk(f"{folder}/warm-up", frames=1, windowed=False, **walk)   # compiles the shaders

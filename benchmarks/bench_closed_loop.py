@@ -129,7 +129,7 @@ def _worker(params_path) -> int:
     params = json.loads(Path(params_path).read_text())
     out = Path(params["out_dir"])
     from addon import pipeline
-    from blend_assets import studio
+    from blend_assets.factory import studio
 
     _scene, config = acc.empty_studio_scene(params["studio"])   # the walk is keyed at its rate
     pipeline.ensure_registered()
@@ -162,7 +162,7 @@ def _worker(params_path) -> int:
 def needs_calibration(case) -> bool:
     """A judged subject filmed with a side camera other than the standard models' studio's: its
     solve takes that set-up's camera calibration, as a kiosk with such a camera would."""
-    from blend_assets.calibrate import CAMERA_FIELDS, is_studio_camera
+    from blend_assets.factory.calibrate import CAMERA_FIELDS, is_studio_camera
 
     return case.name not in OUTSIDE_BY_DESIGN and not is_studio_camera(
         {k: v for k, v in case.studio.items() if k in CAMERA_FIELDS})
@@ -171,7 +171,7 @@ def needs_calibration(case) -> bool:
 def calibrate_studio(case, camera_path: Path, *, log=print):
     """The camera calibration of the subject's studio (``blend_assets.calibrate``, renders cached
     under ``build_tmp/bench/closed_loop/calibration``)."""
-    from blend_assets import calibrate
+    from blend_assets.factory import calibrate
 
     return calibrate.calibrate(camera_path, work_dir=WORK / "calibration", jobs=acc.jobs(),
                                log=lambda line: log(f"  {case.name}: {line.strip()}"))

@@ -57,7 +57,7 @@ FPS_CASE = "mix_c"
 
 
 def _config(overrides: dict):
-    from blend_assets.studio_config import StudioConfig
+    from blend_assets.factory.studio_config import StudioConfig
 
     return StudioConfig(**overrides)
 

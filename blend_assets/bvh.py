@@ -1,7 +1,7 @@
 """A small BVH (Biovision hierarchy) reader and the sagittal joint angles of a walk, in numpy.
 
 Used to check the standard motion models against real motion capture
-(``blend_assets/check_motion.py``); no bpy.
+(``blend_assets/factory/check_motion.py``); no bpy.
 
 Reading (:func:`read_bvh`, :func:`joint_positions`):
 

@@ -9,7 +9,7 @@ video and the glTF/FBX exports contain the walk; and ``python -m addon.cli make`
 every result, refuses to overwrite, and exits 2 with one line on bad input.
 
 The standard character comes from ``blend_assets/gait_character.blend``; when this checkout
-has not built it yet, the real generator (``blend_assets.build.build_character_blend``) writes
+has not built it yet, the real generator (``blend_assets.factory.build.build_character_blend``) writes
 a temporary one.  Solving needs ``blend_assets/standard_models.json`` (made by
 ``python3 build.py assets`` from studio renders); the tests that solve are skipped without it.
 """
@@ -50,7 +50,7 @@ SKATE_LIMIT_M = 0.02
 # --------------------------------------------------------------------------- fixtures
 def _generate_blend(path: Path) -> None:
     """The character .blend from the real generator, in a process of its own (it resets Blender)."""
-    code = ("import sys; sys.path.insert(0, sys.argv[1]); from blend_assets.build import build_character_blend; "
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); from blend_assets.factory.build import build_character_blend; "
             "build_character_blend(sys.argv[2])")
     done = subprocess.run([sys.executable, "-c", code, str(ROOT), str(path)], capture_output=True, text=True,
                           timeout=300)

@@ -100,8 +100,8 @@ def test_the_calibration_copies_the_side_camera_into_the_virtual_studio():
     from gait_core import CameraSetup, ViewCamera
     from gait_core.errors import CameraParameterError
 
-    from blend_assets.calibrate import studio_overrides
-    from blend_assets.studio_config import StudioConfig
+    from blend_assets.factory.calibrate import studio_overrides
+    from blend_assets.factory.studio_config import StudioConfig
 
     camera = CameraSetup(side=ViewCamera(distance_m=3.2, focal_px=620.0, width_px=640, height_px=480,
                                          camera_height_m=0.9, fps=25.0))
@@ -109,7 +109,7 @@ def test_the_calibration_copies_the_side_camera_into_the_virtual_studio():
     config = StudioConfig(**overrides)
     assert (config.side_distance_m, config.side_focal_px, config.side_camera_height_m, config.fps) == (3.2, 620.0, 0.9, 25.0)
     # The studio's own camera needs no calibration; any other side camera does.
-    from blend_assets.calibrate import is_studio_camera
+    from blend_assets.factory.calibrate import is_studio_camera
 
     assert is_studio_camera(studio_overrides(CameraSetup(side=ViewCamera(distance_m=3.5, focal_px=560.0, fps=30.0))))
     assert not is_studio_camera(overrides)
@@ -124,7 +124,7 @@ def test_calibrate_renders_the_average_walk_in_a_copy_of_the_camera_and_measures
     from gait_core import CameraSetup, ViewCamera, measure_walk
     from gait_core.errors import OutputFileError
 
-    from blend_assets import calibrate
+    from blend_assets.factory import calibrate
 
     camera = CameraSetup(side=ViewCamera(distance_m=3.2, focal_px=620.0, width_px=640, height_px=480,
                                          camera_height_m=1.0, fps=25.0))
@@ -156,7 +156,7 @@ def test_calibrate_renders_the_average_walk_in_a_copy_of_the_camera_and_measures
 
 
 def test_calibrate_refuses_a_camera_it_cannot_copy_by_name_before_rendering(tmp_path, capsys):
-    from blend_assets import calibrate
+    from blend_assets.factory import calibrate
 
     camera = tmp_path / "front only.json"
     camera.write_text(json.dumps({"schema": "gait-camera/1", "front": {"distance_m": 5.0, "focal_px": 560.0}}))

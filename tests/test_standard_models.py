@@ -10,7 +10,7 @@ import math
 
 import pytest
 
-from blend_assets import build
+from blend_assets.factory import build
 from gait_core.blend import (BODY_FEATURES, BODY_MODELS, MOTION_MODELS, body_blend_rates,
                              motion_blend_rates)
 from gait_core.camera import CameraSetup

@@ -20,8 +20,8 @@ import bmesh  # noqa: E402  (only with bpy)
 from mathutils import Matrix, Vector  # noqa: E402
 
 from blend_assets import skeleton  # noqa: E402
-from blend_assets import studio  # noqa: E402
-from blend_assets.studio_config import CHROMA_GREEN_LINEAR, StudioConfig  # noqa: E402
+from blend_assets.factory import studio  # noqa: E402
+from blend_assets.factory.studio_config import CHROMA_GREEN_LINEAR, StudioConfig  # noqa: E402
 from gait_core.camera import CameraSetup  # noqa: E402
 from gait_core.errors import CameraParameterError, GaitInputError  # noqa: E402
 
@@ -515,7 +515,7 @@ def test_empty_studio_is_evenly_lit_chroma_green(tmp_path):
 
 
 def test_command_renders_the_standard_character(tmp_path):
-    """``python -m blend_assets.studio render`` builds the character, renders and says where."""
+    """``python -m blend_assets.factory.studio render`` builds the character, renders and says where."""
     import subprocess
     import sys
     from pathlib import Path
@@ -524,7 +524,7 @@ def test_command_renders_the_standard_character(tmp_path):
     pytest.importorskip("blend_assets.motion")
     out = tmp_path / "cli out"
     completed = subprocess.run(
-        [sys.executable, "-m", "blend_assets.studio", "render", "--out", str(out),
+        [sys.executable, "-m", "blend_assets.factory.studio", "render", "--out", str(out),
          "--body", "tall_large=1", "--motion", "average=1", "--width", "160", "--height", "120",
          "--focal-px", "140", "--frames", "3"],
         cwd=Path(__file__).resolve().parents[1], capture_output=True, text=True, timeout=180)
@@ -547,7 +547,7 @@ def test_command_rejects_a_bad_rate(tmp_path):
     from pathlib import Path
 
     completed = subprocess.run(
-        [sys.executable, "-m", "blend_assets.studio", "render", "--out", str(tmp_path),
+        [sys.executable, "-m", "blend_assets.factory.studio", "render", "--out", str(tmp_path),
          "--body", "tall_large=lots"],
         cwd=Path(__file__).resolve().parents[1], capture_output=True, text=True, timeout=60)
     assert completed.returncode == 2

@@ -20,8 +20,9 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from blend_assets import character, motion, studio  # noqa: E402
-from blend_assets.studio_config import StudioConfig  # noqa: E402
+from blend_assets import character, motion  # noqa: E402
+from blend_assets.factory import studio  # noqa: E402
+from blend_assets.factory.studio_config import StudioConfig  # noqa: E402
 from gait_core.camera import CameraSetup  # noqa: E402
 from gait_core.pipeline import measure_walk  # noqa: E402
 

@@ -28,7 +28,8 @@ def main(argv=None) -> int:
     sys.path.insert(0, str(ROOT))
     import bpy
 
-    from blend_assets import character, motion, studio
+    from blend_assets import character, motion
+    from blend_assets.factory import studio
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     rig, mesh = character.build_character()

@@ -246,4 +246,4 @@ def _non_negative(value) -> bool:
 
 def _bad(name, value, wanted):
     raise CameraParameterError(f"{name} = {value!r}; it must be {wanted}.", source="studio config",
-                               hint="See blend_assets.studio_config.StudioConfig for the defaults.")
+                               hint="See blend_assets.factory.studio_config.StudioConfig for the defaults.")

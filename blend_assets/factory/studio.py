@@ -1,7 +1,7 @@
 """The virtual capture studio: render a character walking past the side and front cameras.
 
 Builds the set-up of section 2.2 of the method paper in a Blender scene (geometry and
-defaults in :mod:`blend_assets.studio_config`), renders the frames in which the walker
+defaults in :mod:`blend_assets.factory.studio_config`), renders the frames in which the walker
 crosses the capture section from both cameras with the Workbench engine, and writes::
 
     side.mp4, front.mp4   synchronized H.264 videos (same scene frames, same length)
@@ -15,7 +15,7 @@ character's own facing, so it needs no rotation); the side camera is on the walk
 
 Command line::
 
-    python -m blend_assets.studio render --out DIR [--body tall_large=1 ...]
+    python -m blend_assets.factory.studio render --out DIR [--body tall_large=1 ...]
         [--motion average=1 ...] [--width 640 --height 480 --fps 30
         --side-distance-m 3.5 --focal-px 560] [--frames N] [--background]
 
@@ -67,7 +67,7 @@ from mathutils import Vector
 
 from gait_core.errors import GaitInputError, OutputFileError
 
-from . import skeleton
+from .. import skeleton
 from .studio_config import StudioConfig
 
 __all__ = ["build_studio", "remove_studio", "render_walk", "render_background", "walker_track",
@@ -516,8 +516,8 @@ def _character_from_description(scene, description):
     (deleted again after rendering).
     """
     # The character and motion modules are colleagues' bpy code: imported when needed.
-    from . import character as character_module
-    from . import motion as motion_module
+    from .. import character as character_module
+    from .. import motion as motion_module
 
     description = dict(description or {})
     unknown = sorted(set(description) - {"body", "motion", "action"})
@@ -1128,7 +1128,7 @@ def _rates(pairs, option):
 
 
 def _parser():
-    parser = argparse.ArgumentParser(prog="python -m blend_assets.studio",
+    parser = argparse.ArgumentParser(prog="python -m blend_assets.factory.studio",
                                      description="Virtual capture studio of Gait Character.")
     commands = parser.add_subparsers(dest="command", required=True)
     render = commands.add_parser("render", help="render a walk: side.mp4, front.mp4, "

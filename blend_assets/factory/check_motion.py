@@ -2,7 +2,7 @@
 
 Usage::
 
-    .venv/bin/python -m blend_assets.check_motion [--data ../shared/data] [--blender]
+    .venv/bin/python -m blend_assets.factory.check_motion [--data ../shared/data] [--blender]
 
 Tables:
 
@@ -26,10 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import bvh
-from . import gait_kinematics as gk
+from .. import bvh
+from .. import gait_kinematics as gk
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_DATA = ROOT.parent / "shared" / "data"
 CURVE_KEYS = ("thigh", "knee", "ankle", "shoulder", "trunk_lean")
 CYCLES_FOR_CURVES = 6
@@ -136,7 +136,7 @@ def _lean_table(cycles, data_dir: Path):
 def _blender_skate():
     import bpy  # noqa: F401  (only with --blender)
 
-    from . import motion
+    from .. import motion
 
     rig = motion.build_bare_armature("CheckMotionRig")
     actions = motion.create_walk_actions(rig)

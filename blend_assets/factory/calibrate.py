@@ -91,7 +91,7 @@ def is_studio_camera(overrides: dict) -> bool:
 
 
 def calibration_jobs(walks: int = build.WALKS) -> list:
-    """The calibration walks (:class:`blend_assets.build.ModelJob`): the table's
+    """The calibration walks (:class:`blend_assets.factory.build.ModelJob`): the table's
     ``motion/average`` model, walk ``k`` of ``walks`` started ``(k - 1) / walks`` of a stride
     later (``walks = WALKS``: exactly the walks of the table's row)."""
     if isinstance(walks, bool) or not isinstance(walks, int) or walks < 1:

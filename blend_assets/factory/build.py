@@ -1,12 +1,12 @@
 """Build the standard-model assets from code: the character ``.blend`` and ``standard_models.json``.
 
-``python3 build.py assets`` runs ``python -m blend_assets.build``, which
+``python3 build.py assets`` runs ``python -m blend_assets.factory.build``, which
 
 1. builds the standard character (``blend_assets.character``) with the 7 walk actions
    (``blend_assets.motion``) into ``blend_assets/gait_character.blend``: rig and mesh in the
    collection ``GaitCharacter``, actions ``gait.<model>`` with a fake user so that they
    survive being appended;
-2. renders each standard model walking through the virtual studio (``blend_assets.studio``,
+2. renders each standard model walking through the virtual studio (``blend_assets.factory.studio``,
    default set-up: 640x480, 30 fps, the frames in which the walker crosses the side view):
    each **body** model (its shape key 1, the others 0) walking the ``average`` action, and
    each **motion** model on the average body (all four shape keys 0.25, which is the Basis
@@ -40,7 +40,7 @@ were rendered before it, and the measurement runs in a process of its own (no bp
 
 Command line::
 
-    python -m blend_assets.build [--force] [--jobs N] [--frames-margin N] [--models NAME ...]
+    python -m blend_assets.factory.build [--force] [--jobs N] [--frames-margin N] [--models NAME ...]
                                  [--out FILE] [--blend FILE] [--work-dir DIR]
 """
 from __future__ import annotations
@@ -72,7 +72,7 @@ __all__ = [
 ]
 
 SCHEMA = "gait-standard-models/1"
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 BLEND_PATH = ROOT / "blend_assets" / "gait_character.blend"
 JSON_PATH = ROOT / "blend_assets" / "standard_models.json"
 WORK_DIR = ROOT / "build_tmp" / "assets"
@@ -86,7 +86,7 @@ BODY_NAME = "GaitCharacter.body"
 GENERATOR_SOURCES = (
     "blend_assets/skeleton.py", "blend_assets/character_data.py", "blend_assets/character.py",
     "blend_assets/gait_kinematics.py", "blend_assets/motion.py",
-    "blend_assets/studio_config.py", "blend_assets/studio.py",
+    "blend_assets/factory/studio_config.py", "blend_assets/factory/studio.py",
 )
 # The measurement: gait_core.pipeline and every gait_core module it imports (found by
 # reading the imports, so a new stage module is covered without editing any list); and
@@ -115,7 +115,7 @@ AVERAGE_ACTION = "gait.average"
 # A complete render of one model (with render.json, which stamps it with its digest).
 RENDER_FILES = ("side.mp4", "front.mp4", "camera.json", "truth.json", "mesh.json")
 
-_WORKER_CODE = "import sys; from blend_assets.build import _worker; sys.exit(_worker(sys.argv[1:]))"
+_WORKER_CODE = "import sys; from blend_assets.factory.build import _worker; sys.exit(_worker(sys.argv[1:]))"
 
 
 class StandardModelError(RuntimeError):
@@ -260,11 +260,12 @@ def _imported_files(path: Path, root: Path) -> list[Path]:
     tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
     modules = []
     for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom) and node.level == 1:
+        if isinstance(node, ast.ImportFrom) and node.level >= 1:
+            base = path.parents[node.level - 1]
             if node.module:
-                modules.append(path.parent / node.module.split(".")[0])
+                modules.append(base / Path(*node.module.split(".")))
             else:                                   # from . import a, b
-                modules += [path.parent / alias.name for alias in node.names]
+                modules += [base / alias.name for alias in node.names]
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             modules.append(root / Path(*node.module.split(".")))
         elif isinstance(node, ast.Import):
@@ -272,7 +273,7 @@ def _imported_files(path: Path, root: Path) -> list[Path]:
     files = []
     for module in modules:
         for candidate in (module.with_name(module.name + ".py"), module / "__init__.py"):
-            if candidate.is_file() and candidate.parent.parent == root:
+            if candidate.is_file() and candidate.is_relative_to(root):
                 files.append(candidate)
                 break
     return files
@@ -405,8 +406,8 @@ def build_character_blend(path) -> dict:
     """
     import bpy
 
-    from . import motion
-    from .character import save_character_blend
+    from .. import motion
+    from ..character import save_character_blend
 
     path = Path(path).absolute()
     save_character_blend(path)                  # resets the session, builds, saves
@@ -435,7 +436,7 @@ def build_character_blend(path) -> dict:
 
 def _rest_mesh_measure(rig, body) -> dict:
     """``character.measure_mesh`` of the body standing in the rest pose."""
-    from .character import measure_mesh
+    from ..character import measure_mesh
 
     previous = rig.data.pose_position
     try:
@@ -457,7 +458,7 @@ def render_model(job: ModelJob, *, blend_path, out_dir, frames_margin: int = 0, 
     ``studio.render_walk`` (default studio with :data:`STUDIO_OVERRIDES`, ``margin_frames =
     frames_margin``, the run-up ``job.start_offset_strides`` strides longer).
     ``studio_overrides`` (``StudioConfig`` fields) and ``views`` change the studio and the
-    cameras rendered, for a camera calibration (:mod:`blend_assets.calibrate`).
+    cameras rendered, for a camera calibration (:mod:`blend_assets.factory.calibrate`).
 
     Returns
     -------
@@ -468,8 +469,8 @@ def render_model(job: ModelJob, *, blend_path, out_dir, frames_margin: int = 0, 
     """
     import bpy
 
-    from . import motion
-    from .character import apply_body_rates
+    from .. import motion
+    from ..character import apply_body_rates
     from .studio import render_walk
     from .studio_config import StudioConfig
 
@@ -807,7 +808,7 @@ def features_table(results: list[dict]) -> str:
 # =============================================================================================
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m blend_assets.build",
+    parser = argparse.ArgumentParser(prog="python -m blend_assets.factory.build",
                                      description="Rebuild the character .blend and standard_models.json.")
     parser.add_argument("--force", action="store_true", help="rebuild even when the inputs are unchanged")
     parser.add_argument("--jobs", type=int, default=2, help="models rendered at once (default 2)")
