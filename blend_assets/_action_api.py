@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import bpy
 
-__all__ = ["new_action", "channelbag", "new_fcurve", "fcurves", "assign", "assigned",
+__all__ = ["new_action", "replace_action", "channelbag", "new_fcurve", "fcurves", "assign", "assigned",
            "restore", "other_users", "keep_aside"]
 
 
@@ -68,6 +68,23 @@ def new_action(name: str, *, slot_name: str, id_type: str = "OBJECT"):
     action = bpy.data.actions.new(name)
     slot = action.slots.new(id_type=id_type, name=slot_name)
     return action, slot, channelbag(action, slot, ensure=True)
+
+
+def replace_action(name: str, owner, *, id_type: str = "OBJECT"):
+    """Like :func:`new_action`, for ``owner`` (slot named after it), replacing an action ``name``.
+
+    The old action is deleted only when nothing but ``owner`` (as its active action) and its
+    fake user uses it; if another object, an NLA strip or anything else does, it is kept,
+    renamed ``<name>.previous`` (:func:`keep_aside`), so nobody's animation is lost.  A
+    linked (library) action is never touched.
+    """
+    old = bpy.data.actions.get(name)
+    if old is not None and old.library is None:
+        if other_users(old, owner):
+            keep_aside(old)
+        else:
+            bpy.data.actions.remove(old)
+    return new_action(name, slot_name=owner.name, id_type=id_type)
 
 
 def new_fcurve(bag, data_path: str, *, index: int = 0, group: str | None = None):

@@ -126,13 +126,7 @@ def _new_action(name: str, rig_obj):
     active action) and its fake user uses it; if another rig, an NLA strip or anything else
     does, it is kept, renamed ``<name>.previous``, so nobody's animation is lost.
     """
-    old = bpy.data.actions.get(name)
-    if old is not None and old.library is None:
-        if _action_api.other_users(old, rig_obj):
-            _action_api.keep_aside(old)
-        else:
-            bpy.data.actions.remove(old)
-    action, _slot, channels = _action_api.new_action(name, slot_name=rig_obj.name)
+    action, _slot, channels = _action_api.replace_action(name, rig_obj)
     action.use_fake_user = True
     return action, channels
 

@@ -825,14 +825,6 @@ def _rest_quaternions(rig_obj) -> np.ndarray:
     return out
 
 
-def _channels(action, rig_obj):
-    """The F-curve collection of a fresh layered action's slot for ``rig_obj``."""
-    slot = action.slots.new(id_type="OBJECT", name=rig_obj.name)
-    from bpy_extras.anim_utils import action_ensure_channelbag_for_slot
-
-    return action_ensure_channelbag_for_slot(action, slot).fcurves
-
-
 def write_action(rig_obj, walk: RetargetedWalk, *, name: str = "gait.retarget"):
     """Key a retargeted walk into a new action (replacing one of the same name).
 
@@ -854,22 +846,18 @@ def write_action(rig_obj, walk: RetargetedWalk, *, name: str = "gait.retarget"):
     """
     import bpy
 
-    from . import motion
+    from . import _action_api, motion
 
     for pb in rig_obj.pose.bones:
         pb.rotation_mode = "QUATERNION"
-    old = bpy.data.actions.get(name)
-    if old is not None:
-        bpy.data.actions.remove(old)
-    action = bpy.data.actions.new(name)
-    fcurves = _channels(action, rig_obj)
+    action, _slot, channels = _action_api.replace_action(name, rig_obj)
     rest_q = _rest_quaternions(rig_obj)
     conj = rest_q * np.array([1.0, -1.0, -1.0, -1.0])
     basis = _continuous(gk.quat_multiply(conj[None], gk.quat_multiply(walk.rotations, rest_q[None])))
     frames = np.arange(walk.n_frames, dtype=float)
 
     def key(data_path, index, group, values):
-        fc = fcurves.new(data_path, index=index, group_name=group)
+        fc = _action_api.new_fcurve(channels, data_path, index=index, group=group)
         fc.keyframe_points.add(len(frames))
         co = np.empty(2 * len(frames))
         co[0::2], co[1::2] = frames, values
