@@ -34,7 +34,8 @@ _LAZY = {
     "estimate_gait_period": "period", "key_phase_frames": "keyframes",
     "second_moment_about_vertical": "keyframes", "analyse_side": "analysis", "analyse_front": "analysis",
     "solve_blend_rates": "blend", "body_blend_rates": "blend", "motion_blend_rates": "blend",
-    "asymmetry_controls": "blend", "BlendResult": "blend", "combine_walks": "combine",
+    "asymmetry_controls": "blend", "BlendResult": "blend", "solve_person": "blend", "BlendRates": "blend",
+    "AsymmetryControls": "blend", "load_standard_models": "blend", "combine_walks": "combine",
     "CameraCalibration": "calibration", "measure_many": "batch", "Walk": "batch",
 }
 

@@ -32,6 +32,7 @@ from ._asymmetry import (ARM_SCALE_RANGE, LEG_PHASE_OFFSET_RANGE_CYCLES, Asymmet
                          arm_asymmetry_noise, arm_scale_for_area, arm_swing_response, arm_swing_responses,
                          asymmetry_controls, blend_arm_asymmetry, left_walk_share)
 from ._body_effects import body_effects, refer_to_motion_body
+from ._person import BLEND_RATES_SCHEMA, BlendRates, solve_person
 from ._rates import body_blend_rates, motion_blend_rates
 from ._solver import (LP_BAND, LP_RESIDUAL_SLACK, QP_SOLVERS, TYPICAL_SCALES, BlendResult, _compiled_qp,
                       _LARGE_RESIDUAL, solve_blend_rates)
@@ -41,6 +42,7 @@ from ._tables import (BODY_FEATURES, LEAN_MODEL, MODEL_REST_HEIGHT_M, MOTION_FEA
                       load_standard_models, motion_feature_values)
 
 __all__ = [
+    "solve_person", "BlendRates", "BLEND_RATES_SCHEMA",
     "BlendResult", "AsymmetryControls",
     "solve_blend_rates", "body_blend_rates", "motion_blend_rates",
     "motion_feature_values", "body_feature_values", "asymmetry_controls",
