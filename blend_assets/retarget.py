@@ -923,3 +923,558 @@ def retarget_bvh(rig_obj, path, *, fps: float | None = None, name: str | None = 
     stem = os.path.splitext(os.path.basename(os.fspath(path)))[0]
     action = write_action(rig_obj, walk, name=name or f"gait.bvh.{stem}")
     return action, walk
+
+
+# ---------------------------------------------------------------------------------------
+# Onto another rig: the standard character's walk -> any humanoid armature (bpy).
+# ---------------------------------------------------------------------------------------
+# How (:func:`transfer_walk`): the source armature (ours, playing the person's walk) is
+# sampled by Blender, frame by frame, as world-space bone orientations.  Each mapped target
+# bone gets the source bone's world rotation *from its rest* (``D = S(t) S_rest^T``) applied
+# to the target bone's rest orientation, after that rest has been turned (shortest arc) to
+# point where the source bone points at rest: so a T-pose or A-pose target, any bone roll and
+# any axis convention start from the same pose as ours.  Both rigs' facing (from their hip
+# joints) and object transforms (scaled, rotated, parented armatures) are taken out in world
+# space; the walk goes the way the target faces.  The pelvis path is the source's scaled by
+# ``k`` = target leg / source leg (so step length / leg length and the period are the
+# person's).  The legs are then posed by two-bone IK onto the source's ankle paths mapped the
+# same way, and each planted foot is pinned: its sole points' slide is taken off the ankle
+# and given back over the following swing (the target's foot is not ours).
+TRANSFER_SOURCE_CONTACT_M = 0.01  # a source sole point this close to its floor is planted
+TRANSFER_ITERATIONS = 4
+_ROOT_LIKE = ("root", "hips")   # kept upright as at rest (no direction to align)
+
+
+@dataclass
+class Transfer:
+    """What :func:`transfer_walk` did.
+
+    ``action`` the new action on the target; ``bone_map`` the map used; ``leg_scale`` target /
+    source leg length; ``leg_length_m`` the target's (world metres); ``skate_m`` the largest
+    slide of a planted target sole point (``gait_kinematics.foot_skate_m`` semantics);
+    ``frames`` keyed; ``seconds`` to apply; ``unmapped_target`` the rig's bones left to follow
+    their parents; ``notes`` for the user.
+    """
+
+    action: object
+    bone_map: object
+    leg_scale: float
+    leg_length_m: float
+    source_leg_length_m: float
+    skate_m: float
+    frames: np.ndarray
+    seconds: float = 0.0
+    unmapped_target: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
+    sole_points_m: np.ndarray | None = None
+    pelvis_m: np.ndarray | None = None
+
+
+def _np(matrix) -> np.ndarray:
+    return np.array([list(row) for row in matrix], float)
+
+
+def _split_world(obj) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(M (4, 4), R (3, 3), s)``: an object's world matrix, its rotation and uniform scale."""
+    m = _np(obj.matrix_world)
+    lin = m[:3, :3]
+    scale = float(np.cbrt(abs(np.linalg.det(lin))))
+    return m, _project_rotation(lin / max(scale, 1e-12)), scale
+
+
+def _facing(left_hip, right_hip) -> np.ndarray:
+    """Horizontal unit forward direction of a body whose hips are at ``left_hip``/``right_hip``."""
+    lateral = np.asarray(left_hip, float) - np.asarray(right_hip, float)
+    lateral[2] = 0.0
+    lateral = _unit(lateral)
+    return np.cross(lateral, [0.0, 0.0, 1.0])  # left x up = forward (left +X -> forward -Y)
+
+
+def _yaw_between(a, b) -> np.ndarray:
+    return _yaw(math.atan2(b[1], b[0]) - math.atan2(a[1], a[0]))
+
+
+class _Rig:
+    """A target armature as arrays: bones in parent-first order, rest matrices, world matrix."""
+
+    def __init__(self, obj):
+        self.obj = obj
+        bones = list(obj.data.bones)
+        depth = {}
+        for b in bones:
+            d, p = 0, b.parent
+            while p is not None:
+                d, p = d + 1, p.parent
+            depth[b.name] = d
+        bones.sort(key=lambda b: depth[b.name])
+        self.names = [b.name for b in bones]
+        self.index = {n: i for i, n in enumerate(self.names)}
+        self.parent = np.array([self.index[b.parent.name] if b.parent else -1 for b in bones])
+        self.rest = np.stack([_np(b.matrix_local) for b in bones])          # (B, 4, 4) armature
+        self.tails = np.array([tuple(b.tail_local) for b in bones], float)
+        self.world, self.rot, self.scale = _split_world(obj)
+        self.rest_rot_w = self.rot @ np.stack([_project_rotation(r[:3, :3]) for r in self.rest])
+        self.heads_w = self.to_world(self.rest[:, :3, 3])
+        self.tails_w = self.to_world(self.tails)
+
+    def to_world(self, p):
+        return p @ self.world[:3, :3].T + self.world[:3, 3]
+
+    def to_armature(self, p):
+        inv = np.linalg.inv(self.world)
+        return p @ inv[:3, :3].T + inv[:3, 3]
+
+    def ancestors(self, i):
+        out = []
+        p = self.parent[i]
+        while p >= 0:
+            out.append(int(p))
+            p = self.parent[p]
+        return out
+
+    def fk(self, rot_w: dict, pos_w: dict) -> np.ndarray:
+        """Posed armature-space matrices ``(F, B, 4, 4)``.
+
+        ``rot_w``: ``{bone index: (F, 3, 3)}`` world orientations of driven bones (the others
+        keep their rest relation to their parent); ``pos_w``: ``{bone index: (F, 3)}`` world
+        head positions of bones that move freely (pelvis, root).
+        """
+        n = len(next(iter(rot_w.values())))
+        pose = np.empty((n, len(self.names), 4, 4))
+        inv_rest = np.linalg.inv(self.rest)
+        rot_to_arm = self.rot.T
+        for i in range(len(self.names)):
+            p = self.parent[i]
+            carried = np.broadcast_to(self.rest[i], (n, 4, 4)) if p < 0 else pose[:, p] @ (inv_rest[p] @ self.rest[i])[None]
+            m = carried.copy()
+            if i in rot_w:
+                m[:, :3, :3] = rot_to_arm @ rot_w[i]
+            if i in pos_w:
+                m[:, :3, 3] = self.to_armature(pos_w[i])
+            pose[:, i] = m
+        return pose
+
+    def basis(self, pose: np.ndarray, i: int) -> np.ndarray:
+        """Pose-bone basis matrices ``(F, 4, 4)`` of bone ``i`` giving ``pose``."""
+        p = self.parent[i]
+        inv_rest = np.linalg.inv(self.rest[i])
+        if p < 0:
+            return inv_rest[None] @ pose[:, i]
+        return (inv_rest @ self.rest[p])[None] @ np.linalg.inv(pose[:, p]) @ pose[:, i]
+
+
+def _floor_z(obj, rig: _Rig) -> float:
+    """World height of the target's floor: the lowest vertex of the meshes it deforms, else
+    its lowest bone point."""
+    import bpy
+
+    lows = []
+    for other in bpy.data.objects:
+        if other.type != "MESH" or not any(m.type == "ARMATURE" and m.object == obj for m in other.modifiers):
+            continue
+        co = np.empty(3 * len(other.data.vertices))
+        other.data.vertices.foreach_get("co", co)
+        if len(co):
+            w = _np(other.matrix_world)
+            lows.append(float((co.reshape(-1, 3) @ w[:3, :3].T + w[:3, 3])[:, 2].min()))
+    if lows:
+        return min(lows)
+    return float(min(rig.heads_w[:, 2].min(), rig.tails_w[:, 2].min()))
+
+
+def rig_height_m(obj) -> tuple[float, float]:
+    """``(height, floor z)`` of an armature in world metres: its deformed meshes' extent (at
+    rest), or its bones' when it has no mesh."""
+    import bpy
+
+    rig = _Rig(obj)
+    tops, lows = [], []
+    for other in bpy.data.objects:
+        if other.type != "MESH" or not any(m.type == "ARMATURE" and m.object == obj for m in other.modifiers):
+            continue
+        co = np.empty(3 * len(other.data.vertices))
+        other.data.vertices.foreach_get("co", co)
+        if len(co):
+            w = _np(other.matrix_world)
+            z = (co.reshape(-1, 3) @ w[:3, :3].T + w[:3, 3])[:, 2]
+            tops.append(float(z.max()))
+            lows.append(float(z.min()))
+    if not tops:
+        zs = np.concatenate([rig.heads_w[:, 2], rig.tails_w[:, 2]])
+        tops, lows = [float(zs.max())], [float(zs.min())]
+    return max(tops) - min(lows), min(lows)
+
+
+def _sample_source(src_obj, action, frames):
+    """World orientations ``(F, B, 3, 3)`` and heads ``(F, B, 3)`` of our bones, as Blender
+    evaluates ``action`` on ``src_obj``; and the rest ones ``(B, 3, 3)``, ``(B, 3)``."""
+    import bpy
+
+    from . import _action_api
+
+    scene = bpy.context.scene
+    before = _action_api.assigned(src_obj)
+    frame_before = (scene.frame_current, scene.frame_subframe)
+    names = skeleton.BONE_NAMES
+    rots = np.empty((len(frames), len(names), 3, 3))
+    heads = np.empty((len(frames), len(names), 3))
+    world, _r, _s = _split_world(src_obj)
+    try:
+        _action_api.assign(src_obj, action)
+        for f, frame in enumerate(frames):
+            whole = math.floor(frame)
+            scene.frame_set(int(whole), subframe=float(frame - whole))
+            world = _np(src_obj.matrix_world)
+            for b, name in enumerate(names):
+                m = world @ _np(src_obj.pose.bones[name].matrix)
+                rots[f, b] = m[:3, :3]
+                heads[f, b] = m[:3, 3]
+    finally:
+        _action_api.restore(src_obj, before)
+        scene.frame_set(frame_before[0], subframe=frame_before[1])
+    rots = _project_rotation(rots)
+    rest = np.stack([world @ _np(src_obj.data.bones[n].matrix_local) for n in names])
+    return rots, heads, _project_rotation(rest[:, :3, :3]), rest[:, :3, 3]
+
+
+def _sole_rest_points(rig: _Rig, bones: dict, floor_z: float, forward) -> dict:
+    """Per side ``[(bone index, rest world point)] * 3``: heel, ball, tip on the target's floor."""
+    out = {}
+    for s in ("L", "R"):
+        foot = rig.index[bones[f"foot.{s}"]]
+        toe = rig.index.get(bones.get(f"toe.{s}", ""), None)
+        ankle = rig.heads_w[foot]
+        ball = rig.heads_w[toe] if toe is not None else rig.tails_w[foot]
+        tip = rig.tails_w[toe] if toe is not None else ball + 0.3 * (ball - ankle)
+        length = np.linalg.norm((ball - ankle)[:2])
+        heel = ankle - 0.3 * length * np.asarray(forward)
+        carrier = toe if toe is not None else foot
+        out[s] = [(foot, np.array([heel[0], heel[1], floor_z])), (carrier, np.array([ball[0], ball[1], floor_z])),
+                  (carrier, np.array([tip[0], tip[1], floor_z]))]
+    return out
+
+
+def _posed_points(rig: _Rig, pose, points) -> np.ndarray:
+    """World positions ``(F, P, 3)`` of rest world points carried by their bones."""
+    out = []
+    inv_world = np.linalg.inv(rig.world)
+    for bone, point in points:
+        local = np.linalg.inv(rig.rest[bone]) @ (inv_world @ np.append(point, 1.0))
+        arm = pose[:, bone] @ local
+        out.append(rig.to_world(arm[:, :3]))
+    return np.stack(out, axis=1)
+
+
+def _stance_runs(mask):
+    runs, t = [], 0
+    while t < len(mask):
+        if mask[t]:
+            e = t
+            while e < len(mask) and mask[e]:
+                e += 1
+            runs.append((t, e))
+            t = e
+        else:
+            t += 1
+    return runs
+
+
+def _pin_corrections(points, weight):
+    """Horizontal ankle corrections ``(F, 3)`` undoing a foot's slide while it is planted.
+
+    ``points (F, 3, 3)`` the target foot's sole points; ``weight (F, 3)`` how firmly the
+    source's corresponding points are down (1 on the floor, 0 off it).  Within a planted run
+    the weighted mean slide of the sole points is taken off; after the run the correction
+    goes back to 0 linearly over the swing, so the next step lands where the walk puts it.
+    """
+    n = len(points)
+    planted = weight.sum(axis=1) > 0
+    corr = np.zeros((n, 3))
+    runs = _stance_runs(planted)
+    for k, (s, e) in enumerate(runs):
+        slide = np.zeros(3)
+        for t in range(s + 1, e):
+            w = np.minimum(weight[t], weight[t - 1])   # points down on both frames
+            if w.sum() > 0:
+                step = (points[t] - points[t - 1])[:, :2]
+                slide[:2] += (w[:, None] * step).sum(axis=0) / w.sum()
+            corr[t] = -slide
+        nxt = runs[k + 1][0] if k + 1 < len(runs) else n
+        gap = nxt - e
+        for j, t in enumerate(range(e, nxt)):
+            corr[t] = corr[e - 1] * (1.0 - (j + 1) / (gap + 1))
+    return corr
+
+
+def _ik(rig, rot_w, pose, legs, ankle_goal, forward):
+    """Turn each leg's thigh and shin (world orientations in ``rot_w``) so the ankle reaches
+    ``ankle_goal[side] (F, 3)``; the knee stays in the plane of its current bend."""
+    for s, (thigh, shin, foot) in legs.items():
+        hip = rig.to_world(pose[:, thigh, :3, 3])
+        knee = rig.to_world(pose[:, shin, :3, 3])
+        ankle = rig.to_world(pose[:, foot, :3, 3])
+        upper = float(np.linalg.norm(knee - hip, axis=1).mean())   # rigid: the same every frame
+        lower = float(np.linalg.norm(ankle - knee, axis=1).mean())
+        goal = ankle_goal[s]
+        reach = goal - hip
+        dist = np.linalg.norm(reach, axis=1)
+        limit = np.clip(dist, np.abs(upper - lower) + 1e-4, 0.9995 * (upper + lower))
+        goal = hip + reach / np.maximum(dist, 1e-9)[:, None] * limit[:, None]
+        # Knees bend forward: a straight leg's pole is in front of its knee.
+        new_knee = _two_bone_ik(hip, goal, knee + 0.05 * upper * np.asarray(forward), upper, lower)
+        turn_thigh = _shortest_arc(knee - hip, new_knee - hip)
+        turn_shin = _shortest_arc(ankle - knee, goal - new_knee)
+        rot_w[thigh] = turn_thigh @ rot_w[thigh]
+        rot_w[shin] = turn_shin @ rot_w[shin]
+
+
+def _leg_length(heads, bones_idx):
+    total = 0.0
+    for s in ("L", "R"):
+        hip, knee, ankle = (heads[bones_idx[f"{b}.{s}"]] for b in ("thigh", "shin", "foot"))
+        total += np.linalg.norm(knee - hip) + np.linalg.norm(ankle - knee)
+    return total / 2.0
+
+
+def transfer_walk(source_obj, source_action, target_obj, bone_map, *, frames=None,
+                  name: str = "gait.walk", pin_feet: bool = True, make_active: bool = True) -> Transfer:
+    """Retarget the walk ``source_action`` plays on our ``source_obj`` onto ``target_obj``.
+
+    Parameters
+    ----------
+    source_obj : bpy.types.Object
+        An armature with the standard character's bones (``blend_assets/skeleton.py``).
+    source_action : bpy.types.Action
+        The walk it plays (e.g. the built character's mixed walk).
+    target_obj : bpy.types.Object
+        Any humanoid armature; nothing of it is changed but its active action.
+    bone_map : blend_assets.bone_map.BoneMap
+        Our bone -> its bone (validated here).
+    frames : sequence of float, optional
+        Frames to key (default the action's frame range, every frame).
+    name : str
+        Name of the new action (Blender numbers it when taken: a second apply makes a second
+        action).
+    pin_feet : bool
+        Two-bone IK onto the source's ankle paths and planted-foot pinning (else rotations and
+        root motion only).
+    make_active : bool
+        Assign the new action (with its slot) to the target.
+
+    Returns
+    -------
+    Transfer
+
+    Raises
+    ------
+    blend_assets.bone_map.BoneMapError
+        The map does not fit (names the bones).
+    """
+    import time
+
+    import bpy
+
+    from . import _action_api
+    from . import bone_map as bone_map_module
+
+    started = time.perf_counter()
+    bone_map_module.validate(bone_map, target_obj.data.bones.keys(), rig_name=f"armature '{target_obj.name}'")
+    motion_rig_check = [n for n in skeleton.BONE_NAMES if n not in source_obj.data.bones]
+    if motion_rig_check:
+        from gait_core.errors import GaitInputError
+
+        raise GaitInputError(f"has no bone(s) {', '.join(motion_rig_check[:5])}", source=source_obj.name,
+                             hint="the source must be the standard character's rig")
+    if frames is None:
+        lo, hi = source_action.frame_range
+        frames = np.arange(int(math.floor(lo)), int(math.ceil(hi)) + 1, dtype=float)
+    frames = np.asarray(frames, float)
+    bpy.context.view_layer.update()
+
+    src_rot, src_heads, src_rest_rot, src_rest_heads = _sample_source(source_obj, source_action, frames)
+    rig = _Rig(target_obj)
+    bones = dict(bone_map.bones)
+    mapped = {ours: rig.index[t] for ours, t in bones.items()}
+    ours = {n: i for i, n in enumerate(skeleton.BONE_NAMES)}
+
+    # Facing and proportions.
+    f_src = _facing(src_rest_heads[ours["thigh.L"]], src_rest_heads[ours["thigh.R"]])
+    f_tgt = _facing(rig.heads_w[mapped["thigh.L"]], rig.heads_w[mapped["thigh.R"]])
+    turn = _yaw_between(f_src, f_tgt)
+    src_leg = _leg_length(src_rest_heads, ours)
+    tgt_leg = _leg_length(rig.heads_w, mapped)
+    k = tgt_leg / src_leg
+    src_floor = _source_floor(source_obj, src_rest_heads, src_rest_rot)
+    tgt_floor = _floor_z(target_obj, rig)
+    pelvis_s0 = src_rest_heads[ours["hips"]]
+    pelvis_t0 = rig.heads_w[mapped["hips"]]
+    c_s = np.array([pelvis_s0[0], pelvis_s0[1], src_floor])
+    c_t = np.array([pelvis_t0[0], pelvis_t0[1], tgt_floor])
+
+    def place(x):  # source world point -> target world point (similarity)
+        return c_t + k * (x - c_s) @ turn.T
+
+    # Rotations: world delta from rest, in the target's heading, on the aligned target rest.
+    rot_w = {}
+    for our_name, ti in mapped.items():
+        oi = ours[our_name]
+        delta = src_rot[:, oi] @ src_rest_rot[oi].T
+        delta = turn[None] @ delta @ turn.T[None]
+        rest_t = rig.rest_rot_w[ti]
+        if our_name not in _ROOT_LIKE:
+            src_dir = turn @ src_rest_rot[oi][:, 1]
+            rest_t = _shortest_arc(rest_t[:, 1], src_dir) @ rest_t
+        rot_w[ti] = _project_rotation(delta @ rest_t[None])
+    pelvis = pelvis_t0 + k * (src_heads[:, ours["hips"]] - pelvis_s0) @ turn.T
+    pos_w = {mapped["hips"]: pelvis}
+    root_i = mapped.get("root")
+    if root_i is not None and root_i in rig.ancestors(mapped["hips"]):
+        shift = pelvis - pelvis_t0
+        shift[:, 2] = 0.0
+        pos_w[root_i] = rig.heads_w[root_i] + shift
+    pose = rig.fk(rot_w, pos_w)
+
+    soles = _sole_rest_points(rig, bones, tgt_floor, f_tgt)
+    legs = {s: (mapped[f"thigh.{s}"], mapped[f"shin.{s}"], mapped[f"foot.{s}"]) for s in ("L", "R")}
+    notes = []
+    if pin_feet:
+        src_contacts = _source_soles(source_obj, src_rot, src_heads, src_rest_rot, src_rest_heads)
+        goal, contact, weight = {}, {}, {}
+        for s in ("L", "R"):
+            ankle_s = src_heads[:, ours[f"foot.{s}"]]
+            # Feet as far apart as the target's hip joints (not its rest stance: an A-pose
+            # stands with its feet apart), ankles as high as its own.
+            offset = rig.heads_w[mapped[f"thigh.{s}"]] - place(src_rest_heads[ours[f"thigh.{s}"]])
+            offset[2] = rig.heads_w[mapped[f"foot.{s}"]][2] - place(src_rest_heads[ours[f"foot.{s}"]])[2]
+            goal[s] = place(ankle_s) + offset
+            side_pts = src_contacts[:, 3 * "LR".index(s):3 * "LR".index(s) + 3]
+            # The source's own planted points (its walk pins them onto its floor).
+            weight[s] = np.clip(1.0 - (side_pts[..., 2] - src_floor) / TRANSFER_SOURCE_CONTACT_M, 0.0, 1.0)
+            contact[s] = weight[s].sum(axis=1) > 0
+        for _ in range(TRANSFER_ITERATIONS):
+            # The pelvis comes down where a leg cannot reach its ankle goal.
+            drop = np.zeros(len(frames))
+            for s, (thigh, shin, foot) in legs.items():
+                hip = rig.to_world(pose[:, thigh, :3, 3])
+                knee = rig.to_world(pose[:, shin, :3, 3])
+                ankle = rig.to_world(pose[:, foot, :3, 3])
+                r = 0.999 * (np.linalg.norm(knee - hip, axis=1) + np.linalg.norm(ankle - knee, axis=1))
+                horiz = np.linalg.norm((goal[s] - hip)[:, :2], axis=1)
+                need = (hip[:, 2] - goal[s][:, 2]) - np.sqrt(np.maximum(r ** 2 - horiz ** 2, 0.0))
+                drop = np.maximum(drop, need)
+            if drop.max() > 1e-6:
+                pos_w[mapped["hips"]] = pos_w[mapped["hips"]] - drop[:, None] * np.array([0.0, 0.0, 1.0])
+                pose = rig.fk(rot_w, pos_w)
+            _ik(rig, rot_w, pose, legs, goal, f_tgt)
+            pose = rig.fk(rot_w, pos_w)
+            for s in ("L", "R"):
+                pts = _posed_points(rig, pose, soles[s])
+                low = pts[..., 2].min(axis=1) - tgt_floor
+                # A planted foot stands on the floor; no foot goes through it.
+                lift = np.where(contact[s], -low, np.maximum(-low, 0.0))
+                goal[s] = goal[s] + lift[:, None] * np.array([0.0, 0.0, 1.0])
+                pin = _pin_corrections(pts, weight[s])
+                goal[s] = goal[s] + pin
+            _ik(rig, rot_w, pose, legs, goal, f_tgt)
+            pose = rig.fk(rot_w, pos_w)
+    points = np.concatenate([_posed_points(rig, pose, soles[s]) for s in ("L", "R")], axis=1)
+    skate = float(gk.foot_skate_m(points - np.array([0.0, 0.0, tgt_floor]), contact_height_m=0.03,
+                                  touch_height_m=0.005))
+
+    # Keys: the driven bones, the unmapped bones between them and the rig's top (identity), and
+    # the location of the pelvis (and root).
+    driven = set(rot_w)
+    for i in list(driven):
+        driven.update(rig.ancestors(i))
+    action, slot, bag = _action_api.new_action(name, slot_name=target_obj.name)
+    linear = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["LINEAR"].value
+
+    def key(data_path, index, group, values):
+        fc = _action_api.new_fcurve(bag, data_path, index=index, group=group)
+        fc.keyframe_points.add(len(frames))
+        co = np.empty(2 * len(frames))
+        co[0::2], co[1::2] = frames, values
+        fc.keyframe_points.foreach_set("co", co)
+        fc.keyframe_points.foreach_set("interpolation", [linear] * len(frames))
+        fc.update()
+
+    for i in sorted(driven):
+        bone_name = rig.names[i]
+        basis = rig.basis(pose, i)
+        pb = target_obj.pose.bones[bone_name]
+        path = f'pose.bones["{bone_name}"]'
+        q = _continuous(_matrix_to_quat(_project_rotation(basis[:, :3, :3])))
+        mode = pb.rotation_mode
+        if mode == "QUATERNION":
+            for c in range(4):
+                key(path + ".rotation_quaternion", c, bone_name, q[:, c])
+        elif mode == "AXIS_ANGLE":
+            from mathutils import Quaternion
+
+            aa = []
+            for qq in q:
+                axis, angle = Quaternion(qq).to_axis_angle()
+                aa.append((angle, *axis))
+            aa = np.array(aa)
+            for c in range(4):
+                key(path + ".rotation_axis_angle", c, bone_name, aa[:, c])
+        else:
+            from mathutils import Quaternion
+
+            eul, prev = [], None
+            for qq in q:
+                e = Quaternion(qq).to_euler(mode) if prev is None else Quaternion(qq).to_euler(mode, prev)
+                eul.append(tuple(e))
+                prev = e
+            eul = np.array(eul)
+            for c in range(3):
+                key(path + ".rotation_euler", c, bone_name, eul[:, c])
+        if i in pos_w:
+            loc = basis[:, :3, 3]
+            for c in range(3):
+                key(path + ".location", c, bone_name, loc[:, c])
+    action.use_frame_range = True
+    action.frame_start, action.frame_end = float(frames[0]), float(frames[-1])
+    action["gait_bone_map"] = bone_map.name
+    action["gait_source_action"] = source_action.name
+    action["gait_leg_scale"] = float(k)
+    action["gait_skate_m"] = skate
+    if make_active:
+        ad = target_obj.animation_data or target_obj.animation_data_create()
+        previous = ad.action
+        if previous is not None and previous != action and not previous.use_fake_user \
+                and _action_api.other_users(previous, target_obj) == 0:
+            previous.use_fake_user = True  # it would otherwise be lost on save
+            notes.append(f"kept the rig's previous action '{previous.name}' (fake user)")
+        _action_api.assign(target_obj, action, slot)
+    unmapped = [n for i, n in enumerate(rig.names) if i not in driven]
+    return Transfer(action=action, bone_map=bone_map, leg_scale=float(k), leg_length_m=float(tgt_leg),
+                    source_leg_length_m=float(src_leg), skate_m=skate, frames=frames,
+                    seconds=time.perf_counter() - started, unmapped_target=unmapped, notes=notes,
+                    sole_points_m=points, pelvis_m=pos_w[mapped["hips"]])
+
+
+def _source_floor(source_obj, rest_heads, rest_rot) -> float:
+    """World height of our rig's floor (its rest sole points)."""
+    from . import motion
+
+    rest = motion.rest_pose_of(source_obj)
+    world, _r, _s = _split_world(source_obj)
+    return float((np.asarray(rest.contacts) @ world[:3, :3].T + world[:3, 3])[:, 2].min())
+
+
+def _source_soles(source_obj, rot, heads, rest_rot, rest_heads) -> np.ndarray:
+    """World sole points ``(F, 6, 3)`` of our posed rig (gait_kinematics.CONTACT_POINT_NAMES)."""
+    from . import motion
+
+    rest = motion.rest_pose_of(source_obj)
+    world, _r, _s = _split_world(source_obj)
+    out = []
+    for bone, point in zip(gk.CONTACT_BONES, np.asarray(rest.contacts)):
+        b = skeleton.BONE_NAMES.index(bone)
+        p_w = world[:3, :3] @ point + world[:3, 3]
+        local = rest_rot[b].T @ (p_w - rest_heads[b])
+        # Rest world orientation includes the object scale only through positions: scale the
+        # offset back by the object's scale.
+        out.append(heads[:, b] + np.einsum("fij,j->fi", rot[:, b], local))
+    return np.stack(out, axis=1)
