@@ -348,7 +348,8 @@ def preview_video(scene, *, width_px: int, height_px: int, path: Path | None = N
         # H.264 (yuv420p) needs even sizes.
         _workbench(scene, int(width_px) // 2 * 2, int(height_px) // 2 * 2)
         image = render.image_settings
-        image.media_type = 'VIDEO'         # Blender 5.0: before file_format
+        if hasattr(image, "media_type"):  # Blender 5.0: before file_format (4.5 has none)
+            image.media_type = 'VIDEO'
         image.file_format = 'FFMPEG'
         image.color_mode = 'RGB'
         ffmpeg = render.ffmpeg
