@@ -25,6 +25,7 @@ import math
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
+from . import defaults
 from .errors import CameraParameterError, InputFileError
 
 __all__ = ["ViewCamera", "CameraSetup", "CAMERA_SCHEMA", "focal_px_from_mm"]
@@ -153,6 +154,40 @@ class CameraSetup:
 
     side: ViewCamera | None = None
     front: ViewCamera | None = None
+
+    @classmethod
+    def studio(cls, *, fps: float | None = None, side: bool = True, front: bool = True) -> "CameraSetup":
+        """The virtual studio's cameras, in which the standard models were measured.
+
+        The numbers are :mod:`gait_core.defaults`' ``STUDIO_*``: side camera 3.5 m from the
+        walking line, front camera 5 m from the middle of the section, both 1 m high, 560 px
+        at 640 x 480.
+
+        Parameters
+        ----------
+        fps : float, optional
+            Frame rate (frames per second) of both views; None: each video's own.
+        side, front : bool, optional
+            Which views to include (the other is None).
+
+        Returns
+        -------
+        CameraSetup
+
+        Examples
+        --------
+        >>> CameraSetup.studio().side.metres_per_px
+        0.00625
+        >>> CameraSetup.studio(front=False).front is None
+        True
+        """
+        def view(distance_m):
+            return ViewCamera(distance_m=distance_m, focal_px=defaults.STUDIO_FOCAL_PX, width_px=defaults.STUDIO_WIDTH_PX,
+                              height_px=defaults.STUDIO_HEIGHT_PX, camera_height_m=defaults.STUDIO_CAMERA_HEIGHT_M,
+                              fps=fps)
+
+        return cls(side=view(defaults.STUDIO_SIDE_DISTANCE_M) if side else None,
+                   front=view(defaults.STUDIO_FRONT_DISTANCE_M) if front else None)
 
     def to_dict(self) -> dict:
         return {"schema": CAMERA_SCHEMA,

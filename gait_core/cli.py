@@ -15,34 +15,19 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 from pathlib import Path
 
+from ._cli_common import (OneLineParser, add_camera_options, camera_from_args, quiet_video_decoders, sheet_png,
+                          stage_progress)
 from .errors import CameraParameterError, GaitInputError, OutputFileError
 from .features import GaitFeatures
 
-__all__ = ["main", "build_parser", "quiet_video_decoders"]
-
-
-def quiet_video_decoders() -> None:
-    """Keep OpenCV's and FFmpeg's native log lines off stderr (unless the user set their level).
-
-    Must run before OpenCV opens its first video: both read these variables then.
-    """
-    os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")
-    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")   # AV_LOG_QUIET
-
-
-class _OneLineParser(argparse.ArgumentParser):
-    """Usage errors as one line on stderr, exit code 2 (like every other bad input)."""
-
-    def error(self, message):
-        self.exit(2, f"error: {message} (see {self.prog} --help)\n")
+__all__ = ["main", "build_parser", "quiet_video_decoders", "sheet_png"]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _OneLineParser(
+    parser = OneLineParser(
         prog="python -m gait_core",
         description="Measure a person's gait personality from side and front walk videos.")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -64,15 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
                           "chroma key when the frames are dominated by green")
     seg.add_argument("--key-tolerance", type=float, default=None,
                      help="chroma-key tolerance (larger keys out more; default suits an evenly lit backdrop)")
-    cam = m.add_argument_group("camera (or --camera camera.json from the virtual studio)")
-    cam.add_argument("--camera", type=Path, help="camera.json (schema gait-camera/1)")
-    cam.add_argument("--side-distance-m", type=float, help="side camera to walking line, metres")
-    cam.add_argument("--front-distance-m", type=float,
-                     help="front camera to the middle of the capture section, metres (informational)")
-    cam.add_argument("--focal-px", type=float, help="focal length in pixels (both cameras)")
-    cam.add_argument("--focal-mm", type=float, help="focal length in millimetres (with --sensor-width-mm)")
-    cam.add_argument("--sensor-width-mm", type=float, help="sensor width in millimetres")
-    cam.add_argument("--fps", type=float, help="frame rate; required for frame folders, overrides videos'")
+    add_camera_options(m)
     out = m.add_argument_group("output")
     out.add_argument("--out", type=Path, required=True, help="features JSON to write")
     out.add_argument("--sheet", type=Path, help="measurement sheet PNG to write")
@@ -108,40 +85,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _camera_from_args(args, side_width_px=None):
-    """Build the CameraSetup from --camera or the individual options."""
-    from .camera import CameraSetup, ViewCamera, focal_px_from_mm
-
-    if args.camera is not None:
-        setup = CameraSetup.load(args.camera)
-        if args.side_distance_m is not None or args.focal_px is not None or args.focal_mm is not None:
-            raise CameraParameterError("give either --camera or the individual camera options, not both.",
-                                       source="command line")
-        return setup
-    if args.side is not None and args.side_distance_m is None:
-        raise CameraParameterError("--side-distance-m is required with --side (distance from the side "
-                                   "camera to the walking line, metres).", source="command line",
-                                   hint="Or pass --camera camera.json.")
-    if args.focal_px is not None and args.focal_mm is not None:
-        raise CameraParameterError("give --focal-px or --focal-mm with --sensor-width-mm, not both.",
-                                   source="command line")
-    focal_px = args.focal_px
-    if focal_px is None:
-        if args.focal_mm is None or args.sensor_width_mm is None:
-            raise CameraParameterError("the focal length is missing.", source="command line",
-                                       hint="Pass --focal-px F, or --focal-mm M with --sensor-width-mm S.")
-        if side_width_px is None:
-            raise CameraParameterError("cannot convert --focal-mm without the image width.", source="command line")
-        focal_px = focal_px_from_mm(args.focal_mm, args.sensor_width_mm, side_width_px)
-    side = ViewCamera(distance_m=args.side_distance_m, focal_px=focal_px, fps=args.fps) \
-        if args.side is not None else None
-    front = None
-    if args.front is not None:
-        front = ViewCamera(distance_m=args.front_distance_m or args.side_distance_m or 5.0,
-                           focal_px=focal_px, fps=args.fps)
-    return CameraSetup(side=side, front=front)
-
-
 def parse_key(text: str):
     """``--key`` text → 'auto' | 'green' | 'blue' | 'none' or a (B, G, R) tuple; GaitInputError otherwise."""
     text = text.strip().lower()
@@ -155,26 +98,6 @@ def parse_key(text: str):
         raise GaitInputError(f"--key {text!r} is not a colour.", source="command line",
                              hint="Use green, blue, none, auto or B,G,R with values 0–255.")
     return parts
-
-
-def _probe_width(path):
-    """Image width of a video (for --focal-mm); cheap, opens the first frame only."""
-    from .sources import open_frames
-
-    with open_frames(path, fps=1.0) as frames:
-        return frames.info.width_px
-
-
-def sheet_png(measurement) -> bytes:
-    """The measurement sheet encoded as PNG, in memory (written together with the features)."""
-    import cv2
-
-    from .sheet import render_sheet
-
-    ok, encoded = cv2.imencode(".png", render_sheet(measurement))
-    if not ok:  # pragma: no cover - OpenCV always encodes a uint8 BGR image
-        raise RuntimeError("PNG encoding failed")
-    return encoded.tobytes()
 
 
 def _check_options(args) -> None:
@@ -224,27 +147,13 @@ def run_measure(args) -> int:
     if args.side is None and args.front is None:
         raise GaitInputError("nothing to measure.", source="command line", hint="Pass --side and/or --front.")
     _check_options(args)
-    width = None
-    if args.focal_px is None and args.focal_mm is not None and args.side is not None:
-        width = _probe_width(args.side)
-    camera = _camera_from_args(args, side_width_px=width)
-
-    interactive = sys.stderr.isatty() and not args.quiet
-    last = {"stage": None}
-
-    def progress(fraction: float, stage: str) -> None:
-        if interactive:
-            print(f"\r  {stage:<28s} {100 * fraction:5.1f} %", end="", file=sys.stderr, flush=True)
-        elif not args.quiet and stage != last["stage"]:  # logs get one line per stage
-            print(f"  {stage} ...", file=sys.stderr, flush=True)
-        last["stage"] = stage
-
+    camera = camera_from_args(args)
+    progress, progress_done = stage_progress(quiet=args.quiet)
     result = measure_walk(side=args.side, front=args.front, camera=camera,
                           side_background=args.side_background, front_background=args.front_background,
                           key=parse_key(args.key), key_tolerance=args.key_tolerance, fps=args.fps,
                           progress=progress)
-    if interactive:
-        print(file=sys.stderr)
+    progress_done()
     payloads = {args.out: result.features.to_json().encode("utf-8")}
     if args.sheet is not None:
         payloads[args.sheet] = sheet_png(result)

@@ -28,7 +28,7 @@ from .keyframes import ARM_BAND, LEG_BAND
 from .static_features import ABDOMEN_BAND
 from .volume import GSV_HEIGHT_PX, GSV_WIDTH_PX
 
-__all__ = ["render_sheet", "save_sheet"]
+__all__ = ["render_sheet", "sheet_png", "save_sheet"]
 
 SHEET_WIDTH_PX = 1600
 SHEET_HEIGHT_PX = 760
@@ -334,9 +334,39 @@ def render_sheet(measurement) -> np.ndarray:
     return canvas
 
 
-def save_sheet(measurement, path, *, force: bool = False):
-    """Render the sheet and write it as a PNG (atomically; refuses to overwrite unless ``force``)."""
+def sheet_png(measurement) -> bytes:
+    """The measurement sheet encoded as PNG, in memory (to write it together with the features).
+
+    Parameters
+    ----------
+    measurement : Measurement
+        :func:`gait_core.measure_walk`'s result.
+
+    Returns
+    -------
+    bytes
+        The PNG file's contents.
+    """
     ok, encoded = cv2.imencode(".png", render_sheet(measurement))
     if not ok:  # pragma: no cover - OpenCV always encodes a uint8 BGR image
-        raise RuntimeError("PNG encoding failed")
-    return write_bytes_atomic(path, encoded.tobytes(), force=force)
+        raise RuntimeError("PNG encoding of the measurement sheet failed")
+    return encoded.tobytes()
+
+
+def save_sheet(measurement, path, *, force: bool = False):
+    """Render the sheet and write it as a PNG (atomically; refuses to overwrite unless ``force``).
+
+    Parameters
+    ----------
+    measurement : Measurement
+        :func:`gait_core.measure_walk`'s result.
+    path : str or os.PathLike
+        The PNG file to write.
+    force : bool, optional
+        Replace an existing file.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    return write_bytes_atomic(path, sheet_png(measurement), force=force)
