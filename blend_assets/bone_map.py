@@ -21,7 +21,7 @@ from gait_core.errors import GaitInputError
 from . import skeleton
 
 __all__ = ["FORMAT", "PRESET_DIR", "REQUIRED_BONES", "BoneMap", "Detection", "presets", "load_map",
-           "save_map", "detect", "validate", "BoneMapError"]
+           "save_map", "detect", "preset_map", "validate", "BoneMapError"]
 
 FORMAT = "gait-bone-map/1"
 PRESET_DIR = Path(__file__).with_name("bone_maps")
@@ -197,6 +197,25 @@ def detect(bone_names, *, extra_folders=()) -> Detection:
     return Detection(bone_map=bone_map, matched=len(bones), wanted=len(doc["bones"]),
                      unmapped_ours=[b for b in doc["bones"] if b not in bones],
                      unmapped_target=sorted(n for n in names if n not in used), scores=scores)
+
+
+def preset_map(name: str, bone_names, *, extra_folders=()) -> BoneMap:
+    """The preset (or user map) called ``name``, resolved for a rig with ``bone_names`` (with
+    the prefix that finds most bones)."""
+    names = set(bone_names)
+    docs = {}
+    for folder in [*extra_folders, None]:
+        if folder is None or Path(folder).is_dir():
+            for key, doc in presets(folder).items():
+                docs.setdefault(key, doc)
+    if name not in docs:
+        raise BoneMapError(f"is not a known bone map (presets: {', '.join(sorted(docs))})", source=name,
+                           hint="pick one of those, or give a bone map .json file")
+    doc = docs[name]
+    prefix, bones = max(((p, _resolve(doc, names, p)) for p in doc.get("prefixes") or [""]),
+                        key=lambda pb: len(pb[1]))
+    return BoneMap(name=name, bones=bones, label=str(doc.get("label", name)), prefix=prefix,
+                   source=doc.get("_source", ""))
 
 
 def validate(bone_map: BoneMap, bone_names, *, rig_name: str = "the rig") -> None:

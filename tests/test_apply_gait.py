@@ -1,0 +1,332 @@
+"""Apply Gait: the person's walk retargeted onto someone else's rig, with real bpy.
+
+Targets are built here from real data: MakeHuman's CC0 base mesh skinned with MPFB's Mixamo
+and game-engine rigs (``../shared/data/makehuman_rigs``), and Rigify's human metarig from
+bpy's bundled Rigify, in its A-pose and turned into a T-pose.  Each plays the walk as Blender
+evaluates the new action; what is checked is what an animator would look at: the character
+travels at the person's speed per leg length, its feet alternate and stay put while planted,
+and nothing of theirs changed.
+"""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from blend_assets import bone_map as bm  # noqa: E402
+from blend_assets import gait_kinematics as gk  # noqa: E402
+from blend_assets import motion, retarget, skeleton  # noqa: E402
+from blend_assets.makehuman_rig import DATA_DIR, build_makehuman  # noqa: E402
+
+CYCLES = 3
+PERIOD_S = 1.1
+FPS = 30
+
+
+@pytest.fixture(scope="module")
+def makehuman_dir():
+    if not DATA_DIR.is_dir():
+        pytest.skip(f"real data not available: {DATA_DIR} is missing (see ../shared/data/README.md)")
+    return DATA_DIR
+
+
+@pytest.fixture
+def scene():
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = FPS, 1.0
+    yield scene
+    bpy.ops.wm.read_homefile(use_factory_startup=True)
+
+
+def _source():
+    """Our rig playing a mixed, time-scaled walk (what the built character plays)."""
+    rig = motion.build_bare_armature("Person")
+    action = motion.mix_walk_actions(rig, {"average": 0.6, "stride_large": 0.4}, name="Person.walk",
+                                     cycles=CYCLES, period_s=PERIOD_S, fps=FPS)
+    return rig, action
+
+
+def _metarig(pose: str):
+    import addon_utils
+    from mathutils import Matrix, Vector
+
+    addon_utils.enable("rigify", default_set=True)
+    bpy.ops.object.armature_human_metarig_add()
+    rig = bpy.context.object
+    if pose == "T":
+        bpy.ops.object.mode_set(mode="EDIT")
+        for side, sign in (("L", 1.0), ("R", -1.0)):
+            upper = rig.data.edit_bones[f"upper_arm.{side}"]
+            turn = (upper.tail - upper.head).normalized().rotation_difference(Vector((sign, 0.0, 0.0)))
+            pivot = upper.head.copy()
+            m = Matrix.Translation(pivot) @ turn.to_matrix().to_4x4() @ Matrix.Translation(-pivot)
+            for eb in [upper, *upper.children_recursive]:
+                eb.transform(m)
+        bpy.ops.object.mode_set(mode="OBJECT")
+    return rig
+
+
+def _target(kind: str):
+    if kind == "rigify_A":
+        return _metarig("A"), "rigify_metarig"
+    if kind == "rigify_T":
+        return _metarig("T"), "rigify_metarig"
+    if kind == "mixamo_fbx":
+        # As an FBX from Mixamo arrives: a centimetre armature under a 0.01 scale, turned
+        # a quarter about Z and parented to an empty that is moved.
+        from mathutils import Matrix
+
+        rig, body = build_makehuman("mixamo")
+        bpy.context.view_layer.objects.active = rig
+        bpy.ops.object.mode_set(mode="EDIT")
+        for eb in rig.data.edit_bones:
+            eb.transform(Matrix.Scale(100.0, 4))
+        bpy.ops.object.mode_set(mode="OBJECT")
+        body.data.transform(Matrix.Scale(100.0, 4))
+        rig.scale = (0.01, 0.01, 0.01)
+        holder = bpy.data.objects.new("Holder", None)
+        bpy.context.scene.collection.objects.link(holder)
+        holder.location = (1.5, -0.5, 0.0)
+        rig.parent = holder
+        rig.rotation_euler = (0.0, 0.0, math.radians(90.0))
+        bpy.context.view_layer.update()
+        return rig, "mixamo"
+    rig, _body = build_makehuman(kind)
+    return rig, {"mixamo": "mixamo", "game_engine": "makehuman_game_engine"}[kind]
+
+
+def _sole_points(rig, bones: dict, frames, floor_z) -> np.ndarray:
+    """Heel, ball and toe tip of each foot (F, 6, 3), carried by the target's foot and toe
+    bones as Blender evaluates them: under the ankle (a third of the foot behind it), the
+    ball and the toe tip, on the rest floor."""
+    from mathutils import Vector
+
+    rest_world = rig.matrix_world.copy()
+    points = []
+    for s in ("L", "R"):
+        foot, toe = rig.data.bones[bones[f"foot.{s}"]], rig.data.bones[bones[f"toe.{s}"]]
+        ankle, ball, tip = (rest_world @ foot.head_local, rest_world @ toe.head_local, rest_world @ toe.tail_local)
+        forward = (ball - ankle)
+        forward.z = 0.0
+        heel = ankle - forward * 0.3
+        for bone, p in ((foot, heel), (toe, ball), (toe, tip)):
+            points.append((bone.name, rest_world.inverted() @ Vector((p.x, p.y, floor_z))))
+    out = []
+    for frame in frames:
+        bpy.context.scene.frame_set(int(frame))
+        world = rig.matrix_world
+        row = []
+        for name, p in points:
+            pb = rig.pose.bones[name]
+            row.append(tuple(world @ pb.matrix @ rig.data.bones[name].matrix_local.inverted() @ p))
+        out.append(row)
+    return np.array(out)
+
+
+def _pelvis_path(rig, bone, frames) -> np.ndarray:
+    out = []
+    for frame in frames:
+        bpy.context.scene.frame_set(int(frame))
+        out.append(tuple(rig.matrix_world @ rig.pose.bones[bone].head))
+    return np.array(out)
+
+
+def _leg_length(rig, bones) -> float:
+    w = rig.matrix_world
+    total = 0.0
+    for s in ("L", "R"):
+        hip, knee, ankle = (w @ rig.data.bones[bones[f"{b}.{s}"]].head_local for b in ("thigh", "shin", "foot"))
+        total += (knee - hip).length + (ankle - knee).length
+    return total / 2.0
+
+
+def _contacts(points_side, floor_z):
+    """Planted runs of one foot: from its lowest sole point touching the floor (within 5 mm)
+    until it is more than 3 cm above it (a swinging foot only skims the floor)."""
+    height = points_side[..., 2].min(axis=1) - floor_z
+    runs, start = [], None
+    for t, h in enumerate(height):
+        if start is None and h <= 0.005:
+            start = t
+        elif start is not None and h > 0.03:
+            runs.append((start, t))
+            start = None
+    if start is not None:
+        runs.append((start, len(height)))
+    return runs
+
+
+def _snapshot_user_data(rig):
+    ad = rig.animation_data
+    return {
+        "actions": {a.name: [tuple(k.co) for fc in _all_fcurves(a) for k in fc.keyframe_points] for a in bpy.data.actions
+                    if a.name.startswith("User")},
+        "nla": [(t.name, [(s.name, s.action.name, s.frame_start) for s in t.strips]) for t in ad.nla_tracks] if ad else [],
+        "objects": {o.name: (tuple(o.location), o.parent.name if o.parent else None) for o in bpy.data.objects
+                    if o.name.startswith("User")},
+        "constraints": {pb.name: [c.type for c in pb.constraints] for pb in rig.pose.bones},
+    }
+
+
+def _all_fcurves(action):
+    from blend_assets import _action_api
+
+    return _action_api.fcurves(action)
+
+
+def _users_things(rig):
+    """An animator's own things on and around the rig: an action (kept in an NLA track), a
+    constraint, another object."""
+    from blend_assets import _action_api
+
+    action, slot, bag = _action_api.new_action("User.wave", slot_name=rig.name)
+    first = rig.data.bones[0].name
+    fc = _action_api.new_fcurve(bag, f'pose.bones["{first}"].location', index=2, group=first)
+    fc.keyframe_points.add(2)
+    fc.keyframe_points.foreach_set("co", [0.0, 0.0, 10.0, 0.1])
+    ad = rig.animation_data_create()
+    track = ad.nla_tracks.new()
+    track.name = "User.track"
+    track.strips.new("User.strip", 1, action)
+    hand = next(b for b in rig.pose.bones if "hand" in b.name.lower())
+    hand.constraints.new("LIMIT_ROTATION")
+    cube = bpy.data.objects.new("User.prop", None)
+    bpy.context.scene.collection.objects.link(cube)
+    cube.location = (0.3, 0.2, 0.1)
+
+
+@pytest.mark.parametrize("kind", ["mixamo", "game_engine", "rigify_A", "rigify_T", "mixamo_fbx"])
+def test_walk_on_someone_elses_rig(scene, makehuman_dir, kind):
+    source, walk = _source()
+    target, preset = _target(kind)
+    _users_things(target)
+    before = _snapshot_user_data(target)
+    found = bm.detect(target.data.bones.keys())
+    assert found.bone_map.name == preset, found.summary()
+
+    result = retarget.transfer_walk(source, walk, target, found.bone_map, name="Alice.gait")
+    assert target.animation_data.action == result.action
+    assert target.animation_data.action_slot is not None
+    assert result.action.name == "Alice.gait"
+
+    frames = np.arange(int(walk.frame_start), int(walk.frame_end) + 1)
+    bones = found.bone_map.bones
+    floor_z = retarget.rig_height_m(target)[1]
+    duration_s = (frames[-1] - frames[0]) / FPS
+    # Speed over leg length: the person's (our rig) and the target's, as Blender plays them.
+    motion.assign_action(source, walk)
+    src_path = _pelvis_path(source, "hips", frames)
+    src_ratio = np.linalg.norm((src_path[-1] - src_path[0])[:2]) / duration_s / _leg_length(source, {
+        n: n for n in skeleton.BONE_NAMES})
+    path = _pelvis_path(target, bones["hips"], frames)
+    ratio = np.linalg.norm((path[-1] - path[0])[:2]) / duration_s / _leg_length(target, bones)
+    assert ratio == pytest.approx(src_ratio, rel=0.03), (ratio, src_ratio)
+    # It walks the way it faces (-Y for these rigs, turned with the object).
+    facing = np.array(target.matrix_world.to_3x3() @ target.data.bones[bones["thigh.L"]].head_local
+                      - target.matrix_world.to_3x3() @ target.data.bones[bones["thigh.R"]].head_local)
+    forward = np.cross(facing, [0.0, 0.0, 1.0])
+    forward /= np.linalg.norm(forward)
+    assert np.dot(path[-1] - path[0], forward) > 0.9 * np.linalg.norm(path[-1] - path[0])
+
+    points = _sole_points(target, bones, frames, floor_z)
+    runs = {s: _contacts(points[:, 3 * i:3 * i + 3], floor_z) for i, s in enumerate("LR")}
+    # Both feet alternate: each foot is planted once a cycle, the plants interleave.
+    starts = sorted([(a, s) for s in "LR" for a, _e in runs[s]])
+    assert all(len(runs[s]) >= CYCLES for s in "LR"), runs
+    assert all(x[1] != y[1] for x, y in zip(starts, starts[1:])), starts
+    # Foot skate over each contact <= 2 cm (each sole point's slide while it is down).
+    skate = gk.foot_skate_m(points - np.array([0.0, 0.0, floor_z]), contact_height_m=0.03,
+                            touch_height_m=0.005, per_point=True)
+    assert skate.max() <= 0.02, skate
+    # Nothing of the animator's changed.
+    assert _snapshot_user_data(target) == before
+    assert source.animation_data.action == walk
+
+
+def test_second_apply_makes_a_second_action(scene, makehuman_dir):
+    source, walk = _source()
+    target, _preset = _target("game_engine")
+    found = bm.detect(target.data.bones.keys())
+    first = retarget.transfer_walk(source, walk, target, found.bone_map, name="Alice.gait")
+    keys = [tuple(k.co) for fc in _all_fcurves(first.action) for k in fc.keyframe_points]
+    second = retarget.transfer_walk(source, walk, target, found.bone_map, name="Alice.gait")
+    assert first.action != second.action and second.action.name == "Alice.gait.001"
+    assert [tuple(k.co) for fc in _all_fcurves(first.action) for k in fc.keyframe_points] == keys
+    assert first.action.use_fake_user  # the first walk is not lost when the file is saved
+    assert target.animation_data.action == second.action
+
+
+def test_presets_detect_the_rigs(makehuman_dir):
+    import gzip
+
+    for rig, preset in (("mixamo", "mixamo"), ("game_engine", "makehuman_game_engine"),
+                        ("default", "makehuman_default")):
+        doc = json.load(gzip.open(makehuman_dir / f"rig.{rig}.json.gz", "rt"))
+        found = bm.detect((doc.get("bones") or doc).keys())
+        assert found.bone_map.name == preset
+        assert not found.unmapped_ours, found.summary()
+    mixamo = json.load(gzip.open(makehuman_dir / "rig.mixamo.json.gz", "rt"))["bones"]
+    for prefix in ("mixamorig1:", ""):
+        names = [prefix + n.split(":", 1)[1] for n in mixamo]
+        found = bm.detect(names)
+        assert (found.bone_map.name, found.bone_map.prefix) == ("mixamo", prefix)
+        assert found.bone_map.bones["thigh.L"] == prefix + "LeftUpLeg"
+        assert f"prefix '{prefix}'" in found.summary() or not prefix
+
+
+@pytest.mark.parametrize("folder, preset", [("bandai_walk", "bandai_bvh"), ("xia_walk", "cmu_bvh")])
+def test_bvh_skeletons_imported_by_blender_are_detected(scene, folder, preset):
+    from pathlib import Path
+
+    data = Path(__file__).resolve().parents[2] / "shared" / "data" / folder
+    if not data.is_dir():
+        pytest.skip(f"real data not available: {data} is missing (see ../shared/data/README.md)")
+    path = sorted(data.glob("*.bvh"))[0]
+    bpy.ops.import_anim.bvh(filepath=str(path))
+    rig = bpy.context.object
+    found = bm.detect(rig.data.bones.keys())
+    assert found.bone_map.name == preset, found.scores
+    assert all(b in found.bone_map.bones for b in bm.REQUIRED_BONES)
+
+
+def test_bad_maps_name_the_bones(scene, makehuman_dir):
+    source, walk = _source()
+    target, _preset = _target("game_engine")
+    good = bm.detect(target.data.bones.keys()).bone_map
+    no_legs = bm.BoneMap("mine", {k: v for k, v in good.bones.items() if not k.startswith(("shin", "foot"))})
+    with pytest.raises(bm.BoneMapError) as err:
+        retarget.transfer_walk(source, walk, target, no_legs)
+    text = str(err.value)
+    assert "\n" not in text and "shin.L" in text and "foot.R" in text and "mine" in text
+    doubled = bm.BoneMap("mine", {**good.bones, "shin.R": good.bones["shin.L"]})
+    with pytest.raises(bm.BoneMapError, match=r"shin\.L and shin\.R both -> calf_l"):
+        retarget.transfer_walk(source, walk, target, doubled)
+    absent = bm.BoneMap("mine", {**good.bones, "hand.L": "Hand_Left"})
+    with pytest.raises(bm.BoneMapError, match="hand.L -> Hand_Left"):
+        retarget.transfer_walk(source, walk, target, absent)
+    assert [a.name for a in bpy.data.actions if a.name.startswith("gait.walk")] == []  # nothing keyed
+    with pytest.raises(bm.BoneMapError, match="thigh.L"):
+        bm.detect(["Bone", "Bone.001"])
+
+
+def test_user_maps_round_trip(tmp_path, makehuman_dir):
+    import gzip
+
+    names = list(json.load(gzip.open(makehuman_dir / "rig.game_engine.json.gz", "rt")).keys())
+    renamed = [f"my_{n}" for n in names]
+    found = bm.detect(names)
+    mine = bm.BoneMap("my_rig", {k: f"my_{v}" for k, v in found.bone_map.bones.items()}, label="My rig")
+    path = bm.save_map(mine, tmp_path / "my_rig.json")
+    with pytest.raises(Exception, match="exists already"):
+        bm.save_map(mine, path)
+    assert bm.load_map(path).bones == mine.bones
+    again = bm.detect(renamed, extra_folders=[tmp_path])
+    assert again.bone_map.name == "my_rig" and again.bone_map.bones == mine.bones
+    (tmp_path / "broken.json").write_text("{not json")
+    with pytest.raises(bm.BoneMapError.__mro__[1], match="broken.json"):
+        bm.load_map(tmp_path / "broken.json")
