@@ -11,10 +11,14 @@ studio's camera is assumed (3.5 m, 560 px).  Nothing existing is replaced unless
 (checked before any work starts), and a ``make`` that fails leaves nothing of its own in DIR
 (the outputs are moved into place together at the end; earlier results stay as they were).
 
-Step by step, each the same operator the panel's button runs (``gait_character.*``)::
+Step by step, through the same :mod:`addon.pipeline` steps (the panel's buttons call the same
+services; no add-on registration is needed)::
 
     python -m addon.cli --side walk_side.mp4 --front walk_front.mp4 --output-dir out/ \
         --solve --build --preview --export GLB --save-blend out/person.blend
+
+While rendering and saving, Blender's own output goes to ``make.log`` in the output folder
+(``blender.log`` for the step-by-step run); the terminal shows one progress line.
 
 With a Blender binary instead of the bpy module (Blender passes what follows ``--`` to the
 script; ``--python-exit-code 1`` turns a crash into exit code 1)::
@@ -51,6 +55,13 @@ class _OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"error: {message} (see {self.prog} --help)\n")
 
 
+def _studio():
+    """``gait_core.defaults`` (the studio's camera and image size)."""
+    from .services import core
+
+    return core.gait_core_module("defaults")
+
+
 def build_make_parser() -> argparse.ArgumentParser:
     parser = _OneLineParser(prog="python -m addon.cli make",
                             description="From a side and a front walk video to a walking character: "
@@ -61,7 +72,8 @@ def build_make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--front-background", type=Path, help="empty-scene clip of the front camera")
     parser.add_argument("--key", default="auto", metavar="green|blue|none|B,G,R|auto", help="segmentation")
     parser.add_argument("--key-tolerance", type=float, help="chroma-key tolerance")
-    cam = parser.add_argument_group("camera (default: the virtual studio, 3.5 m and 560 px)")
+    cam = parser.add_argument_group(f"camera (default: the virtual studio, {_studio().STUDIO_SIDE_DISTANCE_M:g} m "
+                                    f"and {_studio().STUDIO_FOCAL_PX:g} px)")
     cam.add_argument("--camera", type=Path, help="camera.json (schema gait-camera/1)")
     cam.add_argument("--side-distance-m", type=float, help="side camera to the walking line, metres")
     cam.add_argument("--front-distance-m", type=float, help="front camera to the middle of the section, metres")
@@ -75,8 +87,10 @@ def build_make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--name", default=None, help="character name (default: the video's folder name)")
     parser.add_argument("--cycles", "--walk-cycles", dest="cycles", type=int, default=4,
                         help="gait cycles of the walk (default 4); with a Blender binary write --walk-cycles")
-    parser.add_argument("--preview-size", type=int, nargs=2, metavar=("W", "H"), default=(640, 480),
-                        help="preview video size, pixels (default 640 480)")
+    parser.add_argument("--preview-size", type=int, nargs=2, metavar=("W", "H"),
+                        default=(_studio().STUDIO_WIDTH_PX, _studio().STUDIO_HEIGHT_PX),
+                        help="preview video size, pixels (default: the studio's, "
+                             f"{_studio().STUDIO_WIDTH_PX} {_studio().STUDIO_HEIGHT_PX})")
     parser.add_argument("--no-asymmetry", action="store_true", help="do not apply left/right asymmetry")
     parser.add_argument("--no-match-stride", action="store_true",
                         help="keep the blend's own stride (speed may then differ from the measurement)")
@@ -95,7 +109,7 @@ def _camera_for_make(args):
         if any(n is not None for n in numbers):
             raise errors.CameraParameterError("give either --camera or the individual camera options, not both.",
                                               source="command line")
-        return core.import_backend("gait_core.camera", feature="Measuring").CameraSetup.load(args.camera)
+        return core.gait_core_module("camera").CameraSetup.load(args.camera)
     focal_px = args.focal_px
     if args.focal_mm is not None or args.sensor_width_mm is not None:
         if focal_px is not None or args.focal_mm is None or args.sensor_width_mm is None:
@@ -103,8 +117,8 @@ def _camera_for_make(args):
                                               source="command line")
         if not args.side.exists():
             raise errors.InputFileError("side video not found.", source=str(args.side), hint="Check the path.")
-        camera = core.import_backend("gait_core.camera", feature="Measuring")
-        sources = core.import_backend("gait_core.sources", feature="Measuring")
+        camera = core.gait_core_module("camera")
+        sources = core.gait_core_module("sources")
         with sources.open_frames(args.side, fps=1.0) as frames:
             width_px = frames.info.width_px
         focal_px = camera.focal_px_from_mm(args.focal_mm, args.sensor_width_mm, width_px)
@@ -118,7 +132,7 @@ def _parse_key(text: str):
     """The same ``--key`` rules as ``python -m gait_core measure``."""
     from .services import core
 
-    return core.import_backend("gait_core.cli", feature="Measuring").parse_key(text)
+    return core.gait_core_module("cli").parse_key(text)
 
 
 def run_make(args) -> int:
@@ -138,32 +152,19 @@ def run_make(args) -> int:
         if path is not None and not path.exists():
             raise errors.InputFileError(f"{what} not found.", source=str(path), hint="Check the path.")
     camera = _camera_for_make(args)
-    say = (lambda line: None) if args.quiet else (lambda line: print(f"make: {line}", file=sys.stderr, flush=True))
-
-    live = sys.stderr.isatty()
-    shown = {"stage": None, "tenth": -1}
-
-    def progress(fraction: float, stage: str) -> None:
-        if args.quiet:
-            return
-        if live:  # one updating line on a terminal
-            print(f"\r  {stage:<28s} {100 * fraction:5.1f} %", end="\n" if fraction >= 1.0 else "",
-                  file=sys.stderr, flush=True)
-        elif stage != shown["stage"] or int(10 * fraction) != shown["tenth"]:
-            # Logs get a line per stage and per 10 %, not hundreds of carriage returns.
-            shown.update(stage=stage, tenth=int(10 * fraction))
-            print(f"  {stage} {100 * fraction:.0f} %", file=sys.stderr, flush=True)
-
     options = {"key": _parse_key(args.key), "key_tolerance": args.key_tolerance, "fps": args.fps}
     if args.side_background is not None:
         options["side_background"] = args.side_background
     if args.front_background is not None:
         options["front_background"] = args.front_background
-    result = pipeline.make(args.side, args.front, out_dir=args.out, camera=camera, name=args.name,
-                           calibration=args.calibration,
-                           cycles=args.cycles, force=args.force, preview_size=tuple(args.preview_size),
-                           asymmetry=not args.no_asymmetry, match_stride=not args.no_match_stride,
-                           log=say, progress=progress, **options)
+    from .services.console import ProgressLine
+
+    with ProgressLine(prefix="make: ", quiet=args.quiet) as progress:
+        result = pipeline.make(args.side, args.front, out_dir=args.out, camera=camera, name=args.name,
+                               calibration=args.calibration,
+                               cycles=args.cycles, force=args.force, preview_size=tuple(args.preview_size),
+                               asymmetry=not args.no_asymmetry, match_stride=not args.no_match_stride,
+                               log=progress.say, progress=progress, **options)
     if not args.quiet:
         print(result.summary())
     return 0
@@ -181,8 +182,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--key", choices=["auto", "green", "blue", "none"], default="auto", help="segmentation")
     parser.add_argument("--camera", type=Path, help="camera.json of the virtual studio")
     parser.add_argument("--calibration", type=Path, help="the camera's calibration file, for --solve")
-    parser.add_argument("--side-distance-m", type=float, help="side camera to walking line, metres (default 3.5)")
-    parser.add_argument("--focal-px", type=float, help="focal length, pixels (default 560)")
+    parser.add_argument("--side-distance-m", type=float, help="side camera to walking line, metres (default "
+                                                              f"{_studio().STUDIO_SIDE_DISTANCE_M:g})")
+    parser.add_argument("--focal-px", type=float, help=f"focal length, pixels (default {_studio().STUDIO_FOCAL_PX:g})")
     parser.add_argument("--fps", type=float, help="frame rate (default: the video's)")
     parser.add_argument("--output-dir", type=Path, required=True, help="folder for every output")
     parser.add_argument("--name", default="", help="file-name stem of the outputs (default: the video's)")
@@ -192,7 +194,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="gait cycles of the walk animation (with a Blender binary: --walk-cycles)")
     parser.add_argument("--no-asymmetry", action="store_true", help="do not apply left/right asymmetry")
     parser.add_argument("--preview", action="store_true", help="Workbench preview render (PNG)")
-    parser.add_argument("--preview-size", type=int, nargs=2, metavar=("W", "H"), default=(640, 480))
+    parser.add_argument("--preview-size", type=int, nargs=2, metavar=("W", "H"),
+                        default=(_studio().STUDIO_WIDTH_PX, _studio().STUDIO_HEIGHT_PX))
     parser.add_argument("--export", action="append", choices=["GLB", "GLTF", "FBX"], default=[],
                         help="export format (repeatable)")
     parser.add_argument("--save-blend", type=Path, help="save the resulting .blend here")
@@ -200,77 +203,79 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _addon_module():
-    """The add-on package this file belongs to (``addon`` or ``bl_ext.<repo>.gait_character``)."""
-    import importlib
+def _output_stem(args) -> str:
+    """The outputs' file-name stem: --name, else the person the inputs name."""
+    from . import pipeline
+    from .services import paths
 
-    return importlib.import_module(__package__)
-
-
-def _settings_from_args(settings, args) -> None:
-    settings.output_dir = str(args.output_dir)
-    settings.output_name = args.name
-    settings.overwrite = bool(args.force)
-    for name in ("front", "side_background", "front_background"):
-        value = getattr(args, name)
-        if value is not None:
-            setattr(settings, {"front": "front_video"}.get(name, name), str(value))
+    if args.name:
+        return paths.safe_stem(args.name)
     if args.side is not None:
-        settings.side_video = str(args.side)
-    settings.key_mode = args.key.upper()
-    if args.camera is not None:
-        settings.camera_file = str(args.camera)
-    if args.calibration is not None:
-        settings.calibration_file = str(args.calibration)
-    if args.side_distance_m is not None:
-        settings.side_distance_m = args.side_distance_m
-    if args.focal_px is not None:
-        settings.focal_px = args.focal_px
-    if args.fps is not None:
-        settings.fps = args.fps
-    if args.cycles is not None:
-        settings.cycles = args.cycles
-    settings.asymmetry = not args.no_asymmetry
-    settings.preview_width_px, settings.preview_height_px = args.preview_size
-
-
-def _error_line(error: RuntimeError) -> str:
-    # bpy.ops raises RuntimeError("Error: <report>") for an operator's ERROR report.
-    text = str(error).strip()
-    return text[len("Error: "):] if text.startswith("Error: ") else text
+        return pipeline._default_name(args.side, args.front)
+    return pipeline._name_from(str(args.features))
 
 
 def run(args) -> int:
+    """The step-by-step run: each step one :mod:`addon.pipeline` call, in order."""
     import bpy
 
-    package = _addon_module()
-    if not hasattr(bpy.types.Scene, "gait_character"):
-        package.register()
-    ops = bpy.ops.gait_character
-    settings = bpy.context.scene.gait_character
-    _settings_from_args(settings, args)
-    steps = [("load features", lambda: ops.load_features(filepath=str(args.features)))] if args.features else \
-        [("measure", lambda: ops.measure())]
-    if args.solve:
-        steps.append(("solve blend rates", lambda: ops.solve_blend_rates()))
-    if args.build:
-        steps.append(("build character", lambda: ops.build_character()))
-    if args.preview:
-        steps.append(("preview render", lambda: ops.preview_render()))
-    for fmt in dict.fromkeys(args.export):
-        steps.append((f"export {fmt}", lambda fmt=fmt: ops.export(format=fmt)))
-    for label, step in steps:
-        print(f"gait_character: {label}", file=sys.stderr, flush=True)
-        if 'FINISHED' not in step():
-            print(f"gait_character: {label} did not finish", file=sys.stderr)
-            return 2
-    if args.save_blend is not None:
-        from . import pipeline
+    from . import pipeline
+    from .services import console, core, export
 
+    errors = core.gait_core().errors
+    out = args.output_dir
+    stem = _output_stem(args)
+    say = lambda line: print(f"gait_character: {line}", file=sys.stderr, flush=True)   # noqa: E731
+    if args.cycles is not None and not 1 <= args.cycles <= 200:
+        raise errors.GaitInputError(f"--cycles {args.cycles} is outside 1..200.", source="command line",
+                                    hint="Give the number of gait cycles (two steps each) to animate, e.g. 4.")
+    features_path = sheet_path = None
+    if args.features is not None:
+        say("load features")
+        features, features_path = args.features, args.features.absolute()
+        sheet = out / f"{stem}.sheet.png"
+        sheet_path = sheet if sheet.is_file() else None
+    else:
+        say("measure")
+        camera = pipeline.camera_setup(args.camera, side_distance_m=args.side_distance_m, focal_px=args.focal_px,
+                                       fps=args.fps, front=args.front is not None)
+        options = {"key": _parse_key(args.key), "fps": args.fps}
+        for name in ("side_background", "front_background"):
+            if getattr(args, name) is not None:
+                options[name] = getattr(args, name)
+        features_path, sheet_path = (out / f"{stem}.features.json").absolute(), (out / f"{stem}.sheet.png").absolute()
+        out.mkdir(parents=True, exist_ok=True)
+        features = pipeline.measure(args.side, args.front, camera=camera, features_path=features_path,
+                                    sheet_path=sheet_path, force=args.force, **options).features
+    rates = None
+    if args.solve:
+        say("solve blend rates")
+        rates = pipeline.solve(features, calibration=args.calibration)
+    if args.build:
+        say("build character")
+        pipeline.build(features, rates if rates is not None else {}, name=stem,
+                       cycles=args.cycles or 4, asymmetry=not args.no_asymmetry, features_path=features_path,
+                       sheet_path=sheet_path)
+    blender_log = out / "blender.log"
+    if args.preview:
+        say("preview render")
+        out.mkdir(parents=True, exist_ok=True)
+        with console.blender_output_to(blender_log):
+            target = pipeline.render_preview(out / f"{stem}.preview.png", width_px=args.preview_size[0],
+                                             height_px=args.preview_size[1], still=True, overwrite=args.force)
+        say(f"wrote {target}")
+    for fmt in dict.fromkeys(args.export):
+        say(f"export {fmt}")
+        with console.blender_output_to(blender_log):
+            target = export.export_character(bpy.context, fmt=fmt, path=out / f"{stem}{export.FORMATS[fmt][0]}",
+                                             overwrite=args.force)
+        say(f"wrote {target}")
+    if args.save_blend is not None:
         # Atomically, as a copy (a full disk leaves no half .blend), never over an existing file
         # unless --force.
-        target = pipeline.save_blend(args.save_blend.resolve(), overwrite=args.force)
-        print(f"gait_character: saved {target}", file=sys.stderr)
+        with console.blender_output_to(blender_log):
+            target = pipeline.save_blend(args.save_blend.resolve(), overwrite=args.force)
+        say(f"saved {target}")
     return 0
 
 
@@ -299,10 +304,6 @@ def main(argv=None) -> int:
         return run(build_parser().parse_args(argv))
     except core.user_errors() as error:
         print(f"error: {core.error_message(error)}", file=sys.stderr)
-        return 2
-    except RuntimeError as error:
-        # bpy.ops raises RuntimeError("Error: <report>") for an operator's ERROR report.
-        print(f"error: {_error_line(error)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("\ncancelled", file=sys.stderr)

@@ -7,6 +7,7 @@ from bpy.types import Panel
 
 from .properties import BODY_MODELS, MOTION_MODELS, body_rate_property, motion_rate_property
 from .services import jobs, results
+from .services.character import tag_of
 from .services.results import blend_summary, character_summary
 
 __all__ = ["CLASSES", "PANEL_CATEGORY"]
@@ -184,11 +185,14 @@ class GAIT_CHARACTER_PT_character(_GaitSubPanel, Panel):
         layout.prop(settings, "cycles")
         layout.prop(settings, "asymmetry")
         layout.prop(settings, "match_stride")
+        layout.prop(settings, "fit_frame_range")
+        layout.label(text="Placed at the 3D cursor", icon='PIVOT_CURSOR')
         row = layout.row()
         row.scale_y = 1.3
         row.operator("gait_character.build_character", icon='ARMATURE_DATA')
         layout.prop(settings, "character_rig")
-        info = character_summary(settings.character_json)
+        rig = settings.character_rig
+        info = character_summary(tag_of(rig)) if rig is not None else {}
         if info:
             col = layout.column(align=True)
             for label, value in info["rows"]:
@@ -197,6 +201,7 @@ class GAIT_CHARACTER_PT_character(_GaitSubPanel, Panel):
                 row.label(text=value)
             for note in info["notes"]:
                 layout.label(text=note, icon='ERROR')
+        layout.box().operator("gait_character.apply_gait", icon='MOD_ARMATURE')  # onto the selected armature
 
 
 class GAIT_CHARACTER_PT_output(_GaitSubPanel, Panel):

@@ -36,16 +36,21 @@ from typing import Callable
 
 from .services import core
 
-__all__ = ["measure", "solve", "build", "render_preview", "save_blend", "make", "MakeResult",
+__all__ = ["measure", "solve", "character_spec", "build", "apply_gait", "render_preview", "save_blend", "make", "MakeResult",
            "MAKE_OUTPUTS", "camera_setup", "ensure_registered"]
 
-# What ``make`` writes into its folder (key -> file name).
+# What ``make`` writes into its folder (key -> file name); ``make.log`` (Blender's own output
+# while rendering and saving) is written next to them.
 MAKE_OUTPUTS = {"features": "features.json", "sheet": "sheet.png", "blend_rates": "blend_rates.json",
                 "blend": "character.blend", "preview": "preview.mp4"}
+MAKE_LOG = "make.log"
 
 
 def ensure_registered() -> None:
-    """Register the add-on if ``scene.gait_character`` is not defined yet (bpy module use)."""
+    """Register the add-on if ``scene.gait_character`` is not defined yet.
+
+    Only for scripts that want the panel's settings; no step of this module needs them.
+    """
     import importlib
 
     import bpy
@@ -58,10 +63,11 @@ def camera_setup(camera=None, *, side_distance_m: float | None = None, front_dis
                  focal_px: float | None = None, fps: float | None = None, side: bool = True, front: bool = True):
     """A ``gait_core.CameraSetup`` from a camera.json path, an existing setup, or numbers.
 
-    Without a camera file and numbers, the virtual studio's defaults are used (side camera
-    3.5 m from the walking line, front camera 5 m from the middle of the section, 560 px).
+    Numbers not given are the virtual studio's (``gait_core.defaults``: side camera 3.5 m from
+    the walking line, front camera 5 m from the middle of the section, 560 px).
     """
-    camera_module = core.import_backend("gait_core.camera", feature="Measuring")
+    camera_module = core.gait_core_module("camera")
+    defaults = core.gait_core_module("defaults")
     if isinstance(camera, camera_module.CameraSetup):
         return camera
     if camera is not None:
@@ -69,18 +75,21 @@ def camera_setup(camera=None, *, side_distance_m: float | None = None, front_dis
             raise core.gait_core().errors.CameraParameterError(
                 "give either a camera file or the camera numbers, not both.", source="camera")
         return camera_module.CameraSetup.load(Path(camera))
-    focal = 560.0 if focal_px is None else float(focal_px)
-    side_view = camera_module.ViewCamera(distance_m=3.5 if side_distance_m is None else float(side_distance_m),
-                                         focal_px=focal, fps=fps) if side else None
-    front_view = camera_module.ViewCamera(distance_m=5.0 if front_distance_m is None else float(front_distance_m),
-                                          focal_px=focal, fps=fps) if front else None
+    focal = defaults.STUDIO_FOCAL_PX if focal_px is None else float(focal_px)
+    side_m = defaults.STUDIO_SIDE_DISTANCE_M if side_distance_m is None else float(side_distance_m)
+    front_m = defaults.STUDIO_FRONT_DISTANCE_M if front_distance_m is None else float(front_distance_m)
+    side_view = camera_module.ViewCamera(distance_m=side_m, focal_px=focal, fps=fps) if side else None
+    front_view = camera_module.ViewCamera(distance_m=front_m, focal_px=focal, fps=fps) if front else None
     return camera_module.CameraSetup(side=side_view, front=front_view)
 
 
 # ------------------------------------------------------------------------------ the steps
 def measure(side, front=None, *, camera=None, features_path=None, sheet_path=None, force: bool = False,
-            progress: Callable[[float, str], None] | None = None, **options):
+            progress: Callable[[float, str], None] | None = None, cancel: Callable[[], bool] | None = None,
+            **options):
     """Measure a walk (``gait_core.measure_walk``); optionally write the features and the sheet.
+
+    The same step as the panel's *Measure* (``services.measure.measure_to_files``).
 
     Parameters
     ----------
@@ -89,10 +98,12 @@ def measure(side, front=None, *, camera=None, features_path=None, sheet_path=Non
     camera : path or CameraSetup, optional
         camera.json or a setup; default the virtual studio's (see :func:`camera_setup`).
     features_path, sheet_path : path, optional
-        Write ``features.json`` (gait-features/1) / the measurement sheet PNG there.
+        Write ``features.json`` (gait-features/1) / the measurement sheet PNG there (both or
+        neither).
     force : bool
         Replace existing files.
     progress : callable(fraction, stage), optional
+    cancel : callable() -> bool, optional
     **options
         ``key``, ``key_tolerance``, ``fps``, ``side_background``, ``front_background`` of
         ``gait_core.measure_walk``.
@@ -102,8 +113,9 @@ def measure(side, front=None, *, camera=None, features_path=None, sheet_path=Non
     gait_core.Measurement
         ``.features`` is the ``GaitFeatures``.
     """
-    gait_core = core.gait_core()
-    errors = gait_core.errors
+    from .services import measure as measure_service
+
+    errors = core.gait_core().errors
     for path, what in ((side, "side video"), (front, "front video")):
         if path is not None and not Path(path).exists():
             raise errors.InputFileError(f"{what} not found.", source=str(path), hint="Check the path.")
@@ -112,23 +124,9 @@ def measure(side, front=None, *, camera=None, features_path=None, sheet_path=Non
             raise errors.OutputFileError("exists already; not overwritten.", source=str(target),
                                          hint="Choose another folder, or pass force=True (--force).")
     setup = camera_setup(camera, side=side is not None, front=front is not None)
-    measure_walk = core.backend_function("gait_core.pipeline", ("measure_walk",), feature="Measuring",
-                                         owner="the measurement core")
-    result = measure_walk(side=side, front=front, camera=setup, progress=progress, **options)
-    payloads = {}
-    if sheet_path is not None:
-        from .services.sheet import sheet_png
-
-        png = sheet_png(result)
-        if png is None:
-            raise core.BackendMissingError("The measurement sheet is not available in this build.")
-        payloads[Path(sheet_path)] = png
-    if features_path is not None:
-        payloads[Path(features_path)] = result.features.to_json().encode("utf-8")
-    if payloads:
-        # Both files or neither (a full disk or Ctrl-C while writing leaves no lone file).
-        write = core.import_backend("gait_core.features", feature="Writing the results").write_files_atomic
-        write(payloads, force=force)
+    result, _sheet, _notes = measure_service.measure_to_files(
+        side=side, front=front, camera=setup, features_path=features_path, sheet_path=sheet_path, force=force,
+        progress=progress, cancel=cancel, **options)
     return result
 
 
@@ -153,86 +151,158 @@ def solve(features, *, path=None, force: bool = False, calibration=None) -> dict
     """
     from .services import blend
 
-    features = _features(features)
+    features, _source = _features(features)
     result = blend.solve_features(features, calibration=calibration)
     if path is not None:
-        write = core.import_backend("gait_core.features", feature="Writing the blend rates").write_json_atomic
-        write(Path(path), json.dumps(result, indent=1, allow_nan=False) + "\n", force=force)
+        core.gait_core_module("features").write_json_atomic(
+            Path(path), json.dumps(result, indent=1, allow_nan=False) + "\n", force=force)
     return result
 
 
 def _features(features):
+    """``(GaitFeatures, the file they came from or "")``."""
     gait_core = core.gait_core()
     if isinstance(features, gait_core.GaitFeatures):
-        return features
+        return features, ""
     if isinstance(features, (str, os.PathLike)):
-        return gait_core.GaitFeatures.load(Path(features))
-    return gait_core.GaitFeatures.from_dict(dict(features), source="features")
+        path = Path(features)
+        return gait_core.GaitFeatures.load(path), str(path.absolute())
+    return gait_core.GaitFeatures.from_dict(dict(features), source="features"), ""
 
 
-def build(features=None, rates: dict | None = None, *, name: str | None = None, cycles: int | None = None,
-          asymmetry: bool = True, match_stride: bool = True, context=None, asset_path=None):
-    """Build a character in the current scene (appends a new collection; never touches existing data).
+def _name_from(path: str) -> str:
+    from .services import paths
+
+    name = Path(path).name
+    stem = name[: -len(".features.json")] if name.endswith(".features.json") else Path(name).stem
+    if stem in ("features", "") and Path(path).parent.name:
+        stem = Path(path).parent.name
+    return paths.safe_stem(stem, default="Character")
+
+
+def character_spec(features=None, rates: dict | None = None, *, name: str | None = None, cycles: int = 4,
+                   asymmetry: bool = True, match_stride: bool = True, location_m=(0.0, 0.0, 0.0),
+                   features_path=None, sheet_path=None, fit_frame_range: bool = False, calibration=None):
+    """The ``CharacterSpec`` for a person: their features, and rates solved for them unless given.
 
     Parameters
     ----------
     features : GaitFeatures, mapping or path, optional
-        The measurement (period, speed, step length for the walk; stored in the scene).
-        Default: the scene's current measurement, if any (else the walk keeps the standard
-        models' period and stride).
+        The measurement.  A path is also recorded as the character's features file.
     rates : dict, optional
         :func:`solve`'s result, or ``{"body": {model: rate}, "motion": {model: rate}}``;
-        default: solve ``features``.
+        default: solve ``features`` (with ``calibration``).
     name : str, optional
-        Collection name (``Alice``; ``Alice.001`` if taken); default the features file's stem.
-    cycles : int, optional
-        Gait cycles of the walk (default: the scene setting, 4).
-    asymmetry, match_stride : bool
-        See the panel's switches (``scene.gait_character.asymmetry`` / ``.match_stride``).
+        Default: the features file's stem (its folder's name for ``features.json``), else
+        ``Character``.
+    cycles, asymmetry, match_stride, location_m, fit_frame_range
+        See ``blend_assets.spec.CharacterSpec`` (``asymmetry`` is its ``use_asymmetry``).
+    features_path, sheet_path : path, optional
+        The files the character links to (default: the features path given, no sheet).
+    """
+    spec_module = core.blend_assets_module("spec")
+    source = ""
+    if features is not None:
+        features, source = _features(features)
+    if rates is None:
+        if features is None:
+            rates = {}
+        else:
+            rates = solve(features, calibration=calibration)
+    features_path = str(features_path) if features_path is not None else source
+    options = dict(name=name or (_name_from(features_path) if features_path else "Character"), features=features,
+                   cycles=int(cycles), use_asymmetry=bool(asymmetry), match_stride=bool(match_stride),
+                   location_m=tuple(location_m), features_path=features_path,
+                   sheet_path=str(sheet_path) if sheet_path is not None else "", fit_frame_range=fit_frame_range)
+    if not rates:
+        return spec_module.CharacterSpec(**options)
+    return spec_module.CharacterSpec.from_solution(rates, **options)
+
+
+def build(features=None, rates: dict | None = None, *, spec=None, context=None, asset_path=None, **options):
+    """Build a character in the current scene (a new collection; never touches existing data).
+
+    Needs no registered add-on; when it is registered, the panel shows the new character.
+
+    Parameters
+    ----------
+    features, rates, **options
+        As for :func:`character_spec` (``name``, ``cycles``, ``asymmetry``, ``match_stride``,
+        ``location_m`` (default the origin), ``features_path``, ``sheet_path``,
+        ``fit_frame_range``, ``calibration``).
+    spec : blend_assets.spec.CharacterSpec, optional
+        The request itself (then ``features``, ``rates`` and ``options`` are not given).
 
     Returns
     -------
     services.character.BuildResult
         List of the new objects (rig, body) with ``.collection``, ``.rig``, ``.body``,
-        ``.action``, ``.walk`` (period, frames, stride, speeds) and ``.seconds``.
+        ``.action``, ``.walk`` (period, frames, stride, speeds), ``.spec`` and ``.seconds``.
     """
     import bpy
 
-    from .services import character, results
+    from .services import character
 
-    ensure_registered()
+    if spec is None:
+        spec = character_spec(features, rates, **options)
+    elif features is not None or rates is not None or options:
+        raise TypeError("build() takes either spec= or features/rates/options, not both")
     context = context or bpy.context
-    settings = context.scene.gait_character
-    if features is not None:
-        features = _features(features)
-        source = str(features) if isinstance(features, (str, os.PathLike)) else ""
-        results.store_features(settings, features, features_path=source)
-    if rates is None and features is not None:
-        rates = solve(features)
-    if rates is not None:
-        body = rates["body"]["rates"] if "rates" in rates.get("body", {}) else rates.get("body", {})
-        motion = rates["motion"]["rates"] if "rates" in rates.get("motion", {}) else rates.get("motion", {})
-        character.set_rates(settings, body=body, motion=motion)
-        # A solve's result carries the asymmetry controls; plain rates mean a symmetric walk.
-        settings.blend_json = json.dumps(rates, allow_nan=False) if "asymmetry" in rates else ""
-    if cycles is not None:
-        settings.cycles = int(cycles)
-    with character.rates_suspended():
-        settings.asymmetry = bool(asymmetry)
-    settings.match_stride = bool(match_stride)
-    return character.build(context, settings, name=name, asset_path=asset_path)
+    built = character.build(context, spec, asset_path=asset_path)
+    settings = getattr(context.scene, "gait_character", None)
+    if settings is not None:
+        from . import properties
+
+        properties.settings_from_spec(settings, spec)
+        if isinstance(rates, dict) and "residual" in (rates.get("body") or {}):
+            settings.blend_json = json.dumps(rates, allow_nan=False)   # the full solve, for the panel
+        properties.show_built(settings, built)
+    return built
 
 
-def render_preview(path, *, width_px: int = 640, height_px: int = 480, still: bool | None = None,
-                   overwrite: bool = False, frames: tuple[int, int] | None = None, scene=None) -> Path:
+def apply_gait(rig, features=None, rates: dict | None = None, *, bone_map=None, scale_to_height: bool = True,
+               action_name: str | None = None, context=None, **options):
+    """Put the person's walk on the user's own armature ``rig``, as a new action (see
+    ``services.retarget``); returns its ``ApplyResult``.
+
+    With ``features`` / ``rates`` / ``options`` (as for :func:`character_spec`) the walk comes
+    from a temporary character built for them; without, from the scene's character (or the
+    panel's request).  ``bone_map``: a ``blend_assets.bone_map.BoneMap``, a JSON path or a
+    preset name (default: detected).  ``scale_to_height``: scale ``rig`` to the person's height.
+    """
+    import bpy
+
+    from .services import character, retarget
+
+    context = context or bpy.context
+    build_walk = height = None
+    if features is not None or rates is not None or options:
+        spec = character_spec(features, rates, **options)
+        height = getattr(spec.features, "height_m", None) if spec.features is not None else None
+        options.setdefault("name", spec.name)
+
+        def build_walk():
+            return character.build(context, spec)
+    return retarget.apply_gait(context, rig, build=build_walk, height_m=height, bone_map=bone_map,
+                               scale_to_height=scale_to_height,
+                               name=action_name or (f"{options['name']}.gait" if options.get("name") else None))
+
+
+def render_preview(path, *, width_px: int | None = None, height_px: int | None = None, still: bool | None = None,
+                   overwrite: bool = False, frames: tuple[int, int] | None = None, scene=None,
+                   progress: Callable[[int, int], None] | None = None) -> Path:
     """Workbench preview of the current character: an MP4 of its walk, or a PNG (``still``).
 
-    ``still`` defaults to ``path`` ending in ``.png``.
+    ``still`` defaults to ``path`` ending in ``.png``; the size defaults to the studio's
+    640 x 480; ``progress(done, total)`` is called after each video frame.
     """
     import bpy
 
     from .services import render
 
+    defaults = core.gait_core_module("defaults")
+    width_px = defaults.STUDIO_WIDTH_PX if width_px is None else width_px
+    height_px = defaults.STUDIO_HEIGHT_PX if height_px is None else height_px
     scene = scene or bpy.context.scene
     path = Path(path)
     if still is None:
@@ -240,7 +310,7 @@ def render_preview(path, *, width_px: int = 640, height_px: int = 480, still: bo
     if still:
         return render.preview_render(scene, width_px=width_px, height_px=height_px, path=path, overwrite=overwrite)
     return render.preview_video(scene, width_px=width_px, height_px=height_px, path=path, overwrite=overwrite,
-                                frames=frames)
+                                frames=frames, progress=progress)
 
 
 def save_blend(path, *, overwrite: bool = False) -> Path:
@@ -356,15 +426,18 @@ class _Staging:
     def path(self, target: Path) -> Path:
         return self.folder / target.name
 
-    def commit(self, targets: dict[str, Path], *, force: bool) -> None:
+    def commit(self, targets: dict[str, Path], *, force: bool, checked: dict[str, Path] | None = None) -> None:
+        """Move the staged files into place; ``checked`` (default all of ``targets``) must not
+        have appeared meanwhile unless ``force``; the others (the log) are replaced."""
         errors = core.gait_core().errors
+        checked_paths = set((checked or targets).values())
         previous = self.folder / "previous"
         moved_away: list[Path] = []
         placed: list[Path] = []
         try:
             for target in targets.values():
                 if target.exists():
-                    if not force:
+                    if not force and target in checked_paths:
                         raise errors.OutputFileError("appeared while make ran; not overwritten.", source=str(target),
                                                      hint="Pass --force to replace it.")
                     previous.mkdir(exist_ok=True)
@@ -402,15 +475,22 @@ class _Staging:
                 folder.rmdir()              # only if still empty
 
 
+# Shares of a make's run time each step is shown with on the progress line (measured on the
+# bundled sample: the measurement and the preview render take nearly all of it).
+_MAKE_STAGES = {"measure": (0.0, 0.45), "solve": (0.45, 0.5), "build": (0.5, 0.6), "preview": (0.6, 0.97),
+                "save": (0.97, 1.0)}
+
+
 def make(side, front=None, *, out_dir, camera=None, name: str | None = None, cycles: int = 4,
-         force: bool = False, preview_size: tuple[int, int] = (640, 480), asymmetry: bool = True,
+         force: bool = False, preview_size: tuple[int, int] | None = None, asymmetry: bool = True,
          match_stride: bool = True, new_file: bool = True, calibration=None, log: Callable[[str], None] | None = None,
          progress: Callable[[float, str], None] | None = None, **measure_options) -> MakeResult:
     """From two walk videos to a walking character: every output in ``out_dir``.
 
     Writes ``features.json``, ``sheet.png``, ``blend_rates.json``, ``character.blend`` (the
-    character with its walk, a side camera following it, Workbench settings) and
-    ``preview.mp4`` (the walk from that camera).  Existing outputs are refused before
+    character with its walk, a side camera following it, Workbench settings; it links to its
+    features and sheet) and ``preview.mp4`` (the walk from that camera), and ``make.log``
+    (what Blender printed while rendering and saving).  Existing outputs are refused before
     anything runs, unless ``force``.
 
     All or nothing: the outputs are written into a hidden staging folder inside ``out_dir``
@@ -430,15 +510,21 @@ def make(side, front=None, *, out_dir, camera=None, name: str | None = None, cyc
         Character (collection) name; default the side video's folder name.
     cycles : int
         Gait cycles of the walk.
-    preview_size : (int, int)
-        Width and height of the preview video, pixels.
+    preview_size : (int, int), optional
+        Width and height of the preview video, pixels (default the studio's 640 x 480).
     new_file : bool
         Start from an empty file (``read_homefile(use_empty=True)``): the saved .blend holds
-        only the character.  False builds into the current scene.
+        only the character, with the scene set up for it (frame rate of the videos, frame
+        range of the walk, Workbench).  False builds into the current scene and leaves its
+        settings alone.
     log : callable(str), optional
-        Progress lines (the CLI prints them to stderr).
+        Messages (the CLI prints them to stderr).
+    progress : callable(fraction, stage), optional
+        The whole run's progress, 0..1, with the current stage's name.
     """
     log = log or (lambda _line: None)
+    defaults = core.gait_core_module("defaults")
+    preview_size = tuple(preview_size or (defaults.STUDIO_WIDTH_PX, defaults.STUDIO_HEIGHT_PX))
     out_dir = Path(out_dir).absolute()
     targets = _check_outputs(out_dir, force=force)
     if calibration is not None and not hasattr(calibration, "refer"):
@@ -451,14 +537,14 @@ def make(side, front=None, *, out_dir, camera=None, name: str | None = None, cyc
                             preview_size=preview_size, asymmetry=asymmetry, match_stride=match_stride,
                             new_file=new_file, calibration=calibration, log=log, progress=progress,
                             **measure_options)
-        staging.commit(targets, force=force)
+        staging.commit({**targets, "log": out_dir / MAKE_LOG}, force=force, checked=targets)
     except core.gait_core().errors.GaitInputError as error:
         staging.abort()
         raise staging.final_names(error) from None
     except BaseException:
         staging.abort()
         raise
-    log(f"wrote {', '.join(p.name for p in targets.values())} in {out_dir}")
+    log(f"wrote {', '.join(p.name for p in targets.values())} in {out_dir} (Blender's output: {MAKE_LOG})")
     return result
 
 
@@ -467,58 +553,74 @@ def _make_into(staging: _Staging, targets: dict[str, Path], side, front, *, came
     """The steps of :func:`make`, each writing into ``staging`` (the scene refers to ``targets``)."""
     import bpy
 
+    from .services import console, render
+
     staged = {key: staging.path(target) for key, target in targets.items()}
+    blender_log = staging.folder / MAKE_LOG
     seconds: dict[str, float] = {}
+
+    def stage_progress(step: str):
+        low, high = _MAKE_STAGES[step]
+
+        def report(fraction: float, stage: str = step) -> None:
+            if progress is not None:
+                progress(low + (high - low) * min(max(float(fraction), 0.0), 1.0), stage)
+        return report
 
     started = time.perf_counter()
     log("measuring the walk")
     measurement = measure(side, front, camera=camera, features_path=staged["features"],
-                          sheet_path=staged["sheet"], progress=progress, **measure_options)
+                          sheet_path=staged["sheet"], progress=stage_progress("measure"), **measure_options)
     features = measurement.features
     seconds["measure"] = time.perf_counter() - started
 
     started = time.perf_counter()
-    log("solving the blend rates")
+    stage_progress("solve")(0.0, "solving the blend rates")
     rates = solve(features, path=staged["blend_rates"], calibration=calibration)
     seconds["solve"] = time.perf_counter() - started
 
     started = time.perf_counter()
-    log("building the character")
-    if new_file:
-        bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
-    ensure_registered()
+    stage_progress("build")(0.0, "building the character")
+    with console.blender_output_to(blender_log):
+        if new_file:
+            bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     scene = bpy.context.scene
-    fps = features.fps_side or features.fps_front
-    if fps:
-        # Key the walk at the videos' frame rate, so the preview plays in real time like them.
-        from .services.walk import fps_pair
+    if new_file:
+        fps = features.fps_side or features.fps_front
+        if fps:
+            # Key the walk at the videos' frame rate, so the preview plays in real time like them.
+            from .services.walk import fps_pair
 
-        scene.render.fps, scene.render.fps_base = fps_pair(float(fps))
-    scene.render.engine = 'BLENDER_WORKBENCH'
-    scene.render.resolution_x, scene.render.resolution_y = int(preview_size[0]), int(preview_size[1])
-    settings = scene.gait_character
-    settings.output_dir = str(staging.out_dir)
-    settings.features_path = str(targets["features"])
-    settings.sheet_path = str(targets["sheet"])
-    built = build(features, rates, name=name or _default_name(side, front), cycles=cycles,
-                  asymmetry=asymmetry, match_stride=match_stride)
-    settings.features_path = str(targets["features"])
-    from .services import render
-
+            scene.render.fps, scene.render.fps_base = fps_pair(float(fps))
+        scene.render.engine = 'BLENDER_WORKBENCH'
+        scene.render.resolution_x, scene.render.resolution_y = int(preview_size[0]), int(preview_size[1])
+    settings = getattr(scene, "gait_character", None)
+    if settings is not None:
+        settings.output_dir = str(staging.out_dir)
+    built = build(features, rates, name=name or _default_name(side, front), cycles=cycles, asymmetry=asymmetry,
+                  match_stride=match_stride, features_path=targets["features"], sheet_path=targets["sheet"],
+                  fit_frame_range=new_file)
     render.add_follow_camera(scene, built.rig)
     if new_file:
         render.add_preview_stage(scene, length_m=float(built.walk["stride_m"]) * (cycles + 1) + 4.0)
     seconds["build"] = time.perf_counter() - started
 
     started = time.perf_counter()
-    log(f"rendering the preview ({preview_size[0]}x{preview_size[1]}, "
-        f"{int(built.walk['frame_end']) - int(built.walk['frame_start']) + 1} frames)")
-    render_preview(staged["preview"], width_px=preview_size[0], height_px=preview_size[1], still=False)
+    frames = int(built.walk["frame_end"]) - int(built.walk["frame_start"]) + 1
+    log(f"rendering the preview ({preview_size[0]}x{preview_size[1]}, {frames} frames)")
+    preview_progress = stage_progress("preview")
+    with console.blender_output_to(blender_log):
+        render_preview(staged["preview"], width_px=preview_size[0], height_px=preview_size[1], still=False,
+                       progress=lambda done, total: preview_progress(done / max(total, 1),
+                                                                     f"rendering frame {done}/{total}"))
     seconds["preview"] = time.perf_counter() - started
 
     started = time.perf_counter()
+    stage_progress("save")(0.0, "saving character.blend")
     scene.frame_set(int(built.walk["frame_start"]))
-    save_blend(staged["blend"])
+    with console.blender_output_to(blender_log):
+        save_blend(staged["blend"])
+    stage_progress("save")(1.0, "done")
     seconds["save"] = time.perf_counter() - started
     return MakeResult(paths=targets, features=features, rates=rates, walk=dict(built.walk), seconds=seconds)
 

@@ -1,8 +1,10 @@
-"""``scene.gait_character``: the add-on's inputs, results and blend rates, saved with the .blend.
+"""``scene.gait_character``: the panel's inputs, results and blend rates, saved with the .blend.
 
-Defaults are the virtual studio's (team conventions): side camera 3.5 m from the walking line,
-focal length 560 px, front camera 3–7 m from the walker (5 m mid-section), fps 0 = take the
-frame rate from the video.
+The camera defaults are the virtual studio's (``gait_core.defaults``); fps 0 = take the frame
+rate from the video.  The settings are the UI's state only: a build takes a
+``CharacterSpec`` (:func:`spec_from_settings` makes one from the panel, :func:`settings_from_spec`
+shows one in it).  The measured features and the solve are kept as JSON so that the person is
+saved with the .blend.
 """
 # No ``from __future__ import annotations`` here: Blender reads the property annotations
 # as objects, not strings.
@@ -11,13 +13,15 @@ from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorPro
                        PointerProperty, StringProperty)
 from bpy.types import PropertyGroup
 
-__all__ = ["BODY_MODELS", "MOTION_MODELS", "GaitCharacterSettings", "CLASSES", "register", "unregister",
-           "body_rate_property", "motion_rate_property"]
+from .services import core
 
-# Team conventions: shape keys of the 4 body models, actions ``gait.<model>`` of the 7 motions.
-BODY_MODELS = ("tall_large", "tall_small", "short_large", "short_small")
-MOTION_MODELS = ("average", "arm_swing_large", "arm_swing_small", "stoop_large", "stoop_small",
-                 "stride_large", "stride_small")
+__all__ = ["BODY_MODELS", "MOTION_MODELS", "GaitCharacterSettings", "CLASSES", "register", "unregister",
+           "body_rate_property", "motion_rate_property", "spec_from_settings", "settings_from_spec",
+           "show_built"]
+
+_defaults = core.gait_core_module("defaults")
+BODY_MODELS = _defaults.BODY_MODELS
+MOTION_MODELS = _defaults.MOTION_MODELS
 
 
 def body_rate_property(model: str) -> str:
@@ -91,13 +95,13 @@ class GaitCharacterSettings(PropertyGroup):
                                      description="The camera's calibration (python3 build.py calibrate --camera "
                                                  "camera.json): refers the arm swing to the standard models' studio "
                                                  "before solving; empty = a camera set up like the studio's")
-    side_distance_m: FloatProperty(name="Side distance", default=3.5, min=0.3, max=100.0, subtype='DISTANCE',
+    side_distance_m: FloatProperty(name="Side distance", default=_defaults.STUDIO_SIDE_DISTANCE_M, min=0.3, max=100.0, subtype='DISTANCE',
                                    unit='LENGTH', description="Side camera to the walking line, metres")
-    front_distance_m: FloatProperty(name="Front distance", default=5.0, min=0.3, max=100.0, subtype='DISTANCE',
+    front_distance_m: FloatProperty(name="Front distance", default=_defaults.STUDIO_FRONT_DISTANCE_M, min=0.3, max=100.0, subtype='DISTANCE',
                                     unit='LENGTH',
                                     description="Front camera to the middle of the capture section, metres "
                                                 "(informational)")
-    focal_px: FloatProperty(name="Focal length (px)", default=560.0, min=20.0, max=50000.0,
+    focal_px: FloatProperty(name="Focal length (px)", default=_defaults.STUDIO_FOCAL_PX, min=20.0, max=50000.0,
                             description="Focal length in pixels (both cameras)")
     fps: FloatProperty(name="FPS", default=0.0, min=0.0, max=1000.0,
                        description="Frame rate; 0 = use the video's own (needed for folders of frames)")
@@ -131,11 +135,12 @@ class GaitCharacterSettings(PropertyGroup):
                                description="Stretch the blended leg swing (within 0.6-1.5x) so that the "
                                            "character's stride, hence its speed at the measured period, "
                                            "matches the measurement; the feet stay planted either way")
+    fit_frame_range: BoolProperty(name="Fit frame range", default=False,
+                                  description="Set the scene's start and end frame to the new character's walk "
+                                              "(otherwise the scene's frame range is left as it is)")
     character_rig: PointerProperty(name="Character", type=bpy.types.Object, poll=_is_character_rig,
                                    description="The character the sliders, Preview Render and Export act on "
                                                "(the last one built)")
-    character_json: StringProperty(name="Character JSON", default="", options={'HIDDEN'},
-                                   description="Figures of the last built character's walk")
 
     # ------------------------------------------------------------- output
     output_dir: StringProperty(name="Output folder", subtype='DIR_PATH', default="",
@@ -145,11 +150,67 @@ class GaitCharacterSettings(PropertyGroup):
                                 description="File-name stem of the outputs; empty = the video's name")
     overwrite: BoolProperty(name="Overwrite", default=False,
                             description="Replace existing output files (otherwise they are never overwritten)")
-    preview_width_px: IntProperty(name="Width", default=640, min=16, max=8192, subtype='PIXEL')
-    preview_height_px: IntProperty(name="Height", default=480, min=16, max=8192, subtype='PIXEL')
+    preview_width_px: IntProperty(name="Width", default=_defaults.STUDIO_WIDTH_PX, min=16, max=8192,
+                                  subtype='PIXEL')
+    preview_height_px: IntProperty(name="Height", default=_defaults.STUDIO_HEIGHT_PX, min=16, max=8192,
+                                   subtype='PIXEL')
 
 
 CLASSES = (GaitCharacterSettings,)
+
+
+# ------------------------------------------------------------------ settings <-> CharacterSpec
+def spec_from_settings(settings, context=None, *, name: str | None = None):
+    """The ``CharacterSpec`` the panel describes: its rates, the measured features and the
+    solve's asymmetry controls, the character options, placed at the 3D cursor."""
+    import json
+
+    from .services import character
+
+    spec_module = core.blend_assets_module("spec")
+    features = None
+    if settings.features_json:
+        features = core.gait_core().GaitFeatures.from_dict(json.loads(settings.features_json),
+                                                           source=settings.features_path or "scene features")
+    asymmetry = None
+    if settings.blend_json:
+        asymmetry = json.loads(settings.blend_json).get("asymmetry") or None
+    body, motion = character.rates_from_settings(settings)
+    scene = getattr(context, "scene", None) or settings.id_data
+    return spec_module.CharacterSpec(
+        name=name or character.character_name(settings), body_rates=body, motion_rates=motion, features=features,
+        asymmetry=asymmetry, use_asymmetry=settings.asymmetry, cycles=int(settings.cycles),
+        match_stride=settings.match_stride, location_m=tuple(scene.cursor.location),
+        features_path=settings.features_path, sheet_path=settings.sheet_path,
+        fit_frame_range=settings.fit_frame_range)
+
+
+def settings_from_spec(settings, spec) -> None:
+    """Show ``spec`` in the panel: rates, features, asymmetry, options and file links."""
+    import json
+
+    from .services import character
+
+    character.set_rates(settings, body=dict(spec.body_rates), motion=dict(spec.motion_rates))
+    settings.features_json = spec.features.to_json() if spec.features is not None else ""
+    settings.features_path = spec.features_path
+    settings.sheet_path = spec.sheet_path
+    previous = json.loads(settings.blend_json) if settings.blend_json else {}
+    if spec.asymmetry is not None:
+        previous["asymmetry"] = dict(spec.asymmetry)
+        settings.blend_json = json.dumps(previous, allow_nan=False)
+    elif previous.pop("asymmetry", None) is not None:
+        settings.blend_json = json.dumps(previous, allow_nan=False) if previous else ""
+    with character.rates_suspended():
+        settings.asymmetry = spec.use_asymmetry
+    settings.cycles = spec.cycles
+    settings.match_stride = spec.match_stride
+    settings.fit_frame_range = spec.fit_frame_range
+
+
+def show_built(settings, built) -> None:
+    """After a build: the panel's sliders and buttons act on the new character."""
+    settings.character_rig = built.rig
 
 
 def register() -> None:

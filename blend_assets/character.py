@@ -10,6 +10,7 @@ Public API
   evaluated mesh.
 - :func:`save_character_blend` — build into an empty file and save it as a ``.blend``.
 - :func:`joint_positions_for_rates` — re-exported from :mod:`blend_assets.character_data`.
+- :class:`CharacterSpec` — the typed request of one character (:mod:`blend_assets.spec`).
 
 How it is built (see :mod:`blend_assets.character_data` for the body as data)
 ---------------------------------------------------------------------------------
@@ -52,11 +53,14 @@ from gait_core.errors import GaitInputError, OutputFileError
 from . import character_data as data
 from . import skeleton
 from .character_data import joint_positions_for_rates
+# The request a character is built from (``addon.services.character.build``); re-exported here
+# so that it ships with the run-time character.
+from .spec import CharacterSpec
 
 __all__ = [
     "build_character", "apply_body_rates", "measure_mesh", "save_character_blend",
     "joint_positions_for_rates", "build_cage", "compute_weights", "subdivided_limit_points",
-    "CHARACTER_VERSION",
+    "CHARACTER_VERSION", "CharacterSpec",
 ]
 
 CHARACTER_VERSION = 1

@@ -244,6 +244,8 @@ def test_measure_solve_build_on_the_sample_through_the_operators(scene, table, o
     assert motion == pytest.approx(solved["motion"]["rates"], abs=1e-6)
     assert sum(body.values()) == pytest.approx(1.0, abs=1e-6) and sum(motion.values()) == pytest.approx(1.0, abs=1e-6)
 
+    frame_range = (scene.frame_start, scene.frame_end)
+    scene.cursor.location = (2.0, -1.0, 0.0)
     started = time.perf_counter()
     assert bpy.ops.gait_character.build_character() == {'FINISHED'}
     build_s = time.perf_counter() - started
@@ -257,19 +259,24 @@ def test_measure_solve_build_on_the_sample_through_the_operators(scene, table, o
     assert json.loads(action["gait_rates_json"]) == pytest.approx(
         {m: v for m, v in motion.items() if v > 0}, abs=1e-6)
     # Time-scaled to the measured period, root at the measured speed (stride matched, no sliding).
-    info = json.loads(settings.character_json)
+    info = character.tag_of(rig)["walk"]
     assert info["period_frames"] == pytest.approx(features.gait_period_s * 30.0, rel=1e-6)
     assert info["speed_m_per_s"] == pytest.approx(features.speed_m_per_s, rel=0.02)
     travelled = _root_y(scene, rig, 0) - _root_y(scene, rig, round(info["period_frames"] * info["cycles"]))
     assert travelled == pytest.approx(info["stride_m"] * info["cycles"], rel=0.02)
-    assert scene.frame_end >= info["frame_end"]
+    # Placed at the 3D cursor; the scene's settings (its frame range: 1..250) are left alone.
+    assert tuple(rig.location) == pytest.approx((2.0, -1.0, 0.0))
+    assert (scene.frame_start, scene.frame_end) == frame_range
+    # The character links to the measurement it was built from.
+    assert character.tag_of(rig)["features"] == settings.features_path != ""
+    assert character.tag_of(rig)["sheet"] == settings.sheet_path != ""
     assert build_s < 4.0
     # The panel shows the fit and the walk figures.
     from addon.services.results import blend_summary, character_summary
 
     shown = blend_summary(settings.blend_json)
     assert shown["body"]["residual"] == pytest.approx(solved["body"]["residual"])
-    rows = dict(character_summary(settings.character_json)["rows"])
+    rows = dict(character_summary(character.tag_of(rig))["rows"])
     assert "measured" in rows["Speed"]
     labels = _panel_labels("GAIT_CHARACTER_PT_character") + _panel_labels("GAIT_CHARACTER_PT_blend_rates")
     assert any(label.startswith("Fit residual") for label in labels)
@@ -291,8 +298,8 @@ def test_building_twice_makes_two_characters_and_touches_nothing_else(scene):
     _set_rates(scene)
     settings.character_name = "Alice"
     settings.cycles = 1
-    first = character.build(bpy.context, settings)
-    second = character.build(bpy.context, settings)
+    first = character.build_from_settings(bpy.context, settings)
+    second = character.build_from_settings(bpy.context, settings)
     assert first.collection.name == "Alice.001" and second.collection.name == "Alice.002"
     assert {o.name for o in first} == {"Alice.001.rig", "Alice.001.body"}
     assert {o.name for o in second} == {"Alice.002.rig", "Alice.002.body"}
@@ -312,7 +319,7 @@ def test_shape_keys_bones_and_walk_follow_the_rates_and_the_sliders(scene):
     settings = scene.gait_character
     _set_rates(scene)
     settings.cycles = 1
-    built = character.build(bpy.context, settings)
+    built = character.build_from_settings(bpy.context, settings)
     keys = built.body.data.shape_keys.key_blocks
     assert {m: keys[m].value for m in BODY} == pytest.approx(BODY, abs=1e-6)
     joints = character_data.joint_positions_for_rates(BODY)
@@ -348,7 +355,7 @@ def test_slider_drags_are_debounced_in_the_ui(scene, monkeypatch):
     settings = scene.gait_character
     _set_rates(scene)
     settings.cycles = 1
-    built = character.build(bpy.context, settings)
+    built = character.build_from_settings(bpy.context, settings)
     monkeypatch.setattr(character, "_deferred", lambda: True)
     calls = []
     real_remix = character._remix
@@ -372,7 +379,7 @@ def test_the_asymmetry_switch_remixes_the_walk(scene):
     settings.blend_json = json.dumps({"asymmetry": {"arm_swing_scale_left": 1.5, "arm_swing_scale_right": 0.8,
                                                     "leg_phase_offset_cycles": -0.02, "enabled": True}})
     settings.cycles = 1
-    built = character.build(bpy.context, settings)
+    built = character.build_from_settings(bpy.context, settings)
     applied = json.loads(built.action["gait_asymmetry_json"])
     assert applied == pytest.approx({"leg_phase": -0.02, "arm_front_L": 1.5, "arm_back_L": 1.5,
                                      "arm_front_R": 0.8, "arm_back_R": 0.8})
@@ -395,7 +402,7 @@ def test_feet_stay_planted_on_the_evaluated_armature(scene, body, asymmetry):
     if asymmetry:
         settings.blend_json = json.dumps({"asymmetry": asymmetry})
     settings.cycles = 2
-    built = character.build(bpy.context, settings)
+    built = character.build_from_settings(bpy.context, settings)
     frames = range(int(built.walk["frame_start"]), int(built.walk["frame_end"]) + 1)
     points = _sole_points(scene, built.rig, frames)
     slide = foot_skate_m(points)
@@ -420,7 +427,7 @@ def test_feet_stay_planted_on_the_evaluated_armature(scene, body, asymmetry):
 def test_saved_and_reloaded_file_still_walks(scene, tmp_path):
     _set_rates(scene)
     scene.gait_character.cycles = 2
-    built = character.build(bpy.context, scene.gait_character)
+    built = character.build_from_settings(bpy.context, scene.gait_character)
     names = (built.rig.name, built.body.name, built.action.name)
     end = int(built.walk["frame_end"])
     expected = _root_y(scene, built.rig, 0) - _root_y(scene, built.rig, end)
@@ -533,7 +540,7 @@ def test_preview_video_and_exports_contain_the_walk(scene, out_dir):
     settings.character_name = "Walker"
     _set_rates(scene)
     settings.cycles = 1
-    built = character.build(bpy.context, settings)
+    built = character.build_from_settings(bpy.context, settings)
     frames = int(built.walk["frame_end"]) - int(built.walk["frame_start"]) + 1
 
     started = time.perf_counter()
@@ -588,7 +595,10 @@ def test_make_writes_every_result_and_never_overwrites(table, asset_dir, tmp_pat
                  script=True, env={assets.ASSETS_DIR_ENV: str(asset_dir)})
     print(f"make: {time.perf_counter() - started:.1f} s")
     assert done.returncode == 0, done.stderr[-3000:]
-    assert sorted(p.name for p in out.iterdir()) == sorted(pipeline.MAKE_OUTPUTS.values())
+    assert sorted(p.name for p in out.iterdir()) == sorted([*pipeline.MAKE_OUTPUTS.values(), pipeline.MAKE_LOG])
+    # Blender's per-frame lines went to the log, not to the terminal.
+    assert "Video append frame" not in done.stderr + done.stdout
+    assert "Video append frame" in (out / pipeline.MAKE_LOG).read_text(encoding="utf-8", errors="replace")
     features = GaitFeatures.load(out / "features.json")
     rates = json.loads((out / "blend_rates.json").read_text(encoding="utf-8"))
     assert sum(rates["body"]["rates"].values()) == pytest.approx(1.0, abs=1e-6)
@@ -602,6 +612,9 @@ def test_make_writes_every_result_and_never_overwrites(table, asset_dir, tmp_pat
     scene = bpy.context.scene
     assert scene.camera is not None and bpy.context.scene.render.fps == round(features.fps_side)
     assert _root_y(scene, rig, 0) - _root_y(scene, rig, scene.frame_end) > 0.5
+    # The saved character links to its features and its sheet (their final names, not the staging folder's).
+    assert character.tag_of(rig)["features"] == str(out / "features.json")
+    assert character.tag_of(rig)["sheet"] == str(out / "sheet.png")
 
     stamps = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
     again = _make("--side", SAMPLE / "side.mp4", "--camera", SAMPLE / "camera.json", "--out", out,

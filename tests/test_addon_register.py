@@ -149,7 +149,7 @@ def test_register_is_fast_and_loads_no_numerical_package():
     script = (
         "import sys, time; sys.path.insert(0, sys.argv[1]); import bpy; "
         "t = time.perf_counter(); import addon; addon.register(); total = time.perf_counter() - t; "
-        "heavy = sorted(m for m in ('cv2', 'scipy', 'cvxpy', 'gait_core', 'gait_core.blend') if m in sys.modules); "
+        "heavy = sorted(m for m in ('cv2', 'scipy', 'cvxpy', 'gait_core.pipeline', 'gait_core.blend') if m in sys.modules); "
         "print('RESULT', addon.LAST_REGISTER_SECONDS, total, heavy)")
     done = subprocess.run([sys.executable, "-c", script, str(ROOT)], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
@@ -380,20 +380,6 @@ def test_a_bug_in_the_thread_is_reported_as_a_bug(registered, walk_video, out_di
     assert "Traceback" in capsys.readouterr().out
 
 
-def test_missing_backend_says_not_available_yet(registered, walk_video, out_dir, monkeypatch):
-    def not_written_yet():
-        return core.backend_function("gait_core.no_such_stage", ("measure_walk",), feature="Measuring",
-                                     owner="the measurement core")
-
-    settings = _prepare_measure(registered, walk_video, out_dir, monkeypatch)
-    monkeypatch.setattr(measure_service, "measure_backend", not_written_yet)
-    with pytest.raises(RuntimeError) as info:
-        bpy.ops.gait_character.measure()
-    message = _one_line(info.value)
-    assert "not available yet" in message and "gait_core.no_such_stage" in message
-    assert settings.features_json == "" and jobs.active(registered.name) is None
-
-
 def test_measure_never_overwrites_an_existing_features_file(registered, walk_video, out_dir, monkeypatch):
     settings = _prepare_measure(registered, walk_video, out_dir, monkeypatch)
     existing = out_dir / f"{walk_video.stem}.features.json"
@@ -611,7 +597,9 @@ def test_headless_cli_runs_the_same_steps_and_refuses_to_overwrite(tmp_path):
                "--preview", "--preview-size", "32", "24", "--export", "GLB"]
     done = subprocess.run(command, capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
-    assert sorted(p.name for p in out.iterdir()) == ["person é.glb", "person é.preview.png"]
+    # Named after the person; what Blender printed while rendering and exporting is in blender.log.
+    assert sorted(p.name for p in out.iterdir()) == ["blender.log", "person é.glb", "person é.preview.png"]
+    assert "Saved" not in done.stderr + done.stdout
     again = subprocess.run(command, capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert again.returncode == 2
     last = again.stderr.strip().splitlines()[-1]

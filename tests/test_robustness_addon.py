@@ -281,7 +281,7 @@ def test_make_failing_half_way_keeps_the_earlier_results(table, tmp_path, walk, 
     monkeypatch.undo()
     result = pipeline.make(walk / "side.mp4", walk / "front.mp4", camera=walk / "camera.json", out_dir=out,
                            force=True, cycles=1, preview_size=(32, 24))
-    assert sorted(p.name for p in out.iterdir()) == sorted(earlier)
+    assert sorted(p.name for p in out.iterdir()) == sorted([*earlier, pipeline.MAKE_LOG])
     assert all((out / name).read_bytes() != data for name, data in earlier.items())
     assert GaitFeatures.load(result.paths["features"]).height_m == pytest.approx(1.70, abs=0.03)
 
@@ -290,7 +290,7 @@ def test_make_failing_half_way_keeps_the_earlier_results(table, tmp_path, walk, 
 def test_character_blend_on_a_full_disk(scene, character_assets, tmp_path):
     character.set_rates(scene.gait_character, body=BODY, motion=MOTION)
     scene.gait_character.cycles = 1
-    character.build(bpy.context, scene.gait_character, name="Ada")
+    character.build_from_settings(bpy.context, scene.gait_character, name="Ada")
     with tmpfs(tmp_path / "disk", size_kb=64) as disk:
         with pytest.raises(OutputFileError) as info:
             pipeline.save_blend(disk / "Ada.blend")
@@ -307,7 +307,7 @@ def test_preview_video_and_still_on_a_full_disk(scene, character_assets, tmp_pat
     incomplete ones and says so; a disk full from the start is a render error, also named."""
     character.set_rates(scene.gait_character, body=BODY, motion=MOTION)
     scene.gait_character.cycles = 1
-    character.build(bpy.context, scene.gait_character, name="Ada")
+    character.build_from_settings(bpy.context, scene.gait_character, name="Ada")
     with tmpfs(tmp_path / "disk", size_kb=8, fill_bytes=4096) as disk:     # one 4 kB page free
         with pytest.raises(OutputFileError) as info:
             render.preview_video(scene, width_px=320, height_px=240, path=disk / "preview.mp4", frames=(0, 40))

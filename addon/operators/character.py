@@ -18,12 +18,12 @@ class GAIT_CHARACTER_OT_solve_blend_rates(Operator):
         return context.scene is not None
 
     def execute(self, context):
-        from ..services import blend
+        from ..services import blend, character
 
         ok, result = call_service(self, blend.solve, context.scene.gait_character)
         if not ok:
             return {'CANCELLED'}
-        ok, _ = call_service(self, blend.store, context.scene, result)
+        ok, _ = call_service(self, character.store_solution, context.scene, result, context=context)
         if not ok:
             return {'CANCELLED'}
         for warning in blend.warnings_of(result)[:3]:
@@ -47,15 +47,18 @@ class GAIT_CHARACTER_OT_build_character(Operator):
     def execute(self, context):
         from ..services import character
 
-        ok, built = call_service(self, character.build, context, context.scene.gait_character)
+        ok, built = call_service(self, character.build_from_settings, context, context.scene.gait_character)
         if not ok:
             return {'CANCELLED'}
+        spec = built.spec
         walk = built.walk
         for note in walk.get("notes", []):
             self.report({'WARNING'}, note)
         measured = walk.get("measured_speed_m_per_s")
         versus = f" (measured {measured:.2f} m/s)" if measured else ""
-        self.report({'INFO'}, f"Built {built.collection.name!r} in {built.seconds:.2f} s: {walk['cycles']} cycles of "
+        where = ", ".join(f"{v:.2f}" for v in spec.location_m)
+        self.report({'INFO'}, f"Built {built.collection.name!r} at ({where}) m in {built.seconds:.2f} s: "
+                              f"{walk['cycles']} cycles of "
                               f"{walk['period_s']:.2f} s, stride {walk['stride_m']:.2f} m, "
                               f"speed {walk['speed_m_per_s']:.2f} m/s{versus}")
         return {'FINISHED'}

@@ -30,17 +30,15 @@ ASSET_BLEND = "gait_character.blend"
 STANDARD_MODELS_FILE = "standard_models.json"
 STANDARD_MODELS_SCHEMA = "gait-standard-models/1"
 ASSET_COLLECTION = "GaitCharacter"
-_BODY_KEYS = ("tall_large", "tall_small", "short_large", "short_small")
-_MOTION_MODELS = ("average", "arm_swing_large", "arm_swing_small", "stoop_large", "stoop_small",
-                  "stride_large", "stride_small")
-MOTION_ACTIONS = tuple(f"gait.{m}" for m in _MOTION_MODELS)
+_BODY_KEYS = core.gait_core_module("defaults").BODY_MODELS
+MOTION_ACTIONS = tuple(f"gait.{m}" for m in core.gait_core_module("defaults").MOTION_MODELS)
 _REBUILD_HINT = "Rebuild the assets with: python3 build.py assets (or reinstall the extension)."
 
 # bpy.data collections that are UI state, not scene content: never touched by a rollback.
 _UI_COLLECTIONS = frozenset({"window_managers", "screens", "workspaces"})
 
 
-class AssetError(core.BackendMissingError):
+class AssetError(core.UserError):
     """The bundled assets are missing, unreadable or from another version (shown in one line)."""
 
     def __init__(self, problem: str, *, source: str, hint: str = _REBUILD_HINT):
@@ -77,9 +75,7 @@ def standard_models_path() -> Path:
 
 def character_version() -> int:
     """``CHARACTER_VERSION`` of the character code this add-on was built with."""
-    module = core.import_backend("blend_assets.character", feature="Building the character",
-                                 owner="the character builder")
-    return int(module.CHARACTER_VERSION)
+    return int(core.blend_assets_module("character").CHARACTER_VERSION)
 
 
 def load_standard_models(path: Path | None = None) -> dict:

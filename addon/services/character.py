@@ -1,17 +1,20 @@
-"""The character in the scene: building it, finding it, and applying blend rates to it.
+"""The character in the scene: building it from a ``CharacterSpec``, finding it, and applying
+blend rates to it.
 
-Build (:func:`build`)
----------------------
+Build (:func:`build`, from a ``blend_assets.spec.CharacterSpec``; no panel needed)
+--------------------------------------------------------------------------------
 1. Append the standard character from ``blend_assets/gait_character.blend``
    (:func:`assets.append_character`) into a new collection named after the person
-   (unique: ``Alice``, ``Alice.001`` ...), never touching existing data.
+   (unique: ``Alice``, ``Alice.001`` ...), never touching existing data, and place it at
+   ``spec.location_m`` (the panel passes the 3D cursor; scripts default to the origin).
 2. Body: shape-key values = body blend rates, rest bones moved to the blended body's joints
    (``blend_assets.character.apply_body_rates``).
 3. Motion: one action ``<name>.walk`` mixed from the 7 standard motions by the motion rates,
    time-scaled to the measured gait period, looped for ``cycles`` cycles, with root motion
    (:mod:`.walk`; the speed/step-length decision is documented there).
-4. Tag: ``obj["gait_character"]`` on the rig and the body (role, name, rates, period, speeds);
-   ``scene.gait_character.character_rig`` points at the new rig, so the sliders drive it.
+4. Tag: ``obj["gait_character"]`` on the rig and the body (role, name, rates, period, speeds,
+   the features file and sheet it came from).  The scene's frame range is left alone unless
+   ``spec.fit_frame_range``.
 
 All of it runs in :func:`assets.data_transaction`: if any step fails, every data-block it
 created is removed and the scene's frame range, selection and active object are restored.
@@ -19,12 +22,12 @@ created is removed and the scene's frame range, selection and active object are 
 Sliders (:func:`on_rates_changed`)
 ----------------------------------
 The sliders act on the current character (:func:`current_rig`: the active object's, else the
-last built).  Body sliders set its shape-key values at once (cheap).  The rest bones
-(edit-mode work) and the walk re-mix (0.3-1 s: the root motion is solved again for the new
-body and rates) follow *debounced*: in the UI a timer applies them :data:`DEBOUNCE_S` after
-the last slider change; without a UI (background, bpy module) at once, so scripts see a
-consistent character after each assignment.  Solving new rates changes no existing
-character (see :func:`blend.store`).
+panel's, else the newest).  Body sliders set its shape-key values at once (cheap).  The rest
+bones (edit-mode work) and the walk re-mix (0.3-1 s: the root motion is solved again for the
+new body and rates) follow *debounced*: in the UI a timer applies them :data:`DEBOUNCE_S`
+after the last slider change; without a UI (background, bpy module) at once, so scripts see a
+consistent character after each assignment.  A new solve is applied to the current character
+too (:func:`store_solution`), so the sliders and the character never disagree.
 """
 from __future__ import annotations
 
@@ -38,7 +41,7 @@ from . import core
 __all__ = ["rates_from_settings", "rates_suspended", "on_rates_changed", "apply_rates", "body_meshes",
            "find_character", "character_objects", "current_rig", "build", "CHARACTER_TAG", "set_rates",
            "effective_body_rates", "tag_of", "character_name", "BuildResult", "DEBOUNCE_S",
-           "on_asymmetry_changed", "cancel_pending"]
+           "on_asymmetry_changed", "cancel_pending", "store_solution", "fit_frame_range", "build_from_settings"]
 
 # Custom property the builder puts on the objects it creates (a dict; "role" = "armature"/"body").
 CHARACTER_TAG = "gait_character"
@@ -125,8 +128,9 @@ def character_objects(rig) -> list:
 def current_rig(scene, context=None):
     """The character the sliders, Preview Render and Export act on.
 
-    The active object's character if it is one, else ``settings.character_rig`` (the last
-    built), else None.
+    The active object's character if it is one, else ``settings.character_rig`` (the one the
+    panel shows), else the newest character built in the scene (a headless run has no
+    panel settings), else None.
     """
     view_layer = getattr(context, "view_layer", None) if context is not None else None
     active = view_layer.objects.active if view_layer is not None else None
@@ -134,10 +138,12 @@ def current_rig(scene, context=None):
         rig = active if active.type == 'ARMATURE' else active.parent
         if rig is not None and tag_of(rig) and scene.objects.get(rig.name) is not None:
             return rig
-    rig = getattr(scene.gait_character, "character_rig", None)
+    settings = getattr(scene, "gait_character", None)
+    rig = getattr(settings, "character_rig", None)
     if _alive(rig) and scene.objects.get(rig.name) is not None:
         return rig
-    return None
+    rigs = [obj for obj in scene.objects if obj.type == 'ARMATURE' and tag_of(obj).get("role") == "armature"]
+    return max(rigs, key=lambda obj: float(tag_of(obj).get("built", 0.0)), default=None)
 
 
 def body_meshes(scene, rig=None) -> list:
@@ -292,9 +298,7 @@ def _normalized(rates: dict[str, float]) -> dict[str, float]:
 
 
 def _apply_body_rates(rig, mesh, shown: dict[str, float], effective: dict[str, float]) -> None:
-    apply = core.backend_function("blend_assets.character", ("apply_body_rates",),
-                                  feature="Applying body rates", owner="the character builder")
-    apply(rig, mesh, effective)
+    core.blend_assets_module("character").apply_body_rates(rig, mesh, effective)
     # apply_body_rates sets the shape keys to the (normalized) rates; keep what the sliders show.
     blocks = mesh.data.shape_keys.key_blocks
     for model, value in shown.items():
@@ -325,9 +329,6 @@ def _remix(scene, rig, motion: dict[str, float], *, asymmetry) -> None:
                          match_stride=bool(tag.get("match_stride", True)), replace=action)
     _update_tag(rig, *character_objects(rig)[1:], motion_rates=_normalized(motion), asymmetry=asymmetry or {},
                 walk=info)
-    settings = scene.gait_character
-    if settings.character_rig == rig:
-        settings.character_json = json.dumps({"name": tag.get("name", rig.name), **info}, allow_nan=False)
 
 
 def _update_tag(*objects, **values) -> None:
@@ -335,6 +336,16 @@ def _update_tag(*objects, **values) -> None:
         tag = tag_of(obj)
         tag.update(values)
         obj[CHARACTER_TAG] = json.loads(json.dumps(tag))   # plain types only
+
+
+def store_solution(scene, result: dict, *, context=None) -> None:
+    """Show a solve's rates on the sliders, keep the full result, and apply it to the
+    current character: the sliders keep driving the character the panel shows (undo
+    takes the change back)."""
+    settings = scene.gait_character
+    set_rates(settings, body=result["body"]["rates"], motion=result["motion"]["rates"])
+    settings.blend_json = json.dumps(result, allow_nan=False)
+    apply_rates(scene, full=True, context=context)
 
 
 # ------------------------------------------------------------------------------ build
@@ -377,34 +388,37 @@ def bpy_path_stem_from(settings) -> str:
     return "Character"
 
 
-def _features(settings):
-    if not settings.features_json:
-        return None
-    gait_core = core.gait_core()
-    return gait_core.GaitFeatures.from_dict(json.loads(settings.features_json), source="scene features")
-
-
 class BuildResult(list):
     """The new objects (a list: rig first, then the body), with ``collection``, ``rig``,
-    ``body``, ``action``, ``walk`` (the walk's figures, :func:`walk.mix_walk`) and ``seconds``."""
+    ``body``, ``action``, ``walk`` (the walk's figures, :func:`walk.mix_walk`), ``spec``
+    (the request it was built from) and ``seconds``."""
 
-    collection = rig = body = action = None
+    collection = rig = body = action = spec = None
     walk: dict = {}
     seconds: float = 0.0
 
 
-def build(context, settings, *, name: str | None = None, asset_path=None) -> BuildResult:
-    """Build a new character for the scene's rates and features; returns its objects.
+_serial = [0]
+
+
+def _next_serial() -> float:
+    # Orders characters by when they were built (the newest is the one the steps act on
+    # when no panel says which); unique within a session even for builds in the same tick.
+    _serial[0] += 1
+    return time.time() + _serial[0] * 1e-6
+
+
+def build(context, spec, *, asset_path=None) -> BuildResult:
+    """Build a new character for ``spec`` in ``context.scene``; returns its objects.
+
+    Needs no registered add-on (no ``scene.gait_character``): everything comes from ``spec``.
 
     Parameters
     ----------
     context : bpy.types.Context
         Its scene gets the new collection; must be in object mode.
-    settings : GaitCharacterSettings
-        ``scene.gait_character``: body / motion rates, ``cycles``, ``asymmetry``,
-        ``match_stride``, features (period, speed, step length; optional).
-    name : str, optional
-        Collection / object name stem (default :func:`character_name`).
+    spec : blend_assets.spec.CharacterSpec
+        Rates, features, asymmetry, cycles, stride option, name and placement.
     asset_path : path, optional
         The character .blend (default: the one in ``blend_assets``).
 
@@ -413,59 +427,64 @@ def build(context, settings, *, name: str | None = None, asset_path=None) -> Bui
     assets.AssetError
         The bundled character is missing, corrupt or from another version.
     gait_core.errors.GaitInputError
-        Rates that cannot be blended (e.g. all motion rates 0).
+        A spec that cannot be built.
     """
     from . import assets, walk
 
-    errors = core.gait_core().errors
     started = time.perf_counter()
     scene = context.scene
-    body, motion = rates_from_settings(settings)
-    if sum(motion.values()) <= 0:
-        raise errors.GaitInputError("all motion blend rates are 0.", source="Blend Rates",
-                                    hint="Solve the blend rates, or give the average motion a rate of 1.")
-    features = _features(settings)
+    body, motion = dict(spec.body_rates), dict(spec.motion_rates)
+    features = spec.features
     period_s, period_source = walk.period_from_features(features)
     measured = walk.measured_walk(features)
-    asymmetry = _asymmetry(settings)
-    name = name or character_name(settings)
+    asymmetry = spec.walk_asymmetry
+    character = core.blend_assets_module("character")
     with assets.data_transaction(context):
-        appended = assets.append_character(scene, name=name, path=asset_path)
+        appended = assets.append_character(scene, name=spec.name, path=asset_path)
         rig, mesh = appended.rig, appended.body
+        # The body is parented to the rig: placing the rig places the character, and the
+        # root motion walks it on from there.
+        rig.location = spec.location_m
         effective = effective_body_rates(body)
-        apply = core.backend_function("blend_assets.character", ("apply_body_rates",),
-                                      feature="Building the character", owner="the character builder")
-        apply(rig, mesh, effective)
+        character.apply_body_rates(rig, mesh, effective)
         for model, value in body.items():
             mesh.data.shape_keys.key_blocks[model].value = value
         info = walk.mix_walk(scene, rig, motion, name=f"{appended.collection.name}.walk",
-                             cycles=int(settings.cycles), period_s=period_s, asymmetry=asymmetry,
-                             measured=measured, match_stride=bool(settings.match_stride))
+                             cycles=spec.cycles, period_s=period_s, asymmetry=asymmetry,
+                             measured=measured, match_stride=spec.match_stride)
         info["period_source"] = period_source
         tag = {"version": TAG_VERSION, "name": appended.collection.name, "collection": appended.collection.name,
-               "features": settings.features_path, "body_rates": effective, "motion_rates": _normalized(motion),
-               "asymmetry": asymmetry or {}, "cycles": int(settings.cycles), "period_s": period_s,
-               "match_stride": bool(settings.match_stride), "measured": measured, "walk": info}
+               "features": spec.features_path, "sheet": spec.sheet_path, "body_rates": effective,
+               "motion_rates": _normalized(motion), "asymmetry": asymmetry or {}, "cycles": spec.cycles,
+               "period_s": period_s, "match_stride": spec.match_stride, "measured": measured, "walk": info,
+               "location_m": list(spec.location_m), "built": _next_serial()}
         rig[CHARACTER_TAG] = json.loads(json.dumps({**tag, "role": "armature"}))
         mesh[CHARACTER_TAG] = json.loads(json.dumps({**tag, "role": "body"}))
-        _show_whole_walk(scene, info)
+        if spec.fit_frame_range:
+            fit_frame_range(scene, info)
         _select_only(context, rig)
-    settings.character_rig = rig
-    settings.character_json = json.dumps({"name": appended.collection.name, **info}, allow_nan=False)
     result = BuildResult([rig, mesh])
     result.collection, result.rig, result.body = appended.collection, rig, mesh
-    result.action, result.walk = rig.animation_data.action, info
+    result.action, result.walk, result.spec = rig.animation_data.action, info, spec
     result.seconds = time.perf_counter() - started
     return result
 
 
-def _show_whole_walk(scene, info: dict) -> None:
-    """Extend the scene's frame range so that playback shows the whole walk (never shrinks it)."""
-    first, last = int(info["frame_start"]), int(math.ceil(info["frame_end"]))
-    if scene.frame_start > first:
-        scene.frame_start = first
-    if scene.frame_end < last:
-        scene.frame_end = last
+def build_from_settings(context, settings, *, name: str | None = None, asset_path=None) -> BuildResult:
+    """The panel's *Build Character*: the spec the panel describes (placed at the 3D cursor),
+    built, and made the character the panel's sliders drive."""
+    from .. import properties
+
+    spec = properties.spec_from_settings(settings, context, name=name)
+    built = build(context, spec, asset_path=asset_path)
+    properties.show_built(settings, built)
+    return built
+
+
+def fit_frame_range(scene, info: dict) -> None:
+    """The scene's frame range set to the walk's frames (only when asked: ``spec.fit_frame_range``)."""
+    scene.frame_start = int(info["frame_start"])
+    scene.frame_end = int(math.floor(info["frame_end"]))
 
 
 def _select_only(context, obj) -> None:

@@ -17,25 +17,21 @@ Nothing here is imported at register time except this module itself (stdlib only
 from __future__ import annotations
 
 import importlib
-import importlib.util
 import inspect
 from pathlib import Path
 from types import ModuleType
 
-__all__ = ["ADDON_PACKAGE", "VENDOR_PACKAGE", "BackendMissingError", "is_extension", "gait_core",
-           "blend_assets", "import_backend", "backend_function", "user_errors", "error_message",
-           "call_with_supported", "blend_assets_file"]
+__all__ = ["ADDON_PACKAGE", "VENDOR_PACKAGE", "UserError", "is_extension", "gait_core", "blend_assets",
+           "gait_core_module", "blend_assets_module", "user_errors", "error_message", "blend_assets_file"]
 
 # ``addon`` from the repository, ``bl_ext.user_default.gait_character`` when installed.
 ADDON_PACKAGE = __package__.rpartition(".")[0]
 VENDOR_PACKAGE = "_vendor"
 
 
-class BackendMissingError(RuntimeError):
-    """A feature whose implementation is not part of this build (yet).
-
-    Shown to the user like a :class:`gait_core.errors.GaitInputError`: one line, no traceback.
-    """
+class UserError(RuntimeError):
+    """An add-on error shown to the user as-is (one line, no traceback), like gait_core's
+    ``GaitInputError`` (e.g. ``assets.AssetError``)."""
 
     @property
     def message(self) -> str:
@@ -53,15 +49,7 @@ def _import_top(name: str) -> ModuleType:
         # Relative to the add-on package: the vendored copy inside the extension, never a
         # same-named package that happens to be on sys.path.
         return importlib.import_module(f".{VENDOR_PACKAGE}.{name}", ADDON_PACKAGE)
-    try:
-        return importlib.import_module(name)
-    except ModuleNotFoundError as error:
-        top = name.partition(".")[0]
-        if error.name != top:
-            raise
-        raise BackendMissingError(
-            f"cannot import {top}: run Blender with the repository root on sys.path, or install "
-            "the built extension (python3 build.py extension).") from None
+    return importlib.import_module(name)
 
 
 def gait_core() -> ModuleType:
@@ -74,59 +62,19 @@ def blend_assets() -> ModuleType:
     return _import_top("blend_assets")
 
 
-def import_backend(module: str, *, feature: str, owner: str = "") -> ModuleType:
-    """Import ``gait_core.<x>`` / ``blend_assets.<x>``, or say clearly that it is not there.
-
-    Parameters
-    ----------
-    module : str
-        Dotted name below the vendored root, e.g. ``"gait_core.blend"``.
-    feature : str
-        What the user tried to do, for the message (``"Solving blend rates"``).
-    owner : str, optional
-        Who provides it, for the message.
-
-    Raises
-    ------
-    BackendMissingError
-        When the module itself does not exist in this build.  An ``ImportError`` raised
-        *inside* an existing module (a missing wheel, a bug) is not hidden.
-    """
-    try:
-        return _import_top(module)
-    except ModuleNotFoundError as error:
-        wanted = {module, f"{ADDON_PACKAGE}.{VENDOR_PACKAGE}.{module}"}
-        if error.name not in wanted:
-            raise
-        extra = f" ({owner})" if owner else ""
-        raise BackendMissingError(
-            f"{feature} is not available yet: {module}{extra} is not part of this build.") from None
+def gait_core_module(name: str) -> ModuleType:
+    """``gait_core.<name>`` (e.g. ``"camera"``, ``"defaults"``), the vendored copy when installed."""
+    return _import_top(f"gait_core.{name}")
 
 
-def backend_exists(module: str) -> bool:
-    """Whether ``gait_core.<x>`` / ``blend_assets.<x>`` is part of this build, without
-    importing it (only its light parent package is imported)."""
-    name = f"{ADDON_PACKAGE}.{VENDOR_PACKAGE}.{module}" if is_extension() else module
-    try:
-        return importlib.util.find_spec(name) is not None
-    except ModuleNotFoundError:
-        return False
-
-
-def backend_function(module: str, names: tuple[str, ...], *, feature: str, owner: str = ""):
-    """The first of ``names`` that ``module`` defines (see :func:`import_backend`)."""
-    mod = import_backend(module, feature=feature, owner=owner)
-    for name in names:
-        function = getattr(mod, name, None)
-        if callable(function):
-            return function
-    raise BackendMissingError(
-        f"{feature} is not available yet: {module} has no {' / '.join(names)}().")
+def blend_assets_module(name: str) -> ModuleType:
+    """``blend_assets.<name>`` (e.g. ``"spec"``, ``"motion"``), the vendored copy when installed."""
+    return _import_top(f"blend_assets.{name}")
 
 
 def user_errors() -> tuple[type[BaseException], ...]:
     """Exception types whose message is shown as-is, without a traceback."""
-    return (gait_core().errors.GaitInputError, BackendMissingError)
+    return (gait_core().errors.GaitInputError, UserError)
 
 
 def error_message(error: BaseException) -> str:
@@ -135,17 +83,26 @@ def error_message(error: BaseException) -> str:
     return " ".join(str(text).split())
 
 
-def call_with_supported(function, /, **kwargs):
-    """Call ``function`` with those of ``kwargs`` it declares (tolerates API drift of backends)."""
-    try:
-        parameters = inspect.signature(function).parameters
-    except (TypeError, ValueError):
-        return function(**kwargs)
-    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters.values()):
-        return function(**kwargs)
-    return function(**{k: v for k, v in kwargs.items() if k in parameters})
-
-
 def blend_assets_file(name: str) -> Path:
     """Path of a run-time asset file of ``blend_assets`` (the .blend, standard_models.json)."""
     return Path(blend_assets().__file__).resolve().parent / name
+
+
+# ---------------------------------------------------------------------------------------------
+# Transitional (removed once addon/services/blend.py no longer calls them): the packages ship
+# together, so a "missing backend" is not a case to handle.
+BackendMissingError = UserError
+
+
+def import_backend(module: str, **_ignored) -> ModuleType:
+    return _import_top(module)
+
+
+def backend_function(module: str, names: tuple[str, ...], **_ignored):
+    mod = _import_top(module)
+    return next(getattr(mod, name) for name in names if callable(getattr(mod, name, None)))
+
+
+def call_with_supported(function, /, **kwargs):
+    parameters = inspect.signature(function).parameters
+    return function(**{k: v for k, v in kwargs.items() if k in parameters})

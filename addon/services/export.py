@@ -1,9 +1,14 @@
 """Exporting the character (mesh, armature, walk) to glTF or FBX with Blender's exporters.
 
 Exports the character's objects (see :func:`character.find_character`), or the selected
-objects when there is no character.  Single-file formats are written to a temporary name in
-the output folder and renamed, so an interrupted export never leaves a half file under the
-final name; nothing existing is replaced unless *Overwrite* is ticked.
+objects when there is no character, named after the person (``<character>.glb``).  Both
+formats carry exactly the walk's frames (the scene's frame range is set to the walk's only
+while exporting) and the body's four shape keys (glTF morph targets, FBX blend shapes: the
+mesh is exported without applying its modifiers, since applying them drops the shape keys;
+the Subdivision Surface modifier is not applied, the skin weights carry the deformation).
+Single-file formats are written to a temporary name in the output folder and renamed, so an
+interrupted export never leaves a half file under the final name; nothing existing is
+replaced unless *Overwrite* is ticked.
 """
 from __future__ import annotations
 
@@ -24,14 +29,33 @@ FORMATS = {
     'GLTF': (".gltf", "gltf", {"export_format": 'GLTF_SEPARATE', "export_animations": True, "export_yup": True,
                                "export_animation_mode": 'ACTIVE_ACTIONS', "export_morph": True}),
     'FBX': (".fbx", "fbx", {"bake_anim": True, "bake_anim_use_all_actions": False, "bake_anim_use_nla_strips": False,
+                            "bake_anim_force_startend_keying": True, "use_mesh_modifiers": False,
                             "add_leaf_bones": False, "axis_forward": '-Z', "axis_up": 'Y'}),
 }
 
 
-def export_path(scene, fmt: str) -> Path:
+@contextlib.contextmanager
+def _walk_frame_range(scene, rig):
+    """The scene's frame range set to ``rig``'s walk while the block runs (FBX bakes the
+    scene's range), restored afterwards."""
+    walk = character.tag_of(rig).get("walk", {}) if rig is not None else {}
+    saved = (scene.frame_start, scene.frame_end, scene.frame_current)
+    if "frame_start" in walk:
+        scene.frame_start = int(walk["frame_start"])
+        scene.frame_end = int(walk["frame_end"])
+    try:
+        yield
+    finally:
+        scene.frame_start, scene.frame_end = saved[0], saved[1]
+        if scene.frame_current != saved[2]:
+            scene.frame_set(saved[2])
+
+
+def export_path(scene, fmt: str, context=None) -> Path:
+    """``<output folder>/<person>.<ext>`` (see ``render.output_stem``)."""
     from .render import output_stem
 
-    return paths.output_dir(scene.gait_character) / f"{output_stem(scene)}{FORMATS[fmt][0]}"
+    return paths.output_dir(scene.gait_character) / f"{output_stem(scene, context)}{FORMATS[fmt][0]}"
 
 
 @contextlib.contextmanager
@@ -74,7 +98,8 @@ def export_character(context, *, fmt: str, path: Path | None = None, overwrite: 
         raise errors.GaitInputError(f"unknown export format {fmt!r}.", source="Output",
                                     hint=f"Use one of {', '.join(FORMATS)}.")
     extension, exporter, options = FORMATS[fmt]
-    target = paths.check_writable(Path(path) if path else export_path(context.scene, fmt), overwrite=overwrite)
+    target = paths.check_writable(Path(path) if path else export_path(context.scene, fmt, context),
+                                  overwrite=overwrite)
     if fmt == 'GLTF':
         paths.check_writable(target.with_suffix(".bin"), overwrite=overwrite)
     objects = character.find_character(context.scene, context) or list(context.selected_objects)
@@ -90,7 +115,8 @@ def export_character(context, *, fmt: str, path: Path | None = None, overwrite: 
     written = target if fmt == 'GLTF' else target.with_name(f".{target.stem}.partial{extension}")
     operator = getattr(bpy.ops.export_scene, exporter)
     try:
-        with _selected_only(context, objects):
+        rig = next((obj for obj in objects if obj.type == 'ARMATURE' and character.tag_of(obj)), None)
+        with _selected_only(context, objects), _walk_frame_range(context.scene, rig):
             result = operator(filepath=str(written), use_selection=True, check_existing=False, **options)
         if 'FINISHED' not in result or not written.is_file():
             raise errors.OutputFileError(f"the {exporter} exporter wrote no file.", source=str(target),

@@ -14,7 +14,7 @@ Three steps, split by thread:
 3. :class:`MeasureSession` (main thread) starts the job, copies its progress into the scene
    on every :meth:`MeasureSession.step`, and stores the result JSON in the scene at the end.
 
-Integration point: :func:`measure_backend` finds gait_core's measurement function.
+:func:`measure_to_files` is the measurement step itself, shared with ``addon.pipeline.measure``.
 """
 from __future__ import annotations
 
@@ -25,11 +25,8 @@ from typing import Any, Callable
 
 from . import core, jobs, paths, results
 
-# measure_walk(side=, front=, camera=, ..., progress=, cancel=) -> Measurement (.features)
-MEASURE_MODULE = "gait_core.pipeline"
-
 __all__ = ["MeasureRequest", "MeasureOutcome", "MeasureSession", "StepResult", "request_from_settings",
-           "run_measurement", "measure_backend", "key_from_settings", "camera_from_settings"]
+           "run_measurement", "measure_to_files", "measure_backend", "key_from_settings", "camera_from_settings"]
 
 
 @dataclass(frozen=True)
@@ -133,13 +130,72 @@ def measure_backend() -> Callable:
     Imported in the worker thread on first use (cv2 / scipy take a second or two), so the
     UI never waits for it.
     """
-    return core.backend_function(MEASURE_MODULE, ("measure_walk",), feature="Measuring",
-                                 owner="the measurement core")
+    return core.gait_core_module("pipeline").measure_walk
+
+
+def measure_to_files(*, side, front, camera, features_path: Path | None = None, sheet_path: Path | None = None,
+                     force: bool = False, progress: Callable | None = None, cancel: Callable | None = None,
+                     backend: Callable | None = None, **options):
+    """Measure a walk and write its features and sheet, both or neither (no ``bpy``).
+
+    The one measurement step of the panel (in a worker thread) and of ``addon.pipeline``.
+
+    Parameters
+    ----------
+    side, front : Path or None
+        The walk videos (or frame folders).
+    camera : gait_core.camera.CameraSetup
+    features_path, sheet_path : Path, optional
+        Where to write ``gait-features/1`` JSON and the sheet PNG (None: not written).
+    force : bool
+        Replace existing files.
+    progress : callable(fraction, stage), optional
+    cancel : callable() -> bool, optional
+        Polled by the measurement; checked once more before anything is written.
+    backend : callable, optional
+        The measurement function (default :func:`measure_backend`).
+    **options
+        ``key``, ``key_tolerance``, ``fps``, ``side_background``, ``front_background``.
+
+    Returns
+    -------
+    (result, sheet_written, notes)
+        The ``gait_core.Measurement`` (or None when cancelled before writing), the sheet's
+        path if it was written, and notes for the user (a sheet that could not be drawn).
+    """
+    backend = backend or measure_backend()
+    result = backend(side=side, front=front, camera=camera, progress=progress, cancel=cancel, **options)
+    gait_features = core.gait_core().GaitFeatures
+    # A stand-in backend may return bare features: there is no sheet to draw then.
+    features = result if isinstance(result, gait_features) else getattr(result, "features", None)
+    if not isinstance(features, gait_features):
+        raise TypeError(f"the measurement returned {type(result).__name__}, not a Measurement")
+    # Last chance to stop: from here on the files are written completely or not at all.
+    if cancel is not None and cancel():
+        return None, None, []
+    notes: list[str] = []
+    payloads = {}
+    sheet_written = None
+    if sheet_path is not None and features is not result:
+        from .sheet import sheet_png
+
+        try:
+            payloads[Path(sheet_path)] = sheet_png(result)
+            sheet_written = Path(sheet_path)
+        except Exception as error:  # a broken sheet must not cost the user the measurement
+            print(f"Gait Character: the measurement sheet failed\n{traceback.format_exc()}")
+            notes.append(f"measurement sheet not written ({type(error).__name__}: {error}).")
+    if features_path is not None:
+        payloads[Path(features_path)] = features.to_json().encode("utf-8")
+    if payloads:
+        # Features and sheet together, all or nothing (a full disk leaves neither behind).
+        core.gait_core_module("features").write_files_atomic(payloads, force=force)
+    return result, sheet_written, notes
 
 
 def run_measurement(request: MeasureRequest, progress: Callable, is_cancelled: Callable, *,
                     backend: Callable | None = None) -> MeasureOutcome | None:
-    """Measure and write the outputs (worker thread; never touches ``bpy``).
+    """Measure and write the outputs of the panel's request (worker thread; never touches ``bpy``).
 
     Parameters
     ----------
@@ -147,7 +203,7 @@ def run_measurement(request: MeasureRequest, progress: Callable, is_cancelled: C
     progress : callable
         ``progress(fraction, stage)``; raises ``MeasurementCancelled`` after a cancel request.
     is_cancelled : callable
-        ``() -> bool``, passed to the measurement as ``cancel`` if it accepts one.
+        ``() -> bool``, passed to the measurement as ``cancel``.
     backend : callable, optional
         The measurement function; default :func:`measure_backend`.
 
@@ -155,40 +211,16 @@ def run_measurement(request: MeasureRequest, progress: Callable, is_cancelled: C
     -------
     MeasureOutcome, or None when cancelled before anything was written.
     """
-    gait_core = core.gait_core()
-    backend = backend or measure_backend()
     progress(0.0, "starting")
-    result = core.call_with_supported(
-        backend, side=request.side, front=request.front, camera=request.camera,
-        side_background=request.side_background, front_background=request.front_background,
-        key=request.key, key_tolerance=request.key_tolerance, fps=request.fps,
-        progress=progress, cancel=is_cancelled)
-    features = result if isinstance(result, gait_core.GaitFeatures) else getattr(result, "features", None)
-    if not isinstance(features, gait_core.GaitFeatures):
-        raise TypeError(f"the measurement returned {type(result).__name__}, not GaitFeatures")
-    # Last chance to stop: from here on the files are written completely or not at all.
-    if is_cancelled():
+    result, sheet_path, notes = measure_to_files(
+        side=request.side, front=request.front, camera=request.camera, features_path=request.features_path,
+        sheet_path=request.sheet_path, force=request.overwrite, progress=progress, cancel=is_cancelled,
+        backend=backend, side_background=request.side_background, front_background=request.front_background,
+        key=request.key, key_tolerance=request.key_tolerance, fps=request.fps)
+    if result is None:
         return None
-    progress(1.0, "writing results")
-    sheet_path = None
-    notes: list[str] = []
-    payloads = {}
-    if features is not result:
-        from .sheet import sheet_png
-
-        try:
-            png = sheet_png(result)
-        except Exception as error:  # a broken sheet must not cost the user the measurement
-            print(f"Gait Character: the measurement sheet failed\n{traceback.format_exc()}")
-            notes.append(f"measurement sheet not written ({type(error).__name__}: {error}).")
-            png = None
-        if png is not None:
-            payloads[request.sheet_path] = png
-            sheet_path = request.sheet_path
-    # Features and sheet together, all or nothing (a full disk leaves neither behind).
-    payloads[request.features_path] = features.to_json().encode("utf-8")
-    write = core.import_backend("gait_core.features", feature="Writing the results").write_files_atomic
-    write(payloads, force=request.overwrite)
+    progress(1.0, "results written")
+    features = getattr(result, "features", result)
     summary = result.summary() if callable(getattr(result, "summary", None)) else ""
     return MeasureOutcome(features=features, features_path=request.features_path,
                           sheet_path=sheet_path, summary=summary, warnings=[*features.warnings, *notes])
@@ -227,8 +259,6 @@ class MeasureSession:
                 "a measurement is running already.", source=scene.name,
                 hint="Wait for it, or press Cancel in the Measure panel.")
         request = request_from_settings(settings)
-        if backend is None and not core.backend_exists(MEASURE_MODULE):
-            measure_backend()  # says "not available yet" now, before any thread starts
 
         def target(progress, is_cancelled):
             return run_measurement(request, progress, is_cancelled, backend=backend)

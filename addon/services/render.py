@@ -23,21 +23,23 @@ __all__ = ["preview_path", "output_stem", "walk_frames", "preview_render", "prev
            "STUDIO_SIDE_DISTANCE_M", "STUDIO_CAMERA_HEIGHT_M", "bpy_path_stem",
            "png_is_complete", "mp4_is_complete"]
 
-STUDIO_SIDE_DISTANCE_M = 3.5
-STUDIO_CAMERA_HEIGHT_M = 1.0
-STUDIO_FOCAL_PX = 560.0
-STUDIO_WIDTH_PX = 640
+_defaults = core.gait_core_module("defaults")
+STUDIO_SIDE_DISTANCE_M = _defaults.STUDIO_SIDE_DISTANCE_M
+STUDIO_CAMERA_HEIGHT_M = _defaults.STUDIO_CAMERA_HEIGHT_M
+STUDIO_FOCAL_PX = _defaults.STUDIO_FOCAL_PX
+STUDIO_WIDTH_PX = _defaults.STUDIO_WIDTH_PX
 _SENSOR_WIDTH_MM = 36.0
 PREVIEW_CAMERA = "GaitPreviewCamera"
 
 
-def output_stem(scene) -> str:
-    """File-name stem of previews and exports: the Name field, else the current character's
-    name, else the input video's (or features file's, .blend's, scene's) name."""
-    settings = scene.gait_character
-    rig = character.current_rig(scene)
+def output_stem(scene, context=None) -> str:
+    """File-name stem of previews and exports: the person's, i.e. the current character's
+    name, else the Output panel's Name, else the person the inputs name (see
+    :func:`bpy_path_stem`)."""
+    settings = getattr(scene, "gait_character", None)
+    rig = character.current_rig(scene, context)
     name = character.tag_of(rig).get("name") if rig is not None else None
-    return paths.safe_stem(settings.output_name or name or bpy_path_stem(scene))
+    return paths.safe_stem(name or getattr(settings, "output_name", "") or bpy_path_stem(scene))
 
 
 _stem = output_stem
@@ -52,14 +54,16 @@ def video_path(scene) -> Path:
 
 
 def bpy_path_stem(scene) -> str:
-    """Default output stem: the side (front) video's, the features file's, the .blend's, the scene's."""
+    """Default output stem without a character: the person the inputs name (the features
+    file's or a video's specific stem, else their folder's name: ``alice/side.mp4`` gives
+    ``alice``), else the .blend's, else the scene's name."""
     import bpy
 
-    settings = scene.gait_character
-    for candidate in (settings.side_video, settings.front_video, settings.features_path, bpy.data.filepath):
-        if candidate:
-            name = Path(bpy.path.abspath(candidate)).name
-            return name[: -len(".features.json")] if name.endswith(".features.json") else Path(name).stem
+    settings = getattr(scene, "gait_character", None)
+    if settings is not None and (settings.features_path or settings.side_video or settings.front_video):
+        return character.bpy_path_stem_from(settings)
+    if bpy.data.filepath:
+        return Path(bpy.data.filepath).stem
     return scene.name
 
 
@@ -315,7 +319,7 @@ def walk_frames(scene) -> tuple[int, int] | None:
 
 def preview_video(scene, *, width_px: int, height_px: int, path: Path | None = None, overwrite: bool = False,
                   frames: tuple[int, int] | None = None, quality: str = 'MEDIUM',
-                  anti_aliasing: str = 'FXAA') -> Path:
+                  anti_aliasing: str = 'FXAA', progress=None) -> Path:
     """Render the walk with Workbench into an H.264 MP4; returns its path.
 
     Parameters
@@ -333,6 +337,8 @@ def preview_video(scene, *, width_px: int, height_px: int, path: Path | None = N
     anti_aliasing : str
         ``scene.display.render_aa`` for the video: 'FXAA' (default) renders about 3 times
         faster than Workbench's default 8 samples and looks the same at preview sizes.
+    progress : callable(done, total), optional
+        Called after each frame is written.
     """
     import bpy
 
@@ -362,10 +368,35 @@ def preview_video(scene, *, width_px: int, height_px: int, path: Path | None = N
         scene.display.render_aa = anti_aliasing
         scene.frame_start, scene.frame_end, scene.frame_step = int(first), int(last), 1
         render.filepath = str(temporary)
-        _render_into(temporary, target, errors, lambda: bpy.ops.render.render(animation=True, scene=scene.name),
-                     is_complete=mp4_is_complete, empty="no video", incomplete="an incomplete video",
-                     zero_is_empty=True)
+        with _frames_written(progress, total=int(last) - int(first) + 1):
+            _render_into(temporary, target, errors, lambda: bpy.ops.render.render(animation=True, scene=scene.name),
+                         is_complete=mp4_is_complete, empty="no video", incomplete="an incomplete video",
+                         zero_is_empty=True)
     return target
+
+
+@contextlib.contextmanager
+def _frames_written(progress, *, total: int):
+    """Call ``progress(done, total)`` from Blender's per-frame ``render_write`` handler."""
+    import bpy
+
+    if progress is None:
+        yield
+        return
+    done = [0]
+
+    def written(*_args):
+        done[0] += 1
+        with contextlib.suppress(Exception):   # a progress display must never stop a render
+            progress(min(done[0], total), total)
+
+    handlers = bpy.app.handlers.render_write
+    handlers.append(written)
+    try:
+        yield
+    finally:
+        if written in handlers:
+            handlers.remove(written)
 
 
 def _render_into(temporary, target, errors, render, *, is_complete, empty, incomplete, zero_is_empty=False):

@@ -29,7 +29,8 @@ _ROWS = (
 
 
 def store_features(settings, features, *, features_path: str = "", sheet_path: str = "") -> None:
-    """Put validated ``GaitFeatures`` into the scene settings."""
+    """Put validated ``GaitFeatures`` into the scene settings, with the files they came from
+    (the features file and its measurement sheet; "" for none)."""
     settings.features_json = features.to_json()
     settings.features_path = features_path
     settings.sheet_path = sheet_path
@@ -101,16 +102,13 @@ def blend_summary(blend_json: str) -> dict:
     return out
 
 
-@lru_cache(maxsize=8)
-def character_summary(character_json: str) -> dict:
-    """Rows (label, value) the Character panel shows about the last built character's walk."""
-    try:
-        info = json.loads(character_json) if character_json else {}
-    except ValueError:
-        return {}
+def character_summary(tag: dict) -> dict:
+    """Rows (label, value) the Character panel shows about a character's walk, from its tag
+    (``character.tag_of(rig)``: the name and the walk's figures)."""
+    info = dict(tag.get("walk") or {}) if tag else {}
     if not info:
         return {}
-    rows = [("Character", str(info.get("name", "—"))),
+    rows = [("Character", str(tag.get("name", "—"))),
             ("Walk", f"{info.get('cycles', 0)} cycles × {info.get('period_s', 0):.3f} s "
                      f"({info.get('period_frames', 0):.1f} frames at {info.get('fps', 0):g} fps)"),
             ("Stride", f"{info.get('stride_m', 0):.3f} m (step {info.get('step_length_m', 0):.3f} m)")]

@@ -8,19 +8,15 @@ from . import core, paths
 __all__ = ["load_sheet", "show_in_image_editor", "sheet_png"]
 
 
-def sheet_png(measurement) -> bytes | None:
+def sheet_png(measurement) -> bytes:
     """The measurement sheet of a ``gait_core.Measurement`` as PNG bytes, in memory.
 
     Rendered before anything is written, so that the sheet and the features file can be
-    written together, all or nothing.  None when this build has no sheet renderer.
+    written together, all or nothing.
     """
-    try:
-        render_sheet = core.backend_function("gait_core.sheet", ("render_sheet",), feature="The measurement sheet")
-    except core.BackendMissingError:
-        return None
     import cv2
 
-    ok, encoded = cv2.imencode(".png", render_sheet(measurement))
+    ok, encoded = cv2.imencode(".png", core.gait_core_module("sheet").render_sheet(measurement))
     if not ok:  # pragma: no cover - OpenCV always encodes a uint8 BGR image
         raise RuntimeError("PNG encoding of the measurement sheet failed")
     return encoded.tobytes()

@@ -105,7 +105,7 @@ def motion_asymmetry(controls: dict | None) -> dict | None:
 
 
 def _motion():
-    return core.import_backend("blend_assets.motion", feature="Mixing the walk", owner="the walk actions")
+    return core.blend_assets_module("motion")
 
 
 def mix_walk(scene, rig, rates: dict[str, float], *, name: str, cycles: int, period_s: float,
@@ -149,7 +149,7 @@ def mix_walk(scene, rig, rates: dict[str, float], *, name: str, cycles: int, per
     from . import assets
 
     motion = _motion()
-    gk = core.import_backend("blend_assets.gait_kinematics", feature="Mixing the walk", owner="the walk actions")
+    gk = core.blend_assets_module("gait_kinematics")
     measured = measured or {}
     fps = scene_fps(scene)
     asym = motion_asymmetry(asymmetry)
