@@ -31,6 +31,7 @@ def test_manifest_declares_the_extension():
     assert manifest["type"] == "add-on"
     assert manifest["license"] == ["SPDX:GPL-3.0-or-later"]
     assert manifest["blender_version_min"] == "4.5.0"
+    assert manifest["blender_version_max"] == "5.1.0"   # 5.1 embeds Python 3.13 (README, Blender versions)
     assert "files" in manifest["permissions"]
     assert set(manifest["platforms"]) == set(pkg.PLATFORMS)
     assert len(manifest["tagline"]) <= 64 and not manifest["tagline"].endswith((".", "!", "?"))
@@ -61,6 +62,39 @@ def test_pins_come_from_requirements_without_numpy():
 ])
 def test_wheel_platforms(filename, platforms):
     assert pkg.wheel_platforms(filename) == platforms
+
+
+@pytest.mark.parametrize("filename, loads_in", [
+    ("scipy-1.17.1-cp311-cp311-manylinux_2_27_x86_64.manylinux_2_28_x86_64.whl", {(3, 11)}),
+    ("clarabel-0.11.1-cp39-abi3-win_amd64.whl", {(3, 10), (3, 11), (3, 12), (3, 13)}),
+    ("opencv_python_headless-4.11.0.86-cp312-abi3-macosx_13_0_arm64.whl", {(3, 12), (3, 13)}),
+    ("jinja2-3.1.6-py3-none-any.whl", {(3, 10), (3, 11), (3, 12), (3, 13)}),
+    ("scs-3.3.2-cp313-cp313-win_amd64.whl", {(3, 13)}),
+])
+def test_wheel_python_tags(filename, loads_in):
+    for python in ((3, 10), (3, 11), (3, 12), (3, 13)):
+        assert pkg.wheel_loads_in(filename, python) == (python in loads_in), python
+
+
+def test_a_blender_range_the_wheels_cannot_serve_is_refused():
+    wheels = ["scipy-1.17.1-cp311-cp311-win_amd64.whl", "jinja2-3.1.6-py3-none-any.whl"]
+    assert pkg.blenders_admitted({"blender_version_min": "4.5.0", "blender_version_max": "5.1.0"}) == [(4, 5), (5, 0)]
+    assert pkg.check_python_range({"blender_version_min": "4.5.0", "blender_version_max": "5.1.0"}, wheels) == []
+    (problem,) = pkg.check_python_range({"blender_version_min": "4.5.0"}, wheels)
+    assert "Blender 5.1 (Python 3.13) cannot load scipy-1.17.1-cp311-cp311-win_amd64.whl" in problem
+    assert "blender_version_max" in problem and "jinja2" not in problem
+
+
+def test_the_addon_refuses_a_blender_past_the_manifests_range():
+    from addon import _compat
+
+    assert _compat.maximum_blender_version() == (5, 1, 0)
+    _compat.check_blender_version((4, 5, 18), python_version=(3, 11))
+    _compat.check_blender_version((5, 0, 1), python_version=(3, 11))
+    with pytest.raises(_compat.UnsupportedBlenderError, match=r"up to, not including, 5\.1\.0.*this is Blender 5\.1\.0"):
+        _compat.check_blender_version((5, 1, 0), python_version=(3, 13))
+    with pytest.raises(_compat.UnsupportedBlenderError, match=r"needs Python 3\.11.*runs Python 3\.13"):
+        _compat.check_blender_version((5, 0, 1), python_version=(3, 13))
 
 
 def test_vendored_cross_imports_become_relative(tmp_path, monkeypatch):
@@ -181,6 +215,62 @@ def test_build_produces_a_valid_zip_with_vendored_code_and_wheels(built):
     # What a user downloads: the linux wheels (~130 MB) plus our code (well under 1 MB);
     # a much larger zip means something unwanted got in (caches, other platforms' wheels).
     assert 100 < size_mb < 150
+
+
+# What the extension runs of blend_assets: the character, its walk and the retargeting.
+RUNTIME_BLEND_ASSETS = {"__init__.py", "skeleton.py", "character.py", "character_data.py", "motion.py",
+                        "gait_kinematics.py", "_action_api.py", "standard_models.json", "gait_character.blend"}
+
+
+def _addon_named_blend_assets_modules() -> set[str]:
+    """Every blend_assets module the add-on's code names (imports through services.core)."""
+    import re
+
+    pattern = re.compile(r"""blend_assets_module\(\s*["'](\w+)["']|["']blend_assets\.(\w+)["']""")
+    found = set()
+    for path in (ROOT / "addon").rglob("*.py"):
+        if "batch" in path.relative_to(ROOT / "addon").parts:
+            continue
+        for match in pattern.finditer(path.read_text(encoding="utf-8")):
+            found.add(match.group(1) or match.group(2))
+    return found
+
+
+def test_the_zip_ships_what_runs_and_no_test_fixture_benchmark_or_factory_code(built):
+    with zipfile.ZipFile(built.zips[PLATFORM]) as archive:
+        names = archive.namelist()
+    code = [n for n in names if not n.startswith("wheels/")]
+    print(f"{len(code)} files besides the wheels:\n  " + "\n  ".join(sorted(code)))
+    forbidden = [n for n in code if any(part in {"tests", "test", "benchmarks", "factory", "batch", "conftest.py"}
+                                        or part.startswith(("test_", "bench_"))
+                                        or part in {"synthetic.py", "makehuman_rig.py", "studio.py", "calibrate.py",
+                                                    "check_motion.py", "studio_config.py"}
+                                        for part in n.split("/"))]
+    assert forbidden == []
+    vendored = {n.removeprefix("_vendor/blend_assets/") for n in code
+                if n.startswith("_vendor/blend_assets/") and not n.endswith("/")}
+    assert RUNTIME_BLEND_ASSETS <= vendored
+    modules = {Path(n).stem for n in vendored if n.endswith(".py")}
+    assert _addon_named_blend_assets_modules() <= modules   # nothing the add-on calls is missing
+    # The add-on itself: every module of addon/ except the command-line batch runner.
+    shipped_addon = {n for n in code if n.endswith(".py") and not n.startswith("_vendor/")}
+    in_repo = {p.relative_to(ROOT / "addon").as_posix() for p in (ROOT / "addon").rglob("*.py")
+               if "batch" not in p.relative_to(ROOT / "addon").parts and "__pycache__" not in p.parts}
+    assert shipped_addon == in_repo
+
+
+def test_every_blender_the_zip_admits_loads_every_wheel(built):
+    with zipfile.ZipFile(built.zips[PLATFORM]) as archive:
+        manifest = tomllib.loads(archive.read("blender_manifest.toml").decode("utf-8"))
+        wheels = [Path(n).name for n in archive.namelist() if n.startswith("wheels/") and n.endswith(".whl")]
+    admitted = pkg.blenders_admitted(manifest)
+    assert admitted == [(4, 5), (5, 0)]
+    for release in admitted:
+        python = pkg.BLENDER_PYTHON[release]
+        assert [w for w in wheels if not pkg.wheel_loads_in(w, python)] == [], release
+    # Without the maximum, Blender 5.1's Python 3.13 would get cp311 wheels it cannot load.
+    assert any(not pkg.wheel_loads_in(w, pkg.BLENDER_PYTHON[(5, 1)]) for w in wheels)
+    assert pkg.check_python_range(manifest, wheels) == []
 
 
 def _bpy_only_site(folder: Path) -> Path:

@@ -8,10 +8,14 @@
    --platform ... --python-version 3.11 --implementation cp --abi cp311`` into
    ``build_tmp/wheels/<platform>/`` (a cache: reruns download nothing).
 2. **Manifest check.**  ``addon/blender_manifest.toml`` lists the wheels by file name; the
-   resolved files must be exactly those (``--update-manifest`` rewrites the list).
+   resolved files must be exactly those (``--update-manifest`` rewrites the list).  Every
+   Blender its ``blender_version_min`` .. ``blender_version_max`` admits must be able to load
+   every wheel (:data:`BLENDER_PYTHON`: 4.5 and 5.0 embed Python 3.11, 5.1 Python 3.13).
 3. **Stage.**  ``build_tmp/extension/gait_character/`` = ``addon/`` + ``_vendor/gait_core``
-   + ``_vendor/blend_assets`` (run-time parts only) + ``wheels/`` + a manifest limited to the
-   platforms being built.  The vendored packages are sub-packages of the add-on; their
+   + ``_vendor/blend_assets`` (run-time parts only: not ``factory/``) + ``wheels/`` + a manifest
+   limited to the platforms being built.  ``addon/batch`` (the command-line batch runner) and
+   the test fixture ``gait_core/synthetic.py`` are left out, and the stage is refused if any
+   test, fixture, benchmark or factory file got in.  The vendored packages are sub-packages of the add-on; their
    absolute imports of each other (``from gait_core.errors import ...``) are rewritten to
    relative ones (``from ..gait_core.errors import ...``) in the staged copy only.
 4. **Build and validate** with the extension CLI shipped inside the ``bpy`` module
@@ -36,8 +40,9 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["PLATFORMS", "EXTRA_RUNTIME_PINS", "runtime_pins", "resolve_wheels", "stage_extension",
-           "build_extension", "rewrite_vendored_imports", "blender_ext_cli", "wheel_platforms", "main"]
+__all__ = ["PLATFORMS", "EXTRA_RUNTIME_PINS", "BLENDER_PYTHON", "runtime_pins", "resolve_wheels", "stage_extension",
+           "build_extension", "rewrite_vendored_imports", "blender_ext_cli", "wheel_platforms",
+           "wheel_loads_in", "blenders_admitted", "check_python_range", "main"]
 
 ROOT = Path(__file__).resolve().parents[1]
 ADDON_DIR = ROOT / "addon"
@@ -67,10 +72,26 @@ BUNDLED_BY_BLENDER = {"numpy"}
 # optional interface); `import cvxpy` and solving with CLARABEL/OSQP/SCS/HiGHS work without.
 EXTRA_RUNTIME_PINS = {"jinja2": "3.1.6", "markupsafe": "3.0.4"}
 
-# blend_assets: what the add-on needs at run time.  Local modules these import (relative
-# imports) are added automatically.
-BLEND_ASSETS_RUNTIME = ("__init__.py", "skeleton.py", "character.py", "motion.py",
-                        "standard_models.json", "*.blend")
+# blend_assets: what the add-on runs (the character, its walk, the typed request, retargeting
+# onto the user's own rig) and its data.  Local modules these import (relative imports) are
+# added automatically.  Not shipped: blend_assets/factory/ (the studio, asset build and
+# calibration: build time) and makehuman_rig.py (a test and benchmark rig from ../shared/data).
+BLEND_ASSETS_RUNTIME = ("__init__.py", "skeleton.py", "character.py", "character_data.py", "motion.py",
+                        "gait_kinematics.py", "_action_api.py", "spec.py", "retarget.py", "bvh.py",
+                        "bone_map.py", "bone_maps/*.json", "standard_models.json", "*.blend")
+# addon/ folders that are not part of the extension: addon/batch is the command-line batch
+# runner (python -m addon.batch, with tqdm and Dask), run from the repository.
+ADDON_EXCLUDED = ("batch",)
+# Never in the zip, wherever they are: tests, fixtures, benchmarks and the asset factory.
+NOT_SHIPPED = re.compile(r"(^|/)(tests?|benchmarks?|factory|conftest\.py|test_[^/]*\.py|bench_[^/]*\.py"
+                         r"|synthetic\.py|makehuman_rig\.py)(/|$)")
+
+# The Python each Blender release embeds.  Every bundled wheel must load in every Blender the
+# manifest admits, from blender_version_min up to (not including) blender_version_max: 5.1
+# embeds Python 3.13, where the cp311 wheels do not load, so the manifest stops before it.
+BLENDER_PYTHON: dict[tuple[int, int], tuple[int, int]] = {
+    (4, 2): (3, 11), (4, 3): (3, 11), (4, 4): (3, 11), (4, 5): (3, 11), (5, 0): (3, 11), (5, 1): (3, 13),
+}
 
 _PIN = re.compile(r"^\s*([A-Za-z0-9][A-Za-z0-9._-]*)\s*==\s*([^\s;#]+)")
 _WHEELS_BLOCK = re.compile(r"(?ms)^wheels = \[\n.*?^\]\n")
@@ -113,6 +134,53 @@ def wheel_platforms(filename: str) -> set[str]:
             if tag.endswith(("x86_64", "universal2", "intel")):
                 found.add("macos-x64")
     return found
+
+
+def wheel_loads_in(filename: str, python: tuple[int, int]) -> bool:
+    """Whether a wheel's Python and ABI tags (PEP 425) let CPython ``python`` import it.
+
+    ``cp311-cp311`` loads in 3.11 only, ``cp39-abi3`` in 3.9 and later, ``py3-none`` anywhere.
+    """
+    parts = Path(filename).stem.split("-")
+    python_tags, abi_tags = parts[-3].split("."), parts[-2].split(".")
+    major, minor = python
+    for tag in python_tags:
+        for abi in abi_tags:
+            if tag.startswith("py") and abi == "none" and tag[2:3] in ("", str(major)):
+                return True
+            if not tag.startswith("cp") or not tag[2:].isdigit() or int(tag[2]) != major:
+                continue
+            tag_minor = int(tag[3:] or 0)
+            if abi == "abi3" and tag_minor <= minor:
+                return True
+            if tag_minor == minor and abi in (f"cp{major}{minor}", "none"):
+                return True
+    return False
+
+
+def _version(text: str | None) -> tuple[int, ...] | None:
+    return None if not text else tuple(int(part) for part in text.split("."))
+
+
+def blenders_admitted(manifest: dict) -> list[tuple[int, int]]:
+    """The Blender releases of :data:`BLENDER_PYTHON` the manifest's version range admits."""
+    low = _version(manifest.get("blender_version_min")) or (0,)
+    high = _version(manifest.get("blender_version_max"))
+    return [release for release in BLENDER_PYTHON
+            if low[:2] <= release and (high is None or release + (0,) < high)]
+
+
+def check_python_range(manifest: dict, wheel_names) -> list[str]:
+    """Problems with the manifest's Blender range for these wheels (empty = every Blender it
+    admits can load every wheel)."""
+    problems = []
+    for release in blenders_admitted(manifest):
+        python = BLENDER_PYTHON[release]
+        refused = sorted(Path(name).name for name in wheel_names if not wheel_loads_in(Path(name).name, python))
+        if refused:
+            problems.append(f"Blender {release[0]}.{release[1]} (Python {python[0]}.{python[1]}) cannot load "
+                            f"{', '.join(refused)}: lower blender_version_max, or ship wheels for that Python")
+    return problems
 
 
 def _cached(folder: Path, name: str, version: str) -> Path | None:
@@ -270,18 +338,27 @@ def blend_assets_runtime_files(source: Path = ROOT / "blend_assets") -> list[Pat
     chosen: dict[str, Path] = {}
     for pattern in BLEND_ASSETS_RUNTIME:
         for path in source.glob(pattern):
-            chosen[path.name] = path
+            chosen[path.relative_to(source).as_posix()] = path
     queue = [p for p in chosen.values() if p.suffix == ".py"]
     while queue:
         for module in _local_imports(queue.pop()):
             candidate = source / f"{module}.py"
+            if (source / module).is_dir():
+                raise VendoringError(f"package_extension: a run-time module of blend_assets imports the "
+                                     f"sub-package {module!r}, which the extension does not ship")
             if candidate.is_file() and candidate.name not in chosen:
                 chosen[candidate.name] = candidate
                 queue.append(candidate)
     return sorted(chosen.values())
 
 
+def _not_shipped(names) -> list[str]:
+    return sorted(n for n in names if NOT_SHIPPED.search(n))
+
+
 _IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", "*.blend1", ".*")
+# The synthetic walker is a test fixture (its home is tools/), never imported at run time.
+_GAIT_CORE_IGNORE = shutil.ignore_patterns("__pycache__", "*.pyc", "*.blend1", ".*", "synthetic.py")
 
 
 def stage_extension(platforms: list[str], wheels: dict[str, list[Path]], *, stage_root: Path = STAGE_ROOT,
@@ -291,8 +368,11 @@ def stage_extension(platforms: list[str], wheels: dict[str, list[Path]], *, stag
     if stage.exists():
         shutil.rmtree(stage)
     stage_root.mkdir(parents=True, exist_ok=True)
-    shutil.copytree(ADDON_DIR, stage, ignore=shutil.ignore_patterns(
-        "__pycache__", "*.pyc", ".*", "blender_manifest.toml", VENDOR, "wheels"))
+    top_level = shutil.ignore_patterns("__pycache__", "*.pyc", ".*", "blender_manifest.toml", VENDOR, "wheels",
+                                       *ADDON_EXCLUDED)
+    nested = shutil.ignore_patterns("__pycache__", "*.pyc", ".*")
+    shutil.copytree(ADDON_DIR, stage, ignore=lambda folder, names: (
+        top_level if Path(folder) == ADDON_DIR else nested)(folder, names))
     leaked = _absolute_imports_of(stage)
     if leaked:
         raise VendoringError("package_extension: addon/ must reach gait_core and blend_assets through "
@@ -302,14 +382,22 @@ def stage_extension(platforms: list[str], wheels: dict[str, list[Path]], *, stag
     (vendor / "__init__.py").write_text(
         '"""gait_core and the run-time parts of blend_assets, vendored by tools/package_extension.py."""\n',
         encoding="utf-8")
-    shutil.copytree(ROOT / "gait_core", vendor / "gait_core", ignore=_IGNORE)
+    shutil.copytree(ROOT / "gait_core", vendor / "gait_core", ignore=_GAIT_CORE_IGNORE)
     (vendor / "blend_assets").mkdir()
-    runtime = blend_assets_runtime_files()
+    source = ROOT / "blend_assets"
+    runtime = blend_assets_runtime_files(source)
     for path in runtime:
-        shutil.copy2(path, vendor / "blend_assets" / path.name)
+        target = vendor / "blend_assets" / path.relative_to(source)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(path, target)
     rewritten = rewrite_vendored_imports(vendor)
+    leaked = _not_shipped(p.relative_to(stage).as_posix() for p in stage.rglob("*"))
+    if leaked:
+        raise VendoringError("package_extension: test, fixture, benchmark or factory code would ship: "
+                             + ", ".join(leaked))
     log(f"  vendored gait_core ({sum(1 for _ in (vendor / 'gait_core').rglob('*.py'))} modules) and "
-        f"blend_assets ({', '.join(p.name for p in runtime)}); {rewritten} cross imports made relative")
+        f"blend_assets ({', '.join(p.relative_to(source).as_posix() for p in runtime)}); "
+        f"{rewritten} cross imports made relative")
     wheel_dir = stage / "wheels"
     wheel_dir.mkdir()
     names = []
@@ -384,6 +472,11 @@ def build_extension(platforms=DEFAULT_PLATFORMS, *, output_dir: Path = DIST, off
     if problems:
         raise SystemExit("package_extension: addon/blender_manifest.toml does not match the pinned wheels:\n  "
                          + "\n  ".join(problems) + "\nRun: python -m tools.package_extension --update-manifest")
+
+    problems = check_python_range(tomllib.loads(text), [w.name for p in platforms for w in resolved[p]])
+    if problems:
+        raise SystemExit("package_extension: addon/blender_manifest.toml admits a Blender these wheels do not "
+                         "load in:\n  " + "\n  ".join(problems))
 
     start = time.perf_counter()
     stage = stage_extension(platforms, resolved, stage_root=stage_root, log=log)
