@@ -1,0 +1,41 @@
+"""``gait_character.apply_gait``: the person's walk on the selected armature (``..services.retarget``)."""
+from bpy.props import BoolProperty, StringProperty
+from bpy.types import Operator
+
+from ._common import call_service
+
+__all__ = ["GAIT_CHARACTER_OT_apply_gait", "CLASSES"]
+
+
+class GAIT_CHARACTER_OT_apply_gait(Operator):
+    """Retarget the person's walk onto the selected armature as a new action (its own actions, NLA tracks and constraints are kept)"""
+
+    bl_idname = "gait_character.apply_gait"
+    bl_label = "Apply Gait"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    bone_map: StringProperty(name="Bone Map", default="",
+                             description="A bone-map preset name or a bone map .json file; empty: detect the preset "
+                                         "that fits")
+    scale_to_height: BoolProperty(name="Scale to Height", default=True,
+                                  description="Scale the armature to the person's measured height")
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and obj.type == 'ARMATURE' and context.mode == 'OBJECT'
+
+    def execute(self, context):
+        from ..services import retarget
+
+        ok, result = call_service(self, retarget.apply_gait, context, context.active_object,
+                                  bone_map=self.bone_map.strip() or None, scale_to_height=self.scale_to_height)
+        if not ok:
+            return {'CANCELLED'}
+        for note in result.notes:
+            self.report({'INFO'}, note)
+        self.report({'INFO'}, result.summary())
+        return {'FINISHED'}
+
+
+CLASSES = (GAIT_CHARACTER_OT_apply_gait,)

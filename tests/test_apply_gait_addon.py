@@ -1,0 +1,98 @@
+"""Apply Gait from the add-on: the operator on the selected armature, and the pipeline call.
+
+Real bpy, the real character build, the bundled sample measured by gait_core, and a
+MakeHuman human with MPFB's game-engine rig built from ``../shared/data/makehuman_rigs``.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+import addon  # noqa: E402
+from addon import pipeline  # noqa: E402
+from blend_assets import retarget  # noqa: E402
+from blend_assets.makehuman_rig import DATA_DIR, build_makehuman  # noqa: E402
+
+SAMPLE = Path(__file__).resolve().parents[1] / "samples" / "studio_walk"
+
+
+@pytest.fixture(scope="module")
+def makehuman_dir():
+    if not DATA_DIR.is_dir():
+        pytest.skip(f"real data not available: {DATA_DIR} is missing (see ../shared/data/README.md)")
+    return DATA_DIR
+
+
+@pytest.fixture(scope="module")
+def sample_features(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("sample")
+    pipeline.measure(SAMPLE / "side.mp4", SAMPLE / "front.mp4", camera=SAMPLE / "camera.json",
+                     features_path=folder / "Alice.features.json")
+    return folder / "Alice.features.json"
+
+
+@pytest.fixture
+def scene():
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    addon.register()
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = 30, 1.0
+    yield scene
+    addon.unregister()
+    bpy.ops.wm.read_homefile(use_factory_startup=True)
+
+
+def _select(obj):
+    for other in bpy.context.view_layer.objects:
+        other.select_set(False)
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+
+
+def test_operator_applies_the_scene_characters_walk(scene, makehuman_dir, sample_features):
+    from gait_core import GaitFeatures
+
+    built = pipeline.build(sample_features, name="Alice", cycles=3)
+    target, body = build_makehuman("game_engine")
+    _select(target)
+    objects_before = set(bpy.data.objects)
+    assert bpy.ops.gait_character.apply_gait() == {"FINISHED"}
+    action = target.animation_data.action
+    assert action.name == "Alice.gait" and target.animation_data.action_slot is not None
+    assert set(bpy.data.objects) == objects_before           # no objects added or removed
+    assert built.rig.animation_data.action == built.action    # the character keeps its walk
+    height = GaitFeatures.load(sample_features).height_m
+    assert retarget.rig_height_m(target)[0] == pytest.approx(height, rel=1e-3)   # scaled to the person
+    assert action["gait_skate_m"] <= 0.02
+    assert bpy.ops.gait_character.apply_gait(scale_to_height=False) == {"FINISHED"}
+    assert target.animation_data.action.name == "Alice.gait.001"
+
+
+def test_operator_reports_a_rig_no_preset_fits(scene):
+    arm = bpy.data.armatures.new("Odd")
+    rig = bpy.data.objects.new("Odd", arm)
+    scene.collection.objects.link(rig)
+    _select(rig)
+    bpy.ops.object.mode_set(mode="EDIT")
+    for name in ("Bone", "Bone.001"):
+        eb = arm.edit_bones.new(name)
+        eb.head, eb.tail = (0, 0, 0), (0, 0, 1)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    with pytest.raises(RuntimeError, match="finds no bone for hips, thigh.L"):
+        bpy.ops.gait_character.apply_gait()
+    assert rig.animation_data is None
+
+
+def test_pipeline_apply_gait_leaves_only_the_new_action(scene, makehuman_dir, sample_features):
+    target, body = build_makehuman("mixamo")
+    before = {kind: set(getattr(bpy.data, kind)) for kind in ("objects", "meshes", "armatures", "collections")}
+    result = pipeline.apply_gait(target, sample_features, cycles=3)
+    after = {kind: set(getattr(bpy.data, kind)) for kind in before}
+    assert after == before                 # the temporary character is gone again
+    assert result.action.name == "Alice.gait" and target.animation_data.action == result.action
+    assert result.bone_map == "mixamo" and "mixamorig:" in result.detection
+    assert result.skate_m <= 0.02
+    assert "scaled x" in result.summary()
