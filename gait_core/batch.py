@@ -1,18 +1,12 @@
 """Measure many walks: one worker process per core, each kept to a core of its own.
 
 A measurement is sequential work on one core (:func:`gait_core.measure_walk`), so a batch (a
-kiosk's visitors, a folder of recordings) is measured fastest by one process per core.  Left
-free to move, the workers' threads (each measurement's frame reader decodes ahead in a thread
-of its own when it sees a spare core) compete for the cores: on this project's 2-core bench
-machine a free pool of two measured ~20 % fewer people a minute than a pinned one
-(BENCHMARKS.md, *Throughput*).  :func:`measure_many` pins each worker to a core of its own.
-
-The workers are fresh interpreters (``python -m gait_core._batch_worker``), neither forked
-nor started by :mod:`multiprocessing`: a fork copies the caller's OpenCV thread pool in
-whatever state its threads left it, and the child's first ``cv2.setNumThreads`` then waited
-forever (seen here after one measurement in the parent); and :mod:`multiprocessing`'s spawn
-imports the caller's script again in each worker, which fails for a script without an
-``if __name__ == "__main__":`` guard.
+kiosk's visitors, a folder of recordings) is measured fastest by one process per core, each
+pinned to a core so that the workers' threads do not compete (:func:`measure_many`).  The
+workers are fresh interpreters (``python -m gait_core._batch_worker``), neither forked (a fork
+copies OpenCV's thread pool in whatever state it is) nor started by :mod:`multiprocessing`
+(whose spawn re-imports the caller's script).  Why, in full: ``docs/method_notes.md``
+(*gait_core.batch*).
 
 >>> from gait_core.batch import Walk
 >>> Walk(side="visitor_0001/side.mp4", front="visitor_0001/front.mp4").name

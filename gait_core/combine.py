@@ -1,11 +1,9 @@
 """One person's gait features from several walks: :func:`combine_walks`.
 
-A single walk past the side camera holds two or three gait cycles, and some features read
-noticeably differently from one walk to the next: the arm swing of the same walk, started
-a third of a stride later, reads each arm about 6 % RMS differently (the arms' parallax
-depends on where in the picture each half cycle falls).  A kiosk that lets a visitor walk
-past twice, or a pipeline with several takes of one actor, gets a steadier measurement by
-combining them; the blend solve and the add-on take the combined file like any other.
+A single walk past the side camera holds two or three gait cycles, and some features (the arm
+swing above all: its parallax depends on where in the picture each half cycle falls) read
+differently from one walk to the next.  Several walks of one person, combined, make a steadier
+measurement; the blend solve and the add-on take the combined file like any other.
 """
 from __future__ import annotations
 

@@ -14,11 +14,8 @@ swinging forward is the one opposite to the leg in front (section 2.5.2).
 
 Leg-phase asymmetry (section 2.5.1) is the difference of the two legs' DSP-to-DSP swing
 durations, the leg in front at each DSP from Eq. 9–12.  Each swing is timed on the leg that
-ends it: the DSP times used are the moments the leg in front reaches farthest forward
-(:func:`front_reach_times`), not the maxima of the whole legs' moment, because in a pinhole
-side view the latter alternate with the near/far leg.  On 33 studio renders (2.4–12 m,
-500–1920 px, 25–60 fps, both directions) symmetric walks now read within ±0.45 frame
-(were -3.5 … +2.7) and asymmetric ones within 0.6 frame of the truth (were up to 3 off).
+ends it (:func:`front_reach_times`), not at the maxima of the whole legs' moment, because in a
+pinhole side view the latter alternate with the near/far leg (``docs/method_notes.md``).
 """
 from __future__ import annotations
 

@@ -1,39 +1,13 @@
 """Gait period from the silhouette volume: the lag that maximizes its normalized autocorrelation.
 
-The GSV of a walk repeats after one gait cycle (two steps).  In a side view it very nearly
-repeats after *half* a cycle too (the legs have swapped, which a silhouette hardly shows), and
-of course after two cycles.  So the autocorrelation has peaks at P/2, P, 3P/2, 2P, ... of
-similar height, and "the highest peak in the plausible range" may be any of them.
+A side view's GSV repeats after half a cycle nearly as well as after a whole one, so the
+estimate works through the step (half cycle), which every view shows: the first peak of the
+autocorrelation (or of its mirrored twin, for front views) in the step range, then the peak
+nearest twice that lag, refined to a fraction of a frame and, over two cycles or more, over a
+whole number of cycles (the off-axis parallax drift then averages out).  Short walks are
+refined from one event per step (:func:`period_from_steps`).
 
-The estimate therefore works through the step (half cycle), which every view shows: half a
-cycle later a side silhouette looks the same, and a front (or back) silhouette looks like
-its own mirror image (the other leg and arm are forward).
-
-1. Normalized autocorrelation ``C`` of the mean-removed GSV along time (Pearson correlation
-   of frame ``t`` with frame ``t + lag`` over all overlapping frames and pixels), and the
-   same with frame ``t + lag`` mirrored left-right, ``M``.
-2. The step lag: the first peak of ``max(C, M)`` at or above ``min_period_s / 2`` that
-   reaches ``STEP_PEAK_FRACTION`` of the way from the lowest value to the highest peak in
-   the step range ``[min_period_s / 2, max_period_s / 2]``.  A step lasts at least 0.3 s,
-   and the first such peak is the step, not the stride, because half-cycle peaks are about
-   as high as full-cycle ones.
-3. The period: the autocorrelation peak nearest to twice the step lag (so a limping gait,
-   whose half cycles differ, still gives its true cycle), refined to a fraction of a frame
-   by fitting a parabola through the peak and its two neighbours.
-4. Where the walk holds two cycles or more, the peak is refined again with the correlation
-   taken over a fixed span of a whole number of cycles.  Seen off-axis through a pinhole,
-   the far limbs shift toward the image centre relative to the near ones as the walker
-   crosses the picture (up to ~10 GSV pixels over a 4 m section at 3.5 m), so one cycle later
-   the silhouette is not quite the same; over whole cycles that drift averages out, over a
-   fraction of one it biases the peak (up to 0.5 frame at 60 fps, 1.6 s cycles).  Walks of
-   1.5–2 cycles keep that bias (about 0.02 s at most).
-
-When the walk is too short for step 4 (``GaitPeriod.whole_cycles`` False), once the key
-frames are known, :func:`period_from_steps` refines the period from one event per step (the leg in front reaching farthest forward, ``dynamic_features.front_reach_times``):
-a straight line through the events' times against their step number, with an alternating
-offset so that a limp (left and right steps of different lengths) does not bias it.  On the
-studio's renders that is within 0.1 frame where the autocorrelation of a 1.7-cycle walk with
-a limp was 0.6-0.75 frame short.
+The steps in full: ``docs/method_notes.md`` (*gait_core.period*).
 """
 from __future__ import annotations
 

@@ -1,99 +1,15 @@
 """Static features: body height, thickness (side view) and width (front view), Eq. 5–8.
 
-Height and width are measured in SSP frames: the legs are straightest there (height) and
-the arms closest to the body (width).  Thickness uses every phase of one gait period, per row
-the thinnest the trunk shows (below).
+Height and width are measured in SSP frames (legs straightest, arms closest to the body);
+thickness uses every phase of one gait period.  Through a pinhole the method's height would
+include the near foot's offset from the walking line, so the walking line's floor row is used
+(from the camera height, else the feet), and the walking height is turned into the standing
+height by a posture ratio.  Thickness is each abdomen row's thinnest trunk run over a cycle,
+corrected for obliquity off the camera's axis; width is the front view's width / height ratio
+times the side view's metric height.  Per-frame values are combined by a trimmed mean.
 
-- Height (side view, :func:`estimate_height`): ``H = H_p * l / f`` (Eq. 8), with ``H_p`` the
-  head top's height above the floor *on the walking line*, in image pixels, at the SSPs.  The
-  method takes ``H_p`` = the silhouette's height, but through a pinhole the silhouette's
-  bottom is the near foot's sole, ``delta`` ≈ 0.1 m nearer the camera than the walking line,
-  which a camera ``h_c`` above the floor sees ``f * h_c * delta / (l * (l - delta))`` pixels
-  lower (at 3.5 m, 1.0 m high: ≈ +2.6 cm of height; at 2.4 m: +4 cm; nothing from a camera at
-  foot level).  So the floor row of the walking line is used instead of the bottom:
-
-  1. camera height known (``camera.camera_height_m``; level optical axis, principal point at
-     the image centre, as in the studio): ``y_floor = H_img / 2 + f * h_c / l``.  An error in
-     ``h_c`` goes one to one into the height, so it is checked against the feet (2.): it must
-     agree within 2 cm (:data:`FLOOR_AGREEMENT_M`), otherwise (a tilted camera, a wrong
-     height) 2. is used with a warning;
-  2. otherwise, from the feet (:func:`floor_from_feet`): midway between the soles of the
-     near and the far stance foot, each the lowest row of the front half of the silhouette
-     early in its stance (the walking line lies midway between the feet; the two soles'
-     nearest edges are not symmetric about it: +0.6 cm on the studio's renders, at most
-     +1.2 cm);
-  3. when neither is available, the silhouette bottom (the method as published).
-
-  The head top sways toward and away from the camera with the stance leg (±0.5 cm at 3.5 m),
-  so the SSP values are aggregated as the mean of the median of the even- and of the
-  odd-numbered SSPs.  The result is the walking height ``H_walk``.  A walker's head at
-  mid-stance is lower than when standing (stance knee and hip not fully straight, trunk
-  lean), so the standing height is ``H = H_walk / r`` with the posture ratio
-  ``r = WALKING_HEIGHT_RATIO - STOOP_HEIGHT_LOSS_PER_DEG2 * slope^2`` (``slope``: the back
-  line's lean from vertical in degrees, section 2.5.3), calibrated on the virtual studio's
-  character walking its seven standard motions and their blends (see the constants);
-  ``posture=False`` reports ``H_walk``.
-- Thickness (side view, :func:`estimate_thickness`): ``D_ave`` (Eq. 6), the silhouette's
-  mean width over a band of GSV rows, scaled back to the image by ``p = H_s / h_g`` (Eq. 7)
-  and to metres by ``l / f`` (Eq. 8).  What is wanted is the standing body's thickness, i.e.
-  the trunk's (at rest the arms hang at the sides, within the trunk's side outline); while
-  walking, the arms and legs only ever *add* to a side silhouette's rows, so each band row
-  is measured as the thinnest the trunk shows over a gait cycle:
-
-  1. rows ``0.33 h_g`` to ``0.45 h_g`` only (:data:`THICKNESS_BAND`), not to ``0.55 h_g``:
-     below 0.45 h_g the tops of the thighs are in the band at every phase of the walk (on
-     the studio's character the posed mesh's side sections, even their minimum over a
-     cycle, are 10-60 % thicker there than at rest), so no frame shows the trunk alone;
-     above it the posed mesh's per-row minimum over a cycle equals the rest pose's within
-     0.5 %;
-  2. per row, the longest run of silhouette pixels (:func:`trunk_run_length`): the trunk;
-     an arm in front of or behind it with background between is not counted (a stooping
-     walker's hanging arms, forearms held in front of the chest);
-  3. per row, the mean of the lowest :data:`THICKNESS_LOW_FRACTION` (10 %) of the values
-     over one gait period (each phase once): the phases where the arms pass within the
-     trunk's outline (twice a cycle, around the arm SSPs, but not the same instant for every
-     row when the elbows are bent); a mean of several frames rather than the minimum, to
-     average the GSV's one-pixel quantization (about 5 % of a trunk) and a bad frame;
-  4. the period is the one centred on the camera's axis (the frames whose silhouette is
-     nearest the image centre): there the obliquity (5.) is smallest, so the low statistic,
-     which would otherwise pick the frames where the correction overshoots, hardly depends
-     on ``c`` (studio MAE 1.05-1.24 % for ``c`` from 1.2 to 2.0; the mean error moves by
-     0.4-0.8 % per 0.4 of ``c``, against 2-4 % over all the frames of the walk);
-  5. obliquity: off the camera's axis, at ``x_0`` metres along the walking line, the side
-     camera sees the trunk a little from the front or back, so its silhouette is about
-     ``sqrt(D^2 + (W x_0 / l)^2)`` wide for a trunk ``W`` wide (up to +20 % at the edges of
-     a 4 m section at 3.5 m).  Each frame's rows are divided by ``sqrt(1 + (c x_0 / l)^2)``
-     with ``c`` = :data:`TRUNK_WIDTH_TO_THICKNESS` = 1.6 (the trunk's width over its
-     thickness; fitted across the SSP frames of the studio's walks: 1.5-1.7), ``x_0`` from
-     the silhouette centroid's image column (principal point at the image centre).
-
-  Rows 0.33-0.45 of the rest pose are 2-3 % thicker than its whole band 0.33-0.55 (the
-  waist at 0.50-0.55 is thinner), and the mean of the lowest 10 % sits 1.5-2 % below
-  a row's true trunk width (quantization noise spreads the low tail); the two nearly cancel.
-  The horizontal rows cut a leaning trunk obliquely, but no lean correction is applied: a
-  ``cos(back-line slope)`` factor brought no net gain on the studio's walks (MAE 1.05 ->
-  1.06 %: the motion-capture walk leaning 30 degrees from +2.6 % to -1.6 %, the upright
-  ones 0.5 % lower), so the measurement stays independent of the back line.
-
-  On 23 studio renders (the seven standard motions, their blends, arm and leg asymmetry,
-  retargeted motion capture, 1.3-2.0 m bodies, 2.4-4 m cameras, 25-60 fps) the result is
-  within 3.5 % of the rest pose's side width over the method's whole band (0.33-0.55 of the
-  height; MAE 1.0 %; standard motions 0.7 %, motion capture 2.2 %); the previous estimate
-  (all of the band's pixels at the arm SSPs) read +6 % on the standard motions, +19 %
-  stooping (arms hanging in front) and up to +65 % with the forearms held in front of the
-  trunk.  On the six CASIA-B walks of one person the spread is 1.6 % (CV; 2.6 % before).
-- Width: ``W_ave`` (Eq. 5) likewise from the front view.  The front camera's distance to the
-  walker changes as the walker approaches, so ``l / f`` is not known per frame; instead the
-  ratio ``W_ave / h_g`` (= image width / image height of the silhouette in that frame, both
-  at the same distance) is measured in each front SSP frame and multiplied by the side view's
-  metric height (best its walking height, the height the front silhouette has; see
-  ``analysis.analyse_front``).  As in the method, the width includes the arms hanging at the
-  sides.
-
-Per-frame width is aggregated with a trimmed mean (values more than 3 MADs or 10 % from the
-median dropped): robust to a bad silhouette, and unlike the median it averages out the GSV's
-one-pixel quantization (an 18-pixel-thick trunk reads 18 or 19 depending on where its edges
-fall on the grid).
+Each step, and the measurements behind its constants: ``docs/method_notes.md``
+(*gait_core.static_features*).
 """
 from __future__ import annotations
 

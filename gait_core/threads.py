@@ -1,19 +1,11 @@
 """One measurement, one core: keep the math libraries' worker threads out of its way.
 
-A measurement is sequential work on one core; the math libraries it calls keep thread
-pools of their own.  numpy, scipy and OpenCV each bring a copy of OpenBLAS, whose workers,
-after each product, spin for a while on whatever core they run on.  Alone, that spinning
-costs nothing visible: the second core is idle.  With one measurement per core (a kiosk
-measuring many people), each measurement's spinning workers take the other measurement's
-core: on this project's 2-core machine, two measurements side by side each took 1.4–1.6 ×
-as long as one alone (their side-view analysis, whose gait period is a Gram matrix of the
-frames, 5 ×), and as long as alone with one BLAS thread.  How much a pool loses depends
-on where the workers happen to run: 20–30 % of its people a minute in some bench runs,
-nothing in others (BENCHMARKS.md, *Throughput*).  The products a measurement makes gain
-nothing from a second thread: alone, it takes as long either way.
-
-:func:`single_threaded` limits OpenBLAS and OpenCV to one thread while a measurement runs
-and restores what was set before.
+A measurement is sequential work on one core, but numpy, scipy and OpenCV keep thread pools
+of their own (each with a copy of OpenBLAS, whose idle workers spin).  With one measurement
+per core those spinning workers take the other measurements' cores, and the products a
+measurement makes gain nothing from a second thread.  :func:`single_threaded` limits OpenBLAS
+and OpenCV to one thread while a measurement runs and restores what was set before.
+What it saves: ``docs/method_notes.md`` (*gait_core.threads*) and BENCHMARKS.md.
 """
 from __future__ import annotations
 

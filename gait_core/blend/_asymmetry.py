@@ -107,9 +107,7 @@ def arm_scale_for_area(area: float, response) -> float:
         On three points, the quadratic through them when it rises over the whole range of
         useful scales (0 to twice the largest): the area grows ever faster with the angle
         (the arm first has to clear the trunk), so a straight line between two points lies
-        above the response and gives too small a scale (closed loop, arms_left_big's small
-        far arm: 0.535 on straight lines, 0.566 on the quadratic, which its character read
-        2.4 % below the person's).  Otherwise, and beyond the quadratic's reach,
+        above the response and gives too small a scale.  Otherwise, and beyond the quadratic's reach,
         piecewise-linear interpolation extended linearly beyond the end points.  The caller
         clamps the result.
 
@@ -178,9 +176,8 @@ def arm_swing_response(table, *, arm: str | None = None) -> list[tuple[float, fl
         The standard-models table; needs ``motion_arm_scale`` (written by the asset build).
     arm : {"left", "right"}, optional
         The table's left or right arm.  The models walk to the left of the side image, so
-        their left arm is the one near the camera, whose area grows faster with the angle
-        (the bundled models: 108, 292 and 604 px at 0.4, 1.0 and 1.6; the far arm 144, 298
-        and 547).  Default: the mean of the two.
+        their left arm is the one near the camera, whose area grows faster with the angle.
+        Default: the mean of the two.
 
     Returns
     -------
@@ -340,10 +337,9 @@ def blend_arm_asymmetry(table, motion_rates, *, direction) -> float:
     """Arm asymmetry ``(left − right) / mean`` that the blended motion itself reads.
 
     The standard motions are symmetric, yet each reads its near and far arm a little
-    differently, and consistently so (the stoop_large model +8 %).  Mixed by the blend rates,
-    as the blend solve mixes every feature, this is what a character built with equal arm
-    scales would read; on the closed-loop subject mix_a it predicted +7.0 % where that walk,
-    rendered twice, read +7.9 % and +7 %.  The table's models walk to the left of the side
+    differently, and consistently so.  Mixed by the blend rates, as the blend solve mixes
+    every feature, this is what a character built with equal arm scales would read.  The
+    table's models walk to the left of the side
     image (the left arm near the camera); for a walk to the right the sides swap, and over
     walks both ways the difference averages out.
 
@@ -434,13 +430,9 @@ def asymmetry_controls(features, *, reference_arm_swing: float | None = None, en
         (:func:`arm_swing_response` of the standard-models table) or one per arm
         (:func:`arm_swing_responses`, by which arm was near the camera).  The area grows much
         faster than the angle (the arm first has to clear the trunk), so dividing areas
-        over-shoots: the character's arm then swept up to 1.5 times the person's in the
-        closed-loop benchmark.  Each arm's scale is the one that sweeps its target area over
-        the one that sweeps its area in the blend, on its own response.  The near arm's
-        response is the steeper: with one response for both, the closed-loop subject
-        arms_left_big read its arms +4.7 % (big, near) and +3.4 % (small, far) against the
-        person's, with one per arm −1.1 % and −2.4 % (6 walks a side; −1.1 % and −2.2 %
-        over 12).  Default: the area ratio.
+        over-shoots.  Each arm's scale is the one that sweeps its target area over the one
+        that sweeps its area in the blend, on its own response (the near arm's is the
+        steeper).  Default: the area ratio.
     arm_asymmetry_noise : float, optional
         Spread of the measured arm asymmetry ``(left − right) / mean`` of a symmetric walker
         (:func:`arm_asymmetry_noise` of the standard-models table, whose motions are symmetric).
@@ -449,9 +441,8 @@ def asymmetry_controls(features, *, reference_arm_swing: float | None = None, en
         while a clear one (``a`` of several times the noise) is kept.  Default 0: no shrinkage.
     blend_arm_asymmetry : float, optional
         The asymmetry the blended motion reads by itself (:func:`blend_arm_asymmetry`): only
-        the person's asymmetry beyond it is shrunk and built in by the arm scales.  Without
-        it, a stooped person's near/far difference, which the stoop_large model reproduces
-        anyway, was built in a second time (closed loop, mix_a: left arm +4.3 %).
+        the person's asymmetry beyond it is shrunk and built in by the arm scales (so a
+        near/far difference the blended models reproduce anyway is not built in twice).
     arm_scale_range : (float, float), optional
         Clamp of the arm scales.
     leg_phase_offset_range_cycles : (float, float), optional

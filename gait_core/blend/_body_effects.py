@@ -21,47 +21,32 @@ def body_effects(models_json: Mapping, body_rates: Mapping[str, float], *,
     """How much more of a walk's arm swing a body shows than the motion models' body does.
 
     The motion models are all measured on one body (the Basis: the four shape keys at 0.25
-    each), but the same walk reads differently on another, because the trunk hides part of
-    each arm's swept area: the four body models walking the ``average`` motion read 266–337
-    GSV px of arm swing, the large ones least.  Solving a large-bodied person's rates against
-    the Basis-body motions and building them on the person's body made a character whose
-    arms read 11 % less than the person's (closed-loop benchmark, mix_a, mean of the two
-    arms); referred, 3.6 % less, where the person's own rates read 3.0 % less.
-
-    The four body models are the corners of a square, height (tall / short) by build
-    (large / small).  The body rates place a body on it by their tall share
-    ``u = β_tall_large + β_tall_small`` and large share ``v = β_tall_large + β_short_large``;
-    the arm swing ``f`` is interpolated bilinearly between the corners, whose value ``f_k``
-    is body model ``k`` walking the average motion (the table's ``"measured"`` ``"body"``
-    rows, written by the asset build), and divided by the value at the centre (the Basis,
-    ``u = v = 0.5``, the corners' mean)::
+    each), but the trunk hides part of each arm's swept area, more on a larger body, so the
+    same walk reads differently on another.  The four body models are the corners of a square,
+    height (tall / short) by build (large / small); the body rates place a body on it by their
+    tall share ``u = β_tall_large + β_tall_small`` and large share
+    ``v = β_tall_large + β_short_large``, and the arm swing ``f`` is interpolated bilinearly
+    between the corners (body model ``k`` walking the average motion: the table's
+    ``"measured"`` ``"body"`` rows) and divided by the value at the centre (the Basis)::
 
         r = f(u, v) / mean_k f_k
 
-    Only the shares count: rates that differ with equal shares build (nearly) the same body
-    (the solve of a Basis-bodied person picks such rates, e.g. tall_small 0.46 + short_large
-    0.50), so they must not read a different effect.
-
-    The corners' back slopes differ too (2.1–4.3°, the large bodies more), but an offset
-    interpolated the same way predicted the 10 standard-motion accuracy renders worse than no
-    offset (RMS 0.61° against 0.45°; the arm ratio: 5.7 % against 8.5 %), so the stoop
-    features are not referred.
+    Only the shares count: rates that differ with equal shares build (nearly) the same body.
+    The same is done with the body models walking the leaning motion (:data:`LEAN_MODEL`, the
+    ``"body_lean"`` rows), whose effect is weaker (a leaning trunk hides less of the arms);
+    :func:`motion_blend_rates` interpolates between the two by each model's share of the
+    leaning model.  The stoop features are not referred.  The measurements behind this:
+    ``docs/method_notes.md`` (*gait_core.blend*, body effects).
 
     Parameters
     ----------
     models_json : dict
         The standard-models table.
     body_rates : mapping of str to float
-        Body blend rates (``body_blend_rates(...).rates``), keyed by ``BODY_MODELS``; missing
-        models count 0.
+        Body blend rates (``body_blend_rates(...).rates``), each in [0, 1], keyed by
+        ``BODY_MODELS``; missing models count 0.
     source : str, optional
         Name of the table in error messages.
-
-    The same holds for the body models walking the leaning motion (:data:`LEAN_MODEL`, the
-    table's ``"measured"`` ``"body_lean"`` rows), whose effect is weaker: a leaning trunk
-    hides less of the arms (tall_large read 0.97 of the Basis walking stoop_large, 0.89
-    walking the average motion, mean of 3 walks each).  :func:`motion_blend_rates`
-    interpolates between the two by each model's share of the leaning model.
 
     Returns
     -------

@@ -48,8 +48,8 @@ def motion_blend_rates(models_json: Mapping, features, *, body_rates: Mapping[st
 
     A blend's features are not the blend of its models' features (Eq. 16): the arm swing is
     an area beyond the trunk lines, which grows faster than the swing angle and which the
-    models' lean moves, so an equal mix of arm_swing_large and stoop_large reads 10 % less
-    arm swing than the mean of the two.  The asset build measures the equal mix of every
+    models' lean moves, so an equal mix of two models reads less arm swing than the mean of
+    the two.  The asset build measures the equal mix of every
     pair of models a blend can use (the table's ``"motion_mix"`` rows), and the solve uses
     the quadratic that passes through them (``_MotionSurface``, fitted by Gauss–Newton
     steps of Eq. 17, then Eq. 17–18 at the rates reached, ``_one_end_each``); without mix

@@ -168,9 +168,7 @@ def _one_end_each(surface: _MotionSurface, measured: dict, *, scales, source: st
 
     In the linear model of Eq. 16 a large and a small arm swing mixed read like the average
     one, but in the built character their arm-swing angles blend, and the swept area does not
-    follow the angle linearly: the blends the linear table reached that way (the closed-loop
-    subject mix_a: arm_swing_large 0.24 + arm_swing_small 0.13 + stoop_large 0.62) read 10 %
-    less arm swing than it predicted.  So the solve is run for each choice of one end per
+    follow the angle linearly.  So the solve is run for each choice of one end per
     pair of :data:`OPPOSITE_MOTION_MODELS` (8 candidates of 4 models), all standardized alike
     (the whole table's spread, mixes included), on the quadratic surface
     (:func:`_surface_fit`), and the candidate that fits best is taken; among those that fit
