@@ -1,4 +1,9 @@
-"""Retarget motion-capture walks (BVH) onto the standard character.
+"""Retarget walks between rigs: motion-capture walks (BVH) onto the standard character, and
+the standard character's walk onto anyone's humanoid armature (:func:`transfer_walk`).
+
+The second direction is the add-on's *Apply Gait* (``addon/services/retarget.py``): the
+person's walk, as the built character plays it, is sampled by Blender and put on the user's
+rig through a bone map (``blend_assets.bone_map``); see the section "Onto another rig" below.
 
 Real human walks from ``../shared/data`` (Bandai-Namco, 22 joints; Xia et al., CMU 31 joints)
 played by the character give benchmark cases whose ground truth (speed, step length, trunk
@@ -88,6 +93,7 @@ __all__ = [
     "BANDAI_MAP", "XIA_MAP", "SKELETONS", "skeleton_of", "RetargetedWalk", "joint_world",
     "retarget_motion", "loop_world", "resample_walk", "walk_metrics", "rest_matrices",
     "write_action", "retarget_bvh", "bvh_leg_length", "rest_leg_length_m",
+    "Transfer", "transfer_walk", "rig_height_m",
 ]
 
 _BONE = {name: i for i, name in enumerate(skeleton.BONE_NAMES)}
