@@ -2,7 +2,7 @@
 
 Two clip pairs: the virtual studio's default walk (H.264, the 4 m section plus its margins,
 :data:`benchmarks.bench_accuracy.DEFAULT_CASE`) and a synthetic MPEG-4 Part 2 (mp4v) pair
-from ``gait_core.synthetic``.  Every ratio is measured side by side in one run, on the same
+from ``tools.synthetic``.  Every ratio is measured side by side in one run, on the same
 files.  Throughput: the studio pair measured 100 times by a process pool of 2 (one person
 per core, as a kiosk with two cores would run), each worker pinned to a core of its own,
 free to move, and pinned without the measurement's one-thread limit on the math libraries
@@ -45,7 +45,7 @@ def make_videos(folder: Path, *, frames: int, repeat: int = 1) -> Path:
     """A synthetic side + front pair at 640×480, ``frames`` long, repeated ``repeat`` times."""
     import cv2
 
-    from gait_core.synthetic import SyntheticWalker
+    from tools.synthetic import SyntheticWalker
 
     folder.mkdir(parents=True, exist_ok=True)
     marker = folder / f"done-{frames}x{repeat}"

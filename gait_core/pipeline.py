@@ -456,14 +456,14 @@ def measure(side=None, front=None, *, camera: CameraSetup | None = None, **optio
 
     Examples
     --------
-    >>> import tempfile, gait_core
-    >>> from gait_core.synthetic import SyntheticWalker
-    >>> folder = tempfile.mkdtemp()
-    >>> walker = SyntheticWalker(height_m=1.75)
-    >>> truth = walker.write_videos(folder)
-    >>> features = gait_core.measure(side=f"{folder}/side.mp4", front=f"{folder}/front.mp4",
-    ...                              camera=walker.camera_setup())
-    >>> abs(features.height_m - 1.75) < 0.02
+    The repository's bundled walk (a visitor 1.78 m tall, rendered in the virtual studio):
+
+    >>> from pathlib import Path
+    >>> import gait_core
+    >>> sample = Path(gait_core.__file__).parents[1] / "samples" / "studio_walk"
+    >>> features = gait_core.measure(side=sample / "side.mp4", front=sample / "front.mp4",
+    ...                              camera=gait_core.CameraSetup.load(sample / "camera.json"))
+    >>> abs(features.height_m - 1.78) < 0.02
     True
     """
     return measure_walk(side, front, camera=camera, **options).features

@@ -410,9 +410,9 @@ def test_a_second_measure_while_one_runs_is_refused(registered, walk_video, out_
 # --------------------------------------------------------------------------- real measurement
 @pytest.fixture(scope="module")
 def synthetic_side_video(tmp_path_factory) -> tuple[Path, dict]:
-    """A side-view walk rendered by gait_core.synthetic (320×240, f = 280 px), and its truth."""
+    """A side-view walk rendered by tools.synthetic (320×240, f = 280 px), and its truth."""
     from gait_core.camera import ViewCamera
-    from gait_core.synthetic import SyntheticWalker
+    from tools.synthetic import SyntheticWalker
 
     camera = ViewCamera(distance_m=3.5, focal_px=280.0, width_px=320, height_px=240, camera_height_m=1.0)
     walker = SyntheticWalker(side_camera=camera)

@@ -13,7 +13,7 @@ from gait_core.analysis import FrontAnalysis, SideAnalysis, analyse_front, analy
 from gait_core.camera import ViewCamera
 from gait_core.errors import NoPersonError, WalkTooShortError
 from gait_core.features import GaitFeatures
-from gait_core.synthetic import SyntheticWalker, volume_from_masks
+from tools.synthetic import SyntheticWalker, volume_from_masks
 
 SMALL = ViewCamera(distance_m=3.5, focal_px=280.0, width_px=320, height_px=240, camera_height_m=1.0)
 SMALL_FRONT = ViewCamera(distance_m=5.0, focal_px=280.0, width_px=320, height_px=240, camera_height_m=1.0)

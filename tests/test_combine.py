@@ -10,7 +10,7 @@ import pytest
 
 import gait_core
 from gait_core import FeaturesFileError, GaitFeatures, combine_walks
-from gait_core.synthetic import SyntheticWalker
+from tools.synthetic import SyntheticWalker
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -11,7 +11,7 @@ from gait_core.dynamic_features import (REACH_BAND, arm_passing_frames, arm_swin
                                         front_reach_times, k_curvature, leg_phase_asymmetry, near_leg,
                                         stoop, walking_velocity)
 from gait_core.keyframes import ARM_BAND, LEG_BAND, key_phase_frames, second_moment_about_vertical
-from gait_core.synthetic import SyntheticWalker
+from tools.synthetic import SyntheticWalker
 
 SMALL = ViewCamera(distance_m=3.5, focal_px=280.0, width_px=320, height_px=240, camera_height_m=1.0)
 SMALL_FRONT = ViewCamera(distance_m=5.0, focal_px=280.0, width_px=320, height_px=240, camera_height_m=1.0)

@@ -290,7 +290,7 @@ def _bpy_only_site(folder: Path) -> Path:
 
 def test_installed_extension_works_from_its_own_files(built, tmp_path):
     from gait_core.camera import ViewCamera
-    from gait_core.synthetic import SyntheticWalker
+    from tools.synthetic import SyntheticWalker
 
     camera = ViewCamera(distance_m=3.5, focal_px=280.0, width_px=320, height_px=240, camera_height_m=1.0)
     truth = SyntheticWalker(side_camera=camera).write_videos(tmp_path / "walk", views=("side",))

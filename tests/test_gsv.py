@@ -394,7 +394,7 @@ def test_speed_against_decoding(out_dir):
     pipeline costs ~10 × decode; the code before the batched sub-pixel stage 1.3–2.6 ×, the
     current one ~1.0–1.1 × in CPU time) and prints the figures for the benchmark log.
     """
-    synthetic = pytest.importorskip("gait_core.synthetic")
+    synthetic = pytest.importorskip("tools.synthetic")
     walker = synthetic.SyntheticWalker(n_frames=150)
     walker.write_videos(out_dir, views=("side",))
     path = out_dir / "side.mp4"
@@ -474,7 +474,7 @@ def test_casia_background_clip_and_self_estimate_agree(casia_dir):
 # ----------------------------------------------------------------------------- synthetic walker
 
 def test_synthetic_walker_video_end_to_end(out_dir):
-    synthetic = pytest.importorskip("gait_core.synthetic")
+    synthetic = pytest.importorskip("tools.synthetic")
     walker = synthetic.SyntheticWalker(n_frames=50)
     walker.write_videos(out_dir, views=("side",))
     volume = build_silhouette_volume(out_dir / "side.mp4")
@@ -495,7 +495,7 @@ def test_volume_coverage_places_the_walkers_edges_to_a_fraction_of_a_pixel():
     least half coverage, a subset keeps the two aligned, and on a walker whose left edge
     is moved by a quarter of a frame pixel at a time the covered area moves with it (a
     boolean GSV moves by whole pixels or not at all)."""
-    from gait_core.synthetic import SyntheticWalker
+    from tools.synthetic import SyntheticWalker
     from gait_core.volume import SilhouetteVolume
 
     walker = SyntheticWalker(n_frames=12, start_x_m=0.0, speed_m_per_s=1.2)

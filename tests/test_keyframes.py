@@ -8,7 +8,7 @@ from gait_core.analysis import analyse_front
 from gait_core.camera import ViewCamera
 from gait_core.keyframes import (ARM_BAND, LEG_BAND, band_rows, head_bob, key_phase_frames,
                                  refine_extremum, second_moment_about_vertical, smooth3)
-from gait_core.synthetic import SyntheticWalker
+from tools.synthetic import SyntheticWalker
 
 SMALL = ViewCamera(distance_m=3.5, focal_px=280.0, width_px=320, height_px=240, camera_height_m=1.0)
 SMALL_FRONT = ViewCamera(distance_m=5.0, focal_px=280.0, width_px=320, height_px=240, camera_height_m=1.0)

@@ -16,7 +16,7 @@ import gait_core
 from gait_core import CameraSetup, FeaturesFileError, GaitFeatures
 from gait_core.pipeline import measure_walk
 from gait_core.sheet import SHEET_HEIGHT_PX, SHEET_WIDTH_PX, render_sheet
-from gait_core.synthetic import SyntheticWalker
+from tools.synthetic import SyntheticWalker
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "samples" / "studio_walk"  # a studio render of the real character, with 3-D truth

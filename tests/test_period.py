@@ -11,7 +11,7 @@ import pytest
 from gait_core.camera import ViewCamera
 from gait_core.errors import GaitInputError, WalkTooShortError
 from gait_core.period import estimate_gait_period, normalized_autocorrelation, period_from_steps
-from gait_core.synthetic import SyntheticWalker
+from tools.synthetic import SyntheticWalker
 
 SMALL = ViewCamera(distance_m=3.5, focal_px=280.0, width_px=320, height_px=240, camera_height_m=1.0)
 SMALL_FRONT = ViewCamera(distance_m=5.0, focal_px=280.0, width_px=320, height_px=240, camera_height_m=1.0)

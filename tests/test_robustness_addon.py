@@ -35,7 +35,7 @@ from addon import cli as addon_cli  # noqa: E402
 from addon.services import assets, character, jobs, render  # noqa: E402
 from addon.services import measure as measure_service  # noqa: E402
 from gait_core import CameraSetup, GaitFeatures, MeasurementCancelled, OutputFileError, ViewCamera  # noqa: E402
-from gait_core.synthetic import SyntheticWalker  # noqa: E402
+from tools.synthetic import SyntheticWalker  # noqa: E402
 
 pytestmark = pytest.mark.blender
 

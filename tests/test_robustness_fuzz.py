@@ -30,7 +30,7 @@ from gait_core.blend import (BODY_MODELS, MOTION_MODELS, asymmetry_controls, bod
 from gait_core.gsv import build_silhouette_volume  # noqa: E402
 from gait_core.keyframes import key_phase_frames, second_moment_about_vertical  # noqa: E402
 from gait_core.period import estimate_gait_period  # noqa: E402
-from gait_core.synthetic import SyntheticWalker  # noqa: E402
+from tools.synthetic import SyntheticWalker  # noqa: E402
 from gait_core.volume import GSV_HEIGHT_PX, GSV_WIDTH_PX  # noqa: E402
 
 _EXTRA = int(os.environ.get("GAIT_FUZZ_EXAMPLES", "0"))

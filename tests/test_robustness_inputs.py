@@ -42,7 +42,7 @@ from gait_core.cli import main as cli_main
 from gait_core.features import write_files_atomic
 from gait_core.analysis import analyse_side
 from gait_core.gsv import build_silhouette_volume
-from gait_core.synthetic import CHROMA_GREEN_BGR, SyntheticWalker
+from tools.synthetic import CHROMA_GREEN_BGR, SyntheticWalker
 from gait_core.volume import GSV_HEIGHT_PX, GSV_WIDTH_PX
 
 ROOT = Path(__file__).resolve().parents[1]

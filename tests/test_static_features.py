@@ -17,7 +17,7 @@ from gait_core.static_features import (THICKNESS_BAND, TRUNK_WIDTH_TO_THICKNESS,
                                        estimate_width, floor_from_camera, floor_from_feet, robust_mean,
                                        standing_height_ratio, thickness_window, trunk_run_length,
                                        walking_line_floor)
-from gait_core.synthetic import SyntheticWalker, volume_from_masks
+from tools.synthetic import SyntheticWalker, volume_from_masks
 
 
 def _side_keys(volume, direction, *, with_frames=False):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gait_core.camera import CameraSetup, ViewCamera
-from gait_core.synthetic import CHROMA_GREEN_BGR, SyntheticWalker, volume_from_masks
+from tools.synthetic import CHROMA_GREEN_BGR, SyntheticWalker, volume_from_masks
 
 SMALL = ViewCamera(distance_m=3.5, focal_px=280.0, width_px=320, height_px=240, camera_height_m=1.0)
 SMALL_FRONT = ViewCamera(distance_m=5.0, focal_px=280.0, width_px=320, height_px=240, camera_height_m=1.0)

@@ -1,4 +1,4 @@
-"""A procedural 2-D walker with known answers, for tests and the demo.
+"""A procedural 2-D walker with known answers: a test and benchmark fixture (not shipped).
 
 :class:`SyntheticWalker` draws a side view and a front view of a stylised person (head,
 neck, trunk, two two-segment legs with feet, two two-segment arms with hands) walking along
@@ -41,8 +41,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .camera import CameraSetup, ViewCamera
-from .volume import GSV_HEIGHT_PX, GSV_WIDTH_PX, SilhouetteVolume
+from gait_core import defaults
+from gait_core.camera import CameraSetup, ViewCamera
+from gait_core.volume import GSV_HEIGHT_PX, GSV_WIDTH_PX, SilhouetteVolume
 
 __all__ = ["SyntheticWalker", "volume_from_masks", "CHROMA_GREEN_BGR", "SECTION_LENGTH_M"]
 
@@ -76,13 +77,13 @@ _HAIR = (30, 35, 45)
 
 
 def _default_side_camera() -> ViewCamera:
-    return ViewCamera(distance_m=3.5, focal_px=560.0, width_px=640, height_px=480,
-                      camera_height_m=1.0, fps=30.0)
+    return CameraSetup.studio(fps=defaults.STUDIO_FPS).side
 
 
 def _default_front_camera() -> ViewCamera:
-    return ViewCamera(distance_m=SECTION_LENGTH_M / 2 + FRONT_CAMERA_BEYOND_M, focal_px=560.0,
-                      width_px=640, height_px=480, camera_height_m=1.0, fps=30.0)
+    # The studio's, placed by this walker's section (the same 5 m for the studio's 4 m section).
+    return replace(CameraSetup.studio(fps=defaults.STUDIO_FPS).front,
+                   distance_m=SECTION_LENGTH_M / 2 + FRONT_CAMERA_BEYOND_M)
 
 
 def _periodic_bump(phase: float, centre: float, width: float) -> float:
