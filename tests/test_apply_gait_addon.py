@@ -96,3 +96,24 @@ def test_pipeline_apply_gait_leaves_only_the_new_action(scene, makehuman_dir, sa
     assert result.bone_map == "mixamo" and "mixamorig:" in result.detection
     assert result.skate_m <= 0.02
     assert "scaled x" in result.summary()
+
+
+def test_undo_restores_the_rig(scene, makehuman_dir, sample_features):
+    """Blender's undo takes the new action and the scaling back (when the bpy module has an
+    undo stack; else only the operator's declaration is checked, as for Build Character)."""
+    assert 'UNDO' in bpy.types.GAIT_CHARACTER_OT_apply_gait.bl_options
+    pipeline.build(sample_features, name="Alice", cycles=2)
+    target, _body = build_makehuman("mixamo")
+    _select(target)
+    name, scale = target.name, tuple(target.scale)
+    actions = sorted(a.name for a in bpy.data.actions)
+    bpy.ops.ed.undo_push(message="before Apply Gait")
+    assert bpy.ops.gait_character.apply_gait() == {"FINISHED"}
+    assert "Alice.gait" in bpy.data.actions and tuple(bpy.data.objects[name].scale) != scale
+    if not bpy.ops.ed.undo.poll():
+        pytest.skip("no undo stack in the bpy module here (background, no window)")
+    bpy.ops.ed.undo()
+    rig = bpy.data.objects[name]
+    assert tuple(rig.scale) == pytest.approx(scale)
+    assert rig.animation_data is None or rig.animation_data.action is None
+    assert sorted(a.name for a in bpy.data.actions) == actions
