@@ -2,6 +2,7 @@
 import traceback
 
 from ..services import core
+from ..services.wording import in_panel_words
 
 __all__ = ["call_service", "redraw_sidebar"]
 
@@ -9,14 +10,14 @@ __all__ = ["call_service", "redraw_sidebar"]
 def call_service(operator, function, *args, **kwargs):
     """Run ``function``; on failure report ``{'ERROR'}`` and return ``(False, None)``.
 
-    User errors (gait_core's ``GaitInputError`` and "not available yet") are reported with
-    their one-line message only.  Anything else is a bug: the report says so in one line and
+    User errors (gait_core's ``GaitInputError``, the add-on's ``UserError``) are reported with
+    their one-line message only, its hints naming the panel's fields (``services.wording``).  Anything else is a bug: the report says so in one line and
     the traceback goes to the console (Blender's system console / stdout).
     """
     try:
         return True, function(*args, **kwargs)
     except core.user_errors() as error:
-        operator.report({'ERROR'}, core.error_message(error))
+        operator.report({'ERROR'}, in_panel_words(core.error_message(error)))
     except Exception as error:
         print(f"Gait Character: {operator.bl_idname} failed\n{traceback.format_exc()}")
         operator.report({'ERROR'}, f"{operator.bl_label} failed ({type(error).__name__}: "

@@ -35,13 +35,19 @@ class GAIT_CHARACTER_OT_preview_render(Operator):
 
         scene = context.scene
         settings = scene.gait_character
-        video = self.mode == 'VIDEO' or (self.mode == 'AUTO' and render.walk_frames(scene) is not None)
+        walk = render.walk_frames(scene, context)
+        video = self.mode == 'VIDEO' or (self.mode == 'AUTO' and walk is not None)
         function = render.preview_video if video else render.preview_render
         ok, path = call_service(self, function, scene, width_px=settings.preview_width_px,
                                 height_px=settings.preview_height_px, overwrite=settings.overwrite)
         if not ok:
             return {'CANCELLED'}
-        self.report({'INFO'}, f"Wrote {path}")
+        if self.mode == 'AUTO' and not video:
+            # Say why there is no video: the user asked for a preview of the walk.
+            self.report({'WARNING'}, f"No character walk to render (build a character first): wrote a still of "
+                                     f"frame {scene.frame_current} instead, {path}")
+        else:
+            self.report({'INFO'}, f"Wrote {path}")
         return {'FINISHED'}
 
 

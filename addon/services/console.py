@@ -69,18 +69,21 @@ class ProgressLine:
         if self._bar is None and self._live and not self.quiet:
             from tqdm import tqdm
 
-            self._bar = tqdm(total=100, file=self._stream, unit="%", leave=True, dynamic_ncols=True,
-                             bar_format="{desc:<30.30} {percentage:3.0f}%|{bar}| {elapsed}")
+            self._bar = tqdm(total=100, file=self._stream, leave=True, dynamic_ncols=True,
+                             bar_format="{desc} {percentage:3.0f}%|{bar}| {elapsed}")
         return self._bar
 
     def __call__(self, fraction: float, stage: str) -> None:
         if self.quiet:
             return
-        percent = 100.0 * min(max(float(fraction), 0.0), 1.0)
+        percent = int(100.0 * min(max(float(fraction), 0.0), 1.0))
         bar = self._ensure_bar()
         if bar is not None:
-            bar.set_description_str(f"{self.prefix}{stage}", refresh=False)
-            bar.update(percent - bar.n)
+            bar.set_description_str(f"{self.prefix}{stage:<28.28}", refresh=False)
+            if percent != bar.n:
+                bar.update(percent - bar.n)
+            else:
+                bar.refresh()
         elif stage != self._stage:
             print(f"{self.prefix}{stage}", file=self._stream, flush=True)
         self._stage = stage

@@ -313,7 +313,9 @@ class MeasureSession:
                 settings.status = "Cancelled"
             return StepResult(jobs.CANCELLED, 'INFO', "Measurement cancelled; nothing was written")
         error = self.job.error
-        message = core.error_message(error)
+        from .wording import in_panel_words
+
+        message = in_panel_words(core.error_message(error))
         if not isinstance(error, core.user_errors()):
             # A bug, not the user's fault: keep the traceback on the console for the report.
             print(f"Gait Character: measurement failed\n{self.job.error_traceback}")

@@ -308,9 +308,9 @@ def preview_render(scene, *, width_px: int, height_px: int, path: Path | None = 
     return target
 
 
-def walk_frames(scene) -> tuple[int, int] | None:
+def walk_frames(scene, context=None) -> tuple[int, int] | None:
     """First and last frame of the current character's walk (from its tag), if there is one."""
-    rig = character.current_rig(scene)
+    rig = character.current_rig(scene, context)
     info = character.tag_of(rig).get("walk", {}) if rig is not None else {}
     if "frame_start" not in info:
         return None
