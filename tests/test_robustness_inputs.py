@@ -159,18 +159,51 @@ def world_dir():
     shutil.rmtree(folder, ignore_errors=True)
 
 
-def as_unprivileged_user() -> dict:
-    """subprocess options that drop root (for permission checks), or {} when not root."""
+def _unprivileged_ids() -> tuple[int, int] | None:
+    """(uid, gid) of 'nobody' when running as root (who reads every file), else None."""
     if os.geteuid() != 0:
-        return {}
+        return None
     try:
         import pwd
 
         nobody = pwd.getpwnam("nobody")
     except (ImportError, KeyError):
         pytest.skip("running as root without a 'nobody' user: an unreadable file cannot be made")
-    return {"user": nobody.pw_uid, "group": nobody.pw_gid, "extra_groups": [],
-            "env": {**os.environ, "HOME": "/tmp", "PYTHONDONTWRITEBYTECODE": "1"}}
+    return nobody.pw_uid, nobody.pw_gid
+
+
+# Run as root up to the privilege drop: the interpreter, the repository and the packages are
+# read first (a clone in a private folder, mode 700, is out of 'nobody''s reach), then the
+# process becomes 'nobody' and does the one thing under test.  The modules the step needs
+# are imported before the drop.
+_AS_NOBODY = """
+import os, sys
+ids, mode = sys.argv[1], sys.argv[2]
+sys.path.insert(0, os.getcwd())
+import cv2, numpy, gait_core, gait_core.cli, gait_core.pipeline, gait_core.sources, gait_core.features
+os.chdir("/")
+if ids != "-":
+    uid, gid = map(int, ids.split(":"))
+    os.setgroups([])
+    os.setgid(gid)
+    os.setuid(uid)
+if mode == "cli":
+    sys.exit(gait_core.cli.main(sys.argv[3:]))
+try:
+    gait_core.GaitFeatures.load(sys.argv[3])
+except gait_core.FeaturesFileError as error:
+    print(error.message)
+"""
+
+
+def run_unprivileged(mode: str, *args) -> subprocess.CompletedProcess:
+    """``python -m gait_core ARGS`` (mode "cli") or ``GaitFeatures.load(ARG)`` (mode "load") as a
+    user who cannot read a chmod-000 file; as root, the child drops to 'nobody' itself."""
+    ids = _unprivileged_ids()
+    env = {**os.environ, "HOME": "/tmp", "PYTHONDONTWRITEBYTECODE": "1"}
+    who = "-" if ids is None else f"{ids[0]}:{ids[1]}"
+    command = [sys.executable, "-c", _AS_NOBODY, who, mode, *map(str, args)]
+    return subprocess.run(command, cwd=ROOT, capture_output=True, text=True, timeout=120, env=env)
 
 
 # --------------------------------------------------------------------------- shared walks
@@ -287,22 +320,20 @@ def test_frame_folder_without_fps_asks_for_it(tmp_path, rendered, capsys):
 
 
 def test_unreadable_video_and_features_file(world_dir):
-    """chmod 000 as an unprivileged user (root reads everything: the check drops to 'nobody')."""
-    options = as_unprivileged_user()
+    """chmod 000, read by a user who is not the owner (root reads everything: the check drops to
+    'nobody' after starting, so it also runs from a clone in a private folder, mode 700)."""
     video = world_dir / "walk é.mp4"
     shutil.copy(SAMPLE / "side.mp4", video)
     video.chmod(0o000)
-    done = run_cli("measure", "--side", video, "--camera", SAMPLE / "camera.json", "--out",
-                   world_dir / "f.json", **options)
+    camera = world_dir / "camera.json"
+    shutil.copy(SAMPLE / "camera.json", camera)
+    done = run_unprivileged("cli", "measure", "--side", video, "--camera", camera, "--out", world_dir / "f.json")
     line = error_line(done.stderr)
     assert done.returncode == 2 and f"{video}: cannot be read (permission denied)" in line
     features = world_dir / "person.features.json"
     GaitFeatures(height_m=1.7).save(features)
     features.chmod(0o000)
-    script = ("import sys, gait_core\ntry:\n    gait_core.GaitFeatures.load(sys.argv[1])\n"
-              "except gait_core.FeaturesFileError as e:\n    print(e.message)")
-    done = subprocess.run([sys.executable, "-c", script, str(features)], cwd=ROOT, capture_output=True, text=True,
-                          timeout=60, **options)
+    done = run_unprivileged("load", features)
     assert done.returncode == 0, done.stderr
     assert f"{features}: cannot be read (Permission denied)" in done.stdout
 
