@@ -14,6 +14,9 @@ from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorPro
 from bpy.types import PropertyGroup
 
 from .services import core
+# The panel's settings <-> CharacterSpec (in services, so that no service imports this module).
+from .services.character import body_rate_property, motion_rate_property
+from .services.panel import settings_from_spec, show_built, spec_from_settings
 
 __all__ = ["BODY_MODELS", "MOTION_MODELS", "GaitCharacterSettings", "CLASSES", "register", "unregister",
            "body_rate_property", "motion_rate_property", "spec_from_settings", "settings_from_spec",
@@ -22,14 +25,6 @@ __all__ = ["BODY_MODELS", "MOTION_MODELS", "GaitCharacterSettings", "CLASSES", "
 _defaults = core.gait_core_module("defaults")
 BODY_MODELS = _defaults.BODY_MODELS
 MOTION_MODELS = _defaults.MOTION_MODELS
-
-
-def body_rate_property(model: str) -> str:
-    return f"body_{model}"
-
-
-def motion_rate_property(model: str) -> str:
-    return f"motion_{model}"
 
 
 def _label(model: str) -> str:
@@ -157,60 +152,6 @@ class GaitCharacterSettings(PropertyGroup):
 
 
 CLASSES = (GaitCharacterSettings,)
-
-
-# ------------------------------------------------------------------ settings <-> CharacterSpec
-def spec_from_settings(settings, context=None, *, name: str | None = None):
-    """The ``CharacterSpec`` the panel describes: its rates, the measured features and the
-    solve's asymmetry controls, the character options, placed at the 3D cursor."""
-    import json
-
-    from .services import character
-
-    spec_module = core.blend_assets_module("spec")
-    features = None
-    if settings.features_json:
-        features = core.gait_core().GaitFeatures.from_dict(json.loads(settings.features_json),
-                                                           source=settings.features_path or "scene features")
-    asymmetry = None
-    if settings.blend_json:
-        asymmetry = json.loads(settings.blend_json).get("asymmetry") or None
-    body, motion = character.rates_from_settings(settings)
-    scene = getattr(context, "scene", None) or settings.id_data
-    return spec_module.CharacterSpec(
-        name=name or character.character_name(settings), body_rates=body, motion_rates=motion, features=features,
-        asymmetry=asymmetry, use_asymmetry=settings.asymmetry, cycles=int(settings.cycles),
-        match_stride=settings.match_stride, location_m=tuple(scene.cursor.location),
-        features_path=settings.features_path, sheet_path=settings.sheet_path,
-        fit_frame_range=settings.fit_frame_range)
-
-
-def settings_from_spec(settings, spec) -> None:
-    """Show ``spec`` in the panel: rates, features, asymmetry, options and file links."""
-    import json
-
-    from .services import character
-
-    character.set_rates(settings, body=dict(spec.body_rates), motion=dict(spec.motion_rates))
-    settings.features_json = spec.features.to_json() if spec.features is not None else ""
-    settings.features_path = spec.features_path
-    settings.sheet_path = spec.sheet_path
-    previous = json.loads(settings.blend_json) if settings.blend_json else {}
-    if spec.asymmetry is not None:
-        previous["asymmetry"] = dict(spec.asymmetry)
-        settings.blend_json = json.dumps(previous, allow_nan=False)
-    elif previous.pop("asymmetry", None) is not None:
-        settings.blend_json = json.dumps(previous, allow_nan=False) if previous else ""
-    with character.rates_suspended():
-        settings.asymmetry = spec.use_asymmetry
-    settings.cycles = spec.cycles
-    settings.match_stride = spec.match_stride
-    settings.fit_frame_range = spec.fit_frame_range
-
-
-def show_built(settings, built) -> None:
-    """After a build: the panel's sliders and buttons act on the new character."""
-    settings.character_rig = built.rig
 
 
 def register() -> None:

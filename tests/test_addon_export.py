@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from addon import pipeline  # noqa: E402
-from addon.services import character, export  # noqa: E402
+from addon.services import character, export, panel  # noqa: E402
 from gait_core.defaults import BODY_MODELS  # noqa: E402
 
 VALIDATOR = ROOT / "tools" / "gltf_validator"
@@ -125,7 +125,7 @@ def test_exports_are_named_after_the_person_not_the_side_video(tmp_path):
     settings.output_dir = str(tmp_path / "out")
     settings.character_name = "Bob"
     settings.cycles = 1
-    built = character.build_from_settings(bpy.context, settings)
+    built = panel.build_from_settings(bpy.context, settings)
     assert bpy.ops.gait_character.solve_blend_rates() == {'FINISHED'}
     bpy.context.view_layer.objects.active = None
     assert bpy.ops.gait_character.export(format='GLB') == {'FINISHED'}

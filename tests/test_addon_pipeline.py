@@ -30,7 +30,7 @@ bpy = pytest.importorskip("bpy")
 
 import addon  # noqa: E402  (after the bpy skip)
 from addon import pipeline  # noqa: E402
-from addon.services import assets, character, walk  # noqa: E402
+from addon.services import assets, character, panel, walk  # noqa: E402
 from blend_assets import character_data, skeleton  # noqa: E402
 from gait_core import GaitFeatures  # noqa: E402
 from tools import demo  # noqa: E402
@@ -298,8 +298,8 @@ def test_building_twice_makes_two_characters_and_touches_nothing_else(scene):
     _set_rates(scene)
     settings.character_name = "Alice"
     settings.cycles = 1
-    first = character.build_from_settings(bpy.context, settings)
-    second = character.build_from_settings(bpy.context, settings)
+    first = panel.build_from_settings(bpy.context, settings)
+    second = panel.build_from_settings(bpy.context, settings)
     assert first.collection.name == "Alice.001" and second.collection.name == "Alice.002"
     assert {o.name for o in first} == {"Alice.001.rig", "Alice.001.body"}
     assert {o.name for o in second} == {"Alice.002.rig", "Alice.002.body"}
@@ -319,7 +319,7 @@ def test_shape_keys_bones_and_walk_follow_the_rates_and_the_sliders(scene):
     settings = scene.gait_character
     _set_rates(scene)
     settings.cycles = 1
-    built = character.build_from_settings(bpy.context, settings)
+    built = panel.build_from_settings(bpy.context, settings)
     keys = built.body.data.shape_keys.key_blocks
     assert {m: keys[m].value for m in BODY} == pytest.approx(BODY, abs=1e-6)
     joints = character_data.joint_positions_for_rates(BODY)
@@ -355,7 +355,7 @@ def test_slider_drags_are_debounced_in_the_ui(scene, monkeypatch):
     settings = scene.gait_character
     _set_rates(scene)
     settings.cycles = 1
-    built = character.build_from_settings(bpy.context, settings)
+    built = panel.build_from_settings(bpy.context, settings)
     monkeypatch.setattr(character, "_deferred", lambda: True)
     calls = []
     real_remix = character._remix
@@ -379,7 +379,7 @@ def test_the_asymmetry_switch_remixes_the_walk(scene):
     settings.blend_json = json.dumps({"asymmetry": {"arm_swing_scale_left": 1.5, "arm_swing_scale_right": 0.8,
                                                     "leg_phase_offset_cycles": -0.02, "enabled": True}})
     settings.cycles = 1
-    built = character.build_from_settings(bpy.context, settings)
+    built = panel.build_from_settings(bpy.context, settings)
     applied = json.loads(built.action["gait_asymmetry_json"])
     assert applied == pytest.approx({"leg_phase": -0.02, "arm_front_L": 1.5, "arm_back_L": 1.5,
                                      "arm_front_R": 0.8, "arm_back_R": 0.8})
@@ -402,7 +402,7 @@ def test_feet_stay_planted_on_the_evaluated_armature(scene, body, asymmetry):
     if asymmetry:
         settings.blend_json = json.dumps({"asymmetry": asymmetry})
     settings.cycles = 2
-    built = character.build_from_settings(bpy.context, settings)
+    built = panel.build_from_settings(bpy.context, settings)
     frames = range(int(built.walk["frame_start"]), int(built.walk["frame_end"]) + 1)
     points = _sole_points(scene, built.rig, frames)
     slide = foot_skate_m(points)
@@ -427,7 +427,7 @@ def test_feet_stay_planted_on_the_evaluated_armature(scene, body, asymmetry):
 def test_saved_and_reloaded_file_still_walks(scene, tmp_path):
     _set_rates(scene)
     scene.gait_character.cycles = 2
-    built = character.build_from_settings(bpy.context, scene.gait_character)
+    built = panel.build_from_settings(bpy.context, scene.gait_character)
     names = (built.rig.name, built.body.name, built.action.name)
     end = int(built.walk["frame_end"])
     expected = _root_y(scene, built.rig, 0) - _root_y(scene, built.rig, end)
@@ -540,7 +540,7 @@ def test_preview_video_and_exports_contain_the_walk(scene, out_dir):
     settings.character_name = "Walker"
     _set_rates(scene)
     settings.cycles = 1
-    built = character.build_from_settings(bpy.context, settings)
+    built = panel.build_from_settings(bpy.context, settings)
     frames = int(built.walk["frame_end"]) - int(built.walk["frame_start"]) + 1
 
     started = time.perf_counter()

@@ -32,7 +32,7 @@ bpy = pytest.importorskip("bpy")
 import addon  # noqa: E402  (after the bpy skip)
 from addon import _compat, pipeline  # noqa: E402
 from addon import cli as addon_cli  # noqa: E402
-from addon.services import assets, character, jobs, render  # noqa: E402
+from addon.services import assets, character, jobs, panel, render  # noqa: E402
 from addon.services import measure as measure_service  # noqa: E402
 from gait_core import CameraSetup, GaitFeatures, MeasurementCancelled, OutputFileError, ViewCamera  # noqa: E402
 from tools.synthetic import SyntheticWalker  # noqa: E402
@@ -290,7 +290,7 @@ def test_make_failing_half_way_keeps_the_earlier_results(table, tmp_path, walk, 
 def test_character_blend_on_a_full_disk(scene, character_assets, tmp_path):
     character.set_rates(scene.gait_character, body=BODY, motion=MOTION)
     scene.gait_character.cycles = 1
-    character.build_from_settings(bpy.context, scene.gait_character, name="Ada")
+    panel.build_from_settings(bpy.context, scene.gait_character, name="Ada")
     with tmpfs(tmp_path / "disk", size_kb=64) as disk:
         with pytest.raises(OutputFileError) as info:
             pipeline.save_blend(disk / "Ada.blend")
@@ -307,7 +307,7 @@ def test_preview_video_and_still_on_a_full_disk(scene, character_assets, tmp_pat
     incomplete ones and says so; a disk full from the start is a render error, also named."""
     character.set_rates(scene.gait_character, body=BODY, motion=MOTION)
     scene.gait_character.cycles = 1
-    character.build_from_settings(bpy.context, scene.gait_character, name="Ada")
+    panel.build_from_settings(bpy.context, scene.gait_character, name="Ada")
     with tmpfs(tmp_path / "disk", size_kb=8, fill_bytes=4096) as disk:     # one 4 kB page free
         with pytest.raises(OutputFileError) as info:
             render.preview_video(scene, width_px=320, height_px=240, path=disk / "preview.mp4", frames=(0, 40))

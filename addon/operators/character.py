@@ -45,9 +45,9 @@ class GAIT_CHARACTER_OT_build_character(Operator):
         return context.scene is not None and context.mode == 'OBJECT'
 
     def execute(self, context):
-        from ..services import character
+        from ..services import panel
 
-        ok, built = call_service(self, character.build_from_settings, context, context.scene.gait_character)
+        ok, built = call_service(self, panel.build_from_settings, context, context.scene.gait_character)
         if not ok:
             return {'CANCELLED'}
         spec = built.spec

@@ -41,7 +41,7 @@ from . import core
 __all__ = ["rates_from_settings", "rates_suspended", "on_rates_changed", "apply_rates", "body_meshes",
            "find_character", "character_objects", "current_rig", "build", "CHARACTER_TAG", "set_rates",
            "effective_body_rates", "tag_of", "character_name", "BuildResult", "DEBOUNCE_S",
-           "on_asymmetry_changed", "cancel_pending", "store_solution", "fit_frame_range", "build_from_settings"]
+           "on_asymmetry_changed", "cancel_pending", "store_solution", "fit_frame_range", "body_rate_property", "motion_rate_property"]
 
 # Custom property the builder puts on the objects it creates (a dict; "role" = "armature"/"body").
 CHARACTER_TAG = "gait_character"
@@ -63,9 +63,20 @@ def rates_suspended():
         _suspended -= 1
 
 
+def body_rate_property(model: str) -> str:
+    """The settings' slider of a body model's rate (``body_tall_large``)."""
+    return f"body_{model}"
+
+
+def motion_rate_property(model: str) -> str:
+    """The settings' slider of a motion model's rate (``motion_average``)."""
+    return f"motion_{model}"
+
+
 def rates_from_settings(settings) -> tuple[dict[str, float], dict[str, float]]:
     """``(body_rates, motion_rates)`` as plain dicts, model order kept."""
-    from ..properties import BODY_MODELS, MOTION_MODELS, body_rate_property, motion_rate_property
+    defaults = core.gait_core_module("defaults")
+    BODY_MODELS, MOTION_MODELS = defaults.BODY_MODELS, defaults.MOTION_MODELS   # noqa: N806
 
     body = {m: float(getattr(settings, body_rate_property(m))) for m in BODY_MODELS}
     motion = {m: float(getattr(settings, motion_rate_property(m))) for m in MOTION_MODELS}
@@ -74,8 +85,6 @@ def rates_from_settings(settings) -> tuple[dict[str, float], dict[str, float]]:
 
 def set_rates(settings, *, body: dict | None = None, motion: dict | None = None) -> None:
     """Write rates into the settings without triggering one update per slider."""
-    from ..properties import body_rate_property, motion_rate_property
-
     with rates_suspended():
         for model, value in (body or {}).items():
             setattr(settings, body_rate_property(model), min(max(float(value), 0.0), 1.0))
@@ -148,7 +157,7 @@ def current_rig(scene, context=None):
 
 def body_meshes(scene, rig=None) -> list:
     """Mesh objects with all four body-model shape keys: the rig's, or (no rig) the scene's untagged ones."""
-    from ..properties import BODY_MODELS
+    BODY_MODELS = core.gait_core_module("defaults").BODY_MODELS   # noqa: N806
 
     candidates = character_objects(rig)[1:] if rig is not None else \
         [obj for obj in scene.objects if not tag_of(obj)]
@@ -468,17 +477,6 @@ def build(context, spec, *, asset_path=None) -> BuildResult:
     result.action, result.walk, result.spec = rig.animation_data.action, info, spec
     result.seconds = time.perf_counter() - started
     return result
-
-
-def build_from_settings(context, settings, *, name: str | None = None, asset_path=None) -> BuildResult:
-    """The panel's *Build Character*: the spec the panel describes (placed at the 3D cursor),
-    built, and made the character the panel's sliders drive."""
-    from .. import properties
-
-    spec = properties.spec_from_settings(settings, context, name=name)
-    built = build(context, spec, asset_path=asset_path)
-    properties.show_built(settings, built)
-    return built
 
 
 def fit_frame_range(scene, info: dict) -> None:
