@@ -51,10 +51,20 @@ class BoneMap:
     label: str = ""
     prefix: str = ""
     source: str = ""
+    # A control rig (Rigify's generated rig): the bones in ``bones`` are driven by constraints,
+    # so the walk is keyed on these controls instead ({control: the mapped bone it follows}),
+    # with ``switches`` ({bone: {custom property: value}}, e.g. IK/FK) keyed too.
+    controls: dict[str, str] = field(default_factory=dict)
+    switches: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        return {"format": FORMAT, "name": self.name, "label": self.label or self.name, "prefixes": [""],
-                "bones": dict(self.bones)}
+        doc = {"format": FORMAT, "name": self.name, "label": self.label or self.name, "prefixes": [""],
+               "bones": dict(self.bones)}
+        if self.controls:
+            doc["controls"] = dict(self.controls)
+        if self.switches:
+            doc["switches"] = {k: dict(v) for k, v in self.switches.items()}
+        return doc
 
 
 @dataclass
@@ -130,14 +140,21 @@ def _resolve(doc: dict, names: set[str], prefix: str) -> dict[str, str]:
     return out
 
 
+def _with_rig_parts(bone_map: BoneMap, doc: dict, prefix: str) -> BoneMap:
+    bone_map.controls = {prefix + c: prefix + b for c, b in (doc.get("controls") or {}).items()}
+    bone_map.switches = {prefix + b: {str(k): float(v) for k, v in props.items()}
+                         for b, props in (doc.get("switches") or {}).items()}
+    return bone_map
+
+
 def load_map(path) -> BoneMap:
     """A user's (or a preset's) bone map file as a :class:`BoneMap` (alternatives not resolved:
     the first name of each entry, with the first prefix)."""
     doc = _read_json(Path(path))
     prefix = (doc.get("prefixes") or [""])[0]
     bones = {k: prefix + (v if isinstance(v, str) else v[0]) for k, v in doc["bones"].items()}
-    return BoneMap(name=str(doc.get("name") or Path(path).stem), bones=bones, label=str(doc.get("label", "")),
-                   source=str(path))
+    return _with_rig_parts(BoneMap(name=str(doc.get("name") or Path(path).stem), bones=bones,
+                                   label=str(doc.get("label", "")), source=str(path)), doc, prefix)
 
 
 def save_map(bone_map: BoneMap, path, *, overwrite: bool = False) -> Path:
@@ -191,9 +208,9 @@ def detect(bone_names, *, extra_folders=()) -> Detection:
                            hint="make a bone map for the rig (the panel's Bone Map box, or a JSON file "
                                 "like blend_assets/bone_maps/mixamo.json) and pick it")
     _score, name, prefix, bones, doc = best
-    bone_map = BoneMap(name=name, bones=bones, label=str(doc.get("label", name)), prefix=prefix,
-                       source=doc.get("_source", ""))
-    used = set(bones.values())
+    bone_map = _with_rig_parts(BoneMap(name=name, bones=bones, label=str(doc.get("label", name)), prefix=prefix,
+                                       source=doc.get("_source", "")), doc, prefix)
+    used = set(bones.values()) | set(bone_map.controls)
     return Detection(bone_map=bone_map, matched=len(bones), wanted=len(doc["bones"]),
                      unmapped_ours=[b for b in doc["bones"] if b not in bones],
                      unmapped_target=sorted(n for n in names if n not in used), scores=scores)
@@ -214,8 +231,8 @@ def preset_map(name: str, bone_names, *, extra_folders=()) -> BoneMap:
     doc = docs[name]
     prefix, bones = max(((p, _resolve(doc, names, p)) for p in doc.get("prefixes") or [""]),
                         key=lambda pb: len(pb[1]))
-    return BoneMap(name=name, bones=bones, label=str(doc.get("label", name)), prefix=prefix,
-                   source=doc.get("_source", ""))
+    return _with_rig_parts(BoneMap(name=name, bones=bones, label=str(doc.get("label", name)), prefix=prefix,
+                                   source=doc.get("_source", "")), doc, prefix)
 
 
 def validate(bone_map: BoneMap, bone_names, *, rig_name: str = "the rig") -> None:
@@ -230,6 +247,13 @@ def validate(bone_map: BoneMap, bone_names, *, rig_name: str = "the rig") -> Non
     if absent:
         raise BoneMapError(f"names bone(s) the rig does not have: {', '.join(absent)}", source=source,
                            hint="fix the names in the map (or clear those entries)")
+    bad_controls = [f"{c} (follows {b})" for c, b in bone_map.controls.items()
+                    if c not in names or b not in bone_map.bones.values()]
+    bad_controls += [f"{b} (switch)" for b in bone_map.switches if b not in names]
+    if bad_controls:
+        raise BoneMapError(f"names control(s) the rig does not have or that follow no mapped bone: "
+                           f"{', '.join(bad_controls)}", source=source,
+                           hint="generate the rig again, or fix the map's 'controls' and 'switches'")
     unknown = [k for k in bone_map.bones if k not in skeleton.BONES]
     if unknown:
         raise BoneMapError(f"maps unknown bone(s) {', '.join(unknown)}", source=source,

@@ -974,6 +974,7 @@ class Transfer:
     notes: list = field(default_factory=list)
     sole_points_m: np.ndarray | None = None
     pelvis_m: np.ndarray | None = None
+    heads_m: dict = field(default_factory=dict)   # {our bone: (F, 3) world head of its target bone}
 
 
 def _np(matrix) -> np.ndarray:
@@ -1038,19 +1039,39 @@ class _Rig:
             p = self.parent[p]
         return out
 
-    def fk(self, rot_w: dict, pos_w: dict) -> np.ndarray:
+    def _order(self, anatomical: dict) -> list[int]:
+        """Bones parents first, where a bone also waits for its anatomical parent."""
+        deps = {i: {int(self.parent[i])} - {-1} for i in range(len(self.names))}
+        for i, a in anatomical.items():
+            deps[i].add(a)
+        order, done = [], set()
+        pending = list(range(len(self.names)))
+        while pending:
+            rest = [i for i in pending if not deps[i] <= done]
+            ready = [i for i in pending if deps[i] <= done]
+            if not ready:  # a cycle (should not happen): fall back to the rig's own order
+                ready, rest = rest, []
+            order += ready
+            done.update(ready)
+            pending = rest
+        return order
+
+    def fk(self, rot_w: dict, pos_w: dict, anatomical: dict | None = None) -> np.ndarray:
         """Posed armature-space matrices ``(F, B, 4, 4)``.
 
         ``rot_w``: ``{bone index: (F, 3, 3)}`` world orientations of driven bones (the others
         keep their rest relation to their parent); ``pos_w``: ``{bone index: (F, 3)}`` world
-        head positions of bones that move freely (pelvis, root).
+        head positions of bones that move freely (pelvis, root); ``anatomical``: ``{bone:
+        bone}`` for driven bones whose head is carried by another driven bone that is not
+        their parent in this rig (a control rig's ORG bones hang from its controls).
         """
+        anatomical = anatomical or {}
         n = len(next(iter(rot_w.values())))
         pose = np.empty((n, len(self.names), 4, 4))
         inv_rest = np.linalg.inv(self.rest)
         rot_to_arm = self.rot.T
-        for i in range(len(self.names)):
-            p = self.parent[i]
+        for i in self._order(anatomical):
+            p = anatomical.get(i, self.parent[i])
             carried = np.broadcast_to(self.rest[i], (n, 4, 4)) if p < 0 else pose[:, p] @ (inv_rest[p] @ self.rest[i])[None]
             m = carried.copy()
             if i in rot_w:
@@ -1338,7 +1359,15 @@ def transfer_walk(source_obj, source_action, target_obj, bone_map, *, frames=Non
         shift = pelvis - pelvis_t0
         shift[:, 2] = 0.0
         pos_w[root_i] = rig.heads_w[root_i] + shift
-    pose = rig.fk(rot_w, pos_w)
+    # Our chain, where the rig's hierarchy does not carry it (control rigs).
+    anatomical = {}
+    for our_name, ti in mapped.items():
+        up = skeleton.PARENTS.get(our_name)
+        while up is not None and up not in mapped:
+            up = skeleton.PARENTS.get(up)
+        if up is not None and our_name not in _ROOT_LIKE and mapped[up] not in rig.ancestors(ti):
+            anatomical[ti] = mapped[up]
+    pose = rig.fk(rot_w, pos_w, anatomical)
 
     soles = _sole_rest_points(rig, bones, tgt_floor, f_tgt)
     legs = {s: (mapped[f"thigh.{s}"], mapped[f"shin.{s}"], mapped[f"foot.{s}"]) for s in ("L", "R")}
@@ -1370,9 +1399,9 @@ def transfer_walk(source_obj, source_action, target_obj, bone_map, *, frames=Non
                 drop = np.maximum(drop, need)
             if drop.max() > 1e-6:
                 pos_w[mapped["hips"]] = pos_w[mapped["hips"]] - drop[:, None] * np.array([0.0, 0.0, 1.0])
-                pose = rig.fk(rot_w, pos_w)
+                pose = rig.fk(rot_w, pos_w, anatomical)
             _ik(rig, rot_w, pose, legs, goal, f_tgt)
-            pose = rig.fk(rot_w, pos_w)
+            pose = rig.fk(rot_w, pos_w, anatomical)
             for s in ("L", "R"):
                 pts = _posed_points(rig, pose, soles[s])
                 low = pts[..., 2].min(axis=1) - tgt_floor
@@ -1382,7 +1411,7 @@ def transfer_walk(source_obj, source_action, target_obj, bone_map, *, frames=Non
                 pin = _pin_corrections(pts, weight[s])
                 goal[s] = goal[s] + pin
             _ik(rig, rot_w, pose, legs, goal, f_tgt)
-            pose = rig.fk(rot_w, pos_w)
+            pose = rig.fk(rot_w, pos_w, anatomical)
     points = np.concatenate([_posed_points(rig, pose, soles[s]) for s in ("L", "R")], axis=1)
     skate = float(gk.foot_skate_m(points - np.array([0.0, 0.0, tgt_floor]), contact_height_m=0.03,
                                   touch_height_m=0.005))
@@ -1404,41 +1433,11 @@ def transfer_walk(source_obj, source_action, target_obj, bone_map, *, frames=Non
         fc.keyframe_points.foreach_set("interpolation", [linear] * len(frames))
         fc.update()
 
-    for i in sorted(driven):
-        bone_name = rig.names[i]
-        basis = rig.basis(pose, i)
-        pb = target_obj.pose.bones[bone_name]
-        path = f'pose.bones["{bone_name}"]'
-        q = _continuous(_matrix_to_quat(_project_rotation(basis[:, :3, :3])))
-        mode = pb.rotation_mode
-        if mode == "QUATERNION":
-            for c in range(4):
-                key(path + ".rotation_quaternion", c, bone_name, q[:, c])
-        elif mode == "AXIS_ANGLE":
-            from mathutils import Quaternion
-
-            aa = []
-            for qq in q:
-                axis, angle = Quaternion(qq).to_axis_angle()
-                aa.append((angle, *axis))
-            aa = np.array(aa)
-            for c in range(4):
-                key(path + ".rotation_axis_angle", c, bone_name, aa[:, c])
-        else:
-            from mathutils import Quaternion
-
-            eul, prev = [], None
-            for qq in q:
-                e = Quaternion(qq).to_euler(mode) if prev is None else Quaternion(qq).to_euler(mode, prev)
-                eul.append(tuple(e))
-                prev = e
-            eul = np.array(eul)
-            for c in range(3):
-                key(path + ".rotation_euler", c, bone_name, eul[:, c])
-        if i in pos_w:
-            loc = basis[:, :3, 3]
-            for c in range(3):
-                key(path + ".location", c, bone_name, loc[:, c])
+    if bone_map.controls:
+        _key_controls(target_obj, rig, pose, bone_map, frames, key)
+    else:
+        for i in sorted(driven):
+            _key_basis(key, target_obj.pose.bones[rig.names[i]], rig.basis(pose, i), location=i in pos_w)
     action.use_frame_range = True
     action.frame_start, action.frame_end = float(frames[0]), float(frames[-1])
     action["gait_bone_map"] = bone_map.name
@@ -1457,7 +1456,102 @@ def transfer_walk(source_obj, source_action, target_obj, bone_map, *, frames=Non
     return Transfer(action=action, bone_map=bone_map, leg_scale=float(k), leg_length_m=float(tgt_leg),
                     source_leg_length_m=float(src_leg), skate_m=skate, frames=frames,
                     seconds=time.perf_counter() - started, unmapped_target=unmapped, notes=notes,
-                    sole_points_m=points, pelvis_m=pos_w[mapped["hips"]])
+                    sole_points_m=points, pelvis_m=pos_w[mapped["hips"]],
+                    heads_m={o: rig.to_world(pose[:, ti, :3, 3]) for o, ti in mapped.items()})
+
+
+def _key_basis(key, pb, basis, *, location: bool) -> None:
+    """Key basis matrices ``(F, 4, 4)`` on pose bone ``pb`` in its own rotation mode (the
+    rig's modes are left as they are)."""
+    from mathutils import Quaternion
+
+    name = pb.name
+    path = f'pose.bones["{name}"]'
+    q = _continuous(_matrix_to_quat(_project_rotation(basis[:, :3, :3])))
+    mode = pb.rotation_mode
+    if mode == "QUATERNION":
+        for c in range(4):
+            key(path + ".rotation_quaternion", c, name, q[:, c])
+    elif mode == "AXIS_ANGLE":
+        aa = []
+        for qq in q:
+            axis, angle = Quaternion(qq).to_axis_angle()
+            aa.append((angle, *axis))
+        aa = np.array(aa)
+        for c in range(4):
+            key(path + ".rotation_axis_angle", c, name, aa[:, c])
+    else:
+        eul, prev = [], None
+        for qq in q:
+            e = Quaternion(qq).to_euler(mode) if prev is None else Quaternion(qq).to_euler(mode, prev)
+            eul.append(tuple(e))
+            prev = e
+        eul = np.array(eul)
+        for c in range(3):
+            key(path + ".rotation_euler", c, name, eul[:, c])
+    if location:
+        for c in range(3):
+            key(path + ".location", c, name, basis[:, c, 3])
+
+
+def _key_controls(target_obj, rig: _Rig, pose, bone_map, frames, key) -> None:
+    """Key a control rig (Rigify's generated rig): each control is posed, frame by frame, where
+    the bone it follows should be (``pose``), parents first, with Blender evaluating the rig's
+    constraints and IK between levels; the controls' resulting bases and the switches are keyed.
+
+    The rig's own animation (active action, NLA) is switched off while it is posed and put back.
+    """
+    import bpy
+    from mathutils import Matrix
+
+    from . import _action_api
+
+    view_layer = bpy.context.view_layer
+    pbs = target_obj.pose.bones
+    controls = [(c, rig.index[b]) for c, b in bone_map.controls.items()]
+    depth = {c: len(rig.ancestors(rig.index[c])) for c, _b in controls}
+    levels = sorted({depth[c] for c, _b in controls})
+    ad = target_obj.animation_data
+    before = _action_api.assigned(target_obj)
+    use_nla = ad.use_nla if ad is not None else None
+    saved = {c: pbs[c].matrix_basis.copy() for c, _b in controls}
+    saved_props = {(b, p): pbs[b].get(p) for b, props in bone_map.switches.items() for p in props}
+    out = {c: np.empty((len(frames), 4, 4)) for c, _b in controls}
+    try:
+        if ad is not None:
+            ad.action = None
+            ad.use_nla = False
+        for b, props in bone_map.switches.items():
+            for p, value in props.items():
+                pbs[b][p] = float(value)
+        for c, _b in controls:
+            pbs[c].matrix_basis = Matrix.Identity(4)
+        for f in range(len(frames)):
+            for level in levels:
+                for c, b in controls:
+                    if depth[c] == level:
+                        want = pose[f, b] @ np.linalg.inv(rig.rest[b]) @ rig.rest[rig.index[c]]
+                        pbs[c].matrix = Matrix(want.tolist())
+                view_layer.update()
+            for c, _b in controls:
+                out[c][f] = _np(pbs[c].matrix_basis)
+    finally:
+        for c, m in saved.items():
+            pbs[c].matrix_basis = m
+        for (b, p), value in saved_props.items():
+            if value is None:
+                del pbs[b][p]
+            else:
+                pbs[b][p] = value
+        if ad is not None:
+            _action_api.restore(target_obj, before)
+            ad.use_nla = use_nla
+        view_layer.update()
+    for c, _b in controls:
+        _key_basis(key, pbs[c], out[c], location=True)
+    for b, props in bone_map.switches.items():
+        for p, value in props.items():
+            key(f'pose.bones["{b}"]["{p}"]', 0, b, np.full(len(frames), float(value)))
 
 
 def _source_floor(source_obj, rest_heads, rest_rot) -> float:

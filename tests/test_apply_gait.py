@@ -76,6 +76,10 @@ def _target(kind: str):
         return _metarig("A"), "rigify_metarig"
     if kind == "rigify_T":
         return _metarig("T"), "rigify_metarig"
+    if kind == "rigify_generated":
+        _metarig("A")
+        bpy.ops.pose.rigify_generate()
+        return bpy.context.object, "rigify_generated"
     if kind == "mixamo_fbx":
         # As an FBX from Mixamo arrives: a centimetre armature under a 0.01 scale, turned
         # a quarter about Z and parented to an empty that is moved.
@@ -129,6 +133,7 @@ def _sole_points(rig, bones: dict, frames, floor_z) -> np.ndarray:
 
 
 def _pelvis_path(rig, bone, frames) -> np.ndarray:
+    """World head of ``bone`` (F, 3), as Blender evaluates the rig."""
     out = []
     for frame in frames:
         bpy.context.scene.frame_set(int(frame))
@@ -179,9 +184,9 @@ def _all_fcurves(action):
     return _action_api.fcurves(action)
 
 
-def _users_things(rig):
-    """An animator's own things on and around the rig: an action (kept in an NLA track), a
-    constraint, another object."""
+def _users_things(rig, hand: str):
+    """An animator's own things on and around the rig: an action (stashed in a muted NLA
+    track, as Blender stashes one), a constraint, another object."""
     from blend_assets import _action_api
 
     action, slot, bag = _action_api.new_action("User.wave", slot_name=rig.name)
@@ -193,21 +198,22 @@ def _users_things(rig):
     track = ad.nla_tracks.new()
     track.name = "User.track"
     track.strips.new("User.strip", 1, action)
-    hand = next(b for b in rig.pose.bones if "hand" in b.name.lower())
-    hand.constraints.new("LIMIT_ROTATION")
+    track.mute = True
+    rig.pose.bones[hand].constraints.new("LIMIT_ROTATION")
     cube = bpy.data.objects.new("User.prop", None)
     bpy.context.scene.collection.objects.link(cube)
     cube.location = (0.3, 0.2, 0.1)
 
 
-@pytest.mark.parametrize("kind", ["mixamo", "game_engine", "rigify_A", "rigify_T", "mixamo_fbx"])
+@pytest.mark.parametrize("kind", ["mixamo", "game_engine", "rigify_A", "rigify_T", "mixamo_fbx",
+                                  pytest.param("rigify_generated", marks=pytest.mark.slow)])
 def test_walk_on_someone_elses_rig(scene, makehuman_dir, kind):
     source, walk = _source()
     target, preset = _target(kind)
-    _users_things(target)
-    before = _snapshot_user_data(target)
     found = bm.detect(target.data.bones.keys())
     assert found.bone_map.name == preset, found.summary()
+    _users_things(target, found.bone_map.bones["hand.L"])
+    before = _snapshot_user_data(target)
 
     result = retarget.transfer_walk(source, walk, target, found.bone_map, name="Alice.gait")
     assert target.animation_data.action == result.action
@@ -243,6 +249,16 @@ def test_walk_on_someone_elses_rig(scene, makehuman_dir, kind):
     skate = gk.foot_skate_m(points - np.array([0.0, 0.0, floor_z]), contact_height_m=0.03,
                             touch_height_m=0.005, per_point=True)
     assert skate.max() <= 0.02, skate
+    # The target bones are where the walk puts them, as Blender evaluates the rig (for a
+    # control rig: through its controls, constraints and IK; Rigify's chest follows its
+    # spine's interpolation, within 2 cm).
+    for ours in ("hips", "head", "hand.L", "forearm.R", "foot.L", "toe.R"):
+        got = _pelvis_path(target, bones[ours], frames)
+        assert np.abs(got - result.heads_m[ours]).max() < 0.005, ours
+    if kind == "rigify_generated":
+        scene.frame_set(5)
+        assert target.pose.bones["thigh_parent.L"]["IK_FK"] == 0.0        # legs in IK
+        assert target.pose.bones["upper_arm_parent.R"]["IK_FK"] == 1.0    # arms in FK
     # Nothing of the animator's changed.
     assert _snapshot_user_data(target) == before
     assert source.animation_data.action == walk
