@@ -32,6 +32,13 @@ class OneLineParser(argparse.ArgumentParser):
     """Usage errors as one line on stderr, exit code 2 (like every other bad input)."""
 
     def error(self, message):
+        """Print ``message`` as one line and exit with code 2.
+
+        Parameters
+        ----------
+        message : str
+            argparse's description of the usage error.
+        """
         self.exit(2, f"error: {message} (see {self.prog} --help)\n")
 
 

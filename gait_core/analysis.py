@@ -102,22 +102,32 @@ class SideAnalysis:
     # Source (video) frame numbers of the key frames.
     @property
     def leg_ssp_source(self) -> list[int]:
+        """Video frame numbers of the legs' single-support (SSP) frames."""
         return _source(self.frame_index, self.leg_keys.ssp if self.leg_keys else [])
 
     @property
     def leg_dsp_source(self) -> list[int]:
+        """Video frame numbers of the legs' double-support (DSP) frames."""
         return _source(self.frame_index, self.leg_keys.dsp if self.leg_keys else [])
 
     @property
     def arm_ssp_source(self) -> list[int]:
+        """Video frame numbers of the arms' closed (SSP) frames."""
         return _source(self.frame_index, self.arm_keys.ssp if self.arm_keys else [])
 
     @property
     def arm_dsp_source(self) -> list[int]:
+        """Video frame numbers of the arms' spread (DSP) frames."""
         return _source(self.frame_index, self.arm_keys.dsp if self.arm_keys else [])
 
     def feature_values(self) -> dict:
-        """The side view's entries of :class:`~gait_core.features.GaitFeatures` (plain types)."""
+        """The side view's entries of :class:`~gait_core.features.GaitFeatures` (plain types).
+
+        Returns
+        -------
+        dict
+            Feature name (unit in the name) to value; None where not measured.
+        """
         names = ("height_m", "thickness_m", "gait_period_s", "gait_period_frames", "cadence_steps_per_min",
                  "speed_m_per_s", "step_length_m", "stride_length_m", "arm_swing_front_left",
                  "arm_swing_front_right", "arm_swing_back_left", "arm_swing_back_right",
@@ -157,10 +167,18 @@ class FrontAnalysis:
 
     @property
     def ssp_source(self) -> list[int]:
+        """Video frame numbers of the front view's single-support (SSP) frames."""
         return _source(self.frame_index, self.keys.ssp if self.keys else [])
 
     def feature_values(self) -> dict:
-        """The front view's entries of :class:`~gait_core.features.GaitFeatures`."""
+        """The front view's entries of :class:`~gait_core.features.GaitFeatures`.
+
+        Returns
+        -------
+        dict
+            ``width_m`` (None if not measured), ``walking_direction_front``, ``fps_front``,
+            ``frames_used_front``.
+        """
         return {"width_m": self.width_m, "walking_direction_front": self.walking_direction_front,
                 "fps_front": self.fps, "frames_used_front": self.frames_used}
 

@@ -97,11 +97,18 @@ class WalkResult:
 
     @property
     def ok(self) -> bool:
+        """The walk was measured (``features`` is set)."""
         return self.features is not None
 
 
 def default_workers() -> int:
-    """The CPU cores this process may run on (its affinity mask where the OS has one)."""
+    """The CPU cores this process may run on (its affinity mask where the OS has one).
+
+    Returns
+    -------
+    int
+        At least 1.
+    """
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):   # not on Linux
@@ -109,9 +116,19 @@ def default_workers() -> int:
 
 
 def walk_from_folder(folder: str | os.PathLike, *, camera: CameraSetup | None = None) -> Walk:
-    """The walk recorded in ``folder``: ``side.<video>`` and/or ``front.<video>`` (mp4, mov,
-    avi, mkv, ...), optional ``side_background.<video>`` / ``front_background.<video>``, and
-    an optional ``camera.json`` that takes precedence over ``camera``.
+    """The walk recorded in ``folder``.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        Holds ``side.<video>`` and/or ``front.<video>`` (mp4, mov, avi, mkv, ...), optionally
+        ``side_background.<video>`` / ``front_background.<video>`` and a ``camera.json``.
+    camera : CameraSetup, optional
+        The cameras of a folder without its own ``camera.json`` (which takes precedence).
+
+    Returns
+    -------
+    Walk
 
     Raises
     ------
@@ -159,9 +176,21 @@ def _measure_one(job) -> WalkResult:
 
 
 def worker_main(argv: list[str]) -> int:
-    """A worker process (``python -m gait_core._batch_worker [--core K]``): pickled jobs in on
-    stdin, pickled :class:`WalkResult` s out on the original stdout (anything printed goes
-    to stderr), until stdin closes."""
+    """A worker process (``python -m gait_core._batch_worker [--core K]``).
+
+    Pickled jobs in on stdin, pickled :class:`WalkResult` s out on the original stdout
+    (anything printed goes to stderr), until stdin closes.
+
+    Parameters
+    ----------
+    argv : list of str
+        ``[]`` or ``["--core", K]``: pin the process to core ``K`` first.
+
+    Returns
+    -------
+    int
+        The exit code, 0.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's to handle
     if len(argv) == 2 and argv[0] == "--core" and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {int(argv[1])})    # before any library starts a thread

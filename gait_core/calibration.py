@@ -86,8 +86,32 @@ class CameraCalibration:
     @classmethod
     def from_walks(cls, here: GaitFeatures, reference: dict, *, camera: dict | None = None,
                    walks: list | None = None, table_sha256: str | None = None) -> "CameraCalibration":
-        """Gains from the reference walk measured here (``here``) and in the standard models'
-        studio (``reference``: its features, e.g. the table's ``motion.average`` row)."""
+        """Gains from the reference walk measured here and in the standard models' studio.
+
+        Parameters
+        ----------
+        here : GaitFeatures
+            The reference walk measured in this camera set-up.
+        reference : dict
+            The same walk's features in the studio, e.g. the table's ``motion.average`` row
+            (arm-swing areas in GSV pixels).
+        camera : dict, optional
+            This set-up's side camera (``ViewCamera.to_dict()``), recorded with the gains.
+        walks : list, optional
+            The reference walks' features, recorded with the gains.
+        table_sha256 : str, optional
+            The standard-models table's ``inputs_sha256`` the reference came from.
+
+        Returns
+        -------
+        CameraCalibration
+            ``gains[name] = here / reference`` per feature of ``CALIBRATED_FEATURES``.
+
+        Raises
+        ------
+        ValueError
+            A calibrated feature not measured on either walk, or a gain outside 0.5–2.
+        """
         gains = {}
         for name in CALIBRATED_FEATURES:
             value, ref = getattr(here, name), reference.get(name)
@@ -98,8 +122,18 @@ class CameraCalibration:
         return cls(gains=gains, camera=dict(camera or {}), walks=list(walks or []), table_sha256=table_sha256)
 
     def stale_for(self, table: dict) -> str | None:
-        """A warning if the gains were taken against another build of the standard models'
-        table than ``table`` (None when they match, or either is not stamped)."""
+        """A warning if the gains were taken against another build of the standard models' table.
+
+        Parameters
+        ----------
+        table : dict
+            The standard-models table to be solved against.
+
+        Returns
+        -------
+        str or None
+            The warning; None when the builds match, or either is not stamped.
+        """
         current = table.get("inputs_sha256") if isinstance(table, dict) else None
         if self.table_sha256 and current and current != self.table_sha256:
             return ("the camera calibration was made against another build of the standard models "
@@ -108,8 +142,24 @@ class CameraCalibration:
         return None
 
     def refer(self, features: GaitFeatures) -> GaitFeatures:
-        """``features`` measured in this set-up, as the standard models' studio would read them:
-        each calibrated feature divided by its gain (a note is added to the warnings)."""
+        """``features`` measured in this set-up, as the standard models' studio would read them.
+
+        Parameters
+        ----------
+        features : GaitFeatures
+            Measured in this set-up, not referred before.
+
+        Returns
+        -------
+        GaitFeatures
+            Each calibrated feature divided by its gain, a note in ``warnings`` and the
+            calibration in ``details["camera_calibration"]``.
+
+        Raises
+        ------
+        ValueError
+            The features were referred by a calibration already.
+        """
         data = features.to_dict()
         if "camera_calibration" in (data.get("details") or {}):
             raise ValueError("these features were referred by a camera calibration already; "
@@ -143,17 +193,43 @@ class CameraCalibration:
         return "; ".join(differences)
 
     def to_dict(self) -> dict:
+        """Plain-JSON dictionary (schema ``gait-camera-calibration/1``).
+
+        Returns
+        -------
+        dict
+        """
         return {"schema": CALIBRATION_SCHEMA, "gains": dict(self.gains), "camera": dict(self.camera),
                 "walks": list(self.walks), "table_sha256": self.table_sha256}
 
     def save(self, path: str | os.PathLike, *, force: bool = False) -> Path:
-        """Write the calibration as JSON (atomically; refuses to overwrite unless ``force``)."""
+        """Write the calibration as JSON (atomically; refuses to overwrite unless ``force``).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+        force : bool, optional
+            Replace an existing file.
+
+        Returns
+        -------
+        pathlib.Path
+        """
         return write_json_atomic(Path(path), json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n",
                                  force=force)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "CameraCalibration":
         """Read a calibration file.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            As ``python3 build.py calibrate`` or :meth:`save` wrote it.
+
+        Returns
+        -------
+        CameraCalibration
 
         Raises
         ------

@@ -125,13 +125,48 @@ class ViewCamera:
         return self.distance_m / self.focal_px
 
     def with_image_size(self, width_px: int, height_px: int) -> "ViewCamera":
+        """This camera with the video's image size.
+
+        Parameters
+        ----------
+        width_px, height_px : int
+            Image width and height, pixels.
+
+        Returns
+        -------
+        ViewCamera
+        """
         return replace(self, width_px=int(width_px), height_px=int(height_px))
 
     def to_dict(self) -> dict:
+        """The camera as a plain dictionary (one view of ``camera.json``).
+
+        Returns
+        -------
+        dict
+        """
         return asdict(self)
 
     @classmethod
     def from_dict(cls, data: dict, *, source: str = "camera") -> "ViewCamera":
+        """One view of ``camera.json``, checked.
+
+        Parameters
+        ----------
+        data : dict
+            ``distance_m`` and ``focal_px`` required; the other fields optional.
+        source : str, optional
+            The file or object named in errors.
+
+        Returns
+        -------
+        ViewCamera
+
+        Raises
+        ------
+        CameraParameterError
+            An unknown or missing key, or a value out of range.
+        """
         if not isinstance(data, dict):
             raise CameraParameterError("a view's camera must be a JSON object.", source=source)
         known = {f for f in cls.__dataclass_fields__}
@@ -190,12 +225,31 @@ class CameraSetup:
                    front=view(defaults.STUDIO_FRONT_DISTANCE_M) if front else None)
 
     def to_dict(self) -> dict:
+        """``camera.json``'s contents (schema ``gait-camera/1``; a missing view is None).
+
+        Returns
+        -------
+        dict
+        """
         return {"schema": CAMERA_SCHEMA,
                 "side": self.side.to_dict() if self.side else None,
                 "front": self.front.to_dict() if self.front else None}
 
     @classmethod
     def from_dict(cls, data: dict, *, source: str = "camera.json") -> "CameraSetup":
+        """``camera.json``'s contents, checked.
+
+        Parameters
+        ----------
+        data : dict
+            Schema ``gait-camera/1``; ``side`` and ``front`` views, either may be None.
+        source : str, optional
+            The file or object named in errors.
+
+        Returns
+        -------
+        CameraSetup
+        """
         if not isinstance(data, dict) or data.get("schema") != CAMERA_SCHEMA:
             found = data.get("schema") if isinstance(data, dict) else type(data).__name__
             raise CameraParameterError(f"schema is {found!r}, expected {CAMERA_SCHEMA!r}.",
@@ -208,6 +262,21 @@ class CameraSetup:
 
     @classmethod
     def load(cls, path: str | Path) -> "CameraSetup":
+        """Read a ``camera.json`` (as the virtual studio writes it).
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+
+        Returns
+        -------
+        CameraSetup
+
+        Raises
+        ------
+        InputFileError, CameraParameterError
+            A missing file, invalid JSON, another schema or a bad value.
+        """
         path = Path(path)
         if not path.is_file():
             raise InputFileError("camera file not found." if not path.exists() else "is not a file.",

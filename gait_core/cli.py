@@ -27,6 +27,12 @@ __all__ = ["main", "build_parser", "quiet_video_decoders", "sheet_png"]
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``python -m gait_core`` parser: ``measure``, ``combine``, ``measure-many``.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+    """
     parser = OneLineParser(
         prog="python -m gait_core",
         description="Measure a person's gait personality from side and front walk videos.")
@@ -86,7 +92,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def parse_key(text: str):
-    """``--key`` text → 'auto' | 'green' | 'blue' | 'none' or a (B, G, R) tuple; GaitInputError otherwise."""
+    """The ``--key`` option's colour.
+
+    Parameters
+    ----------
+    text : str
+        ``auto``, ``green``, ``blue``, ``none`` or ``B,G,R`` (0–255 each).
+
+    Returns
+    -------
+    str or (int, int, int)
+
+    Raises
+    ------
+    GaitInputError
+        Anything else.
+    """
     text = text.strip().lower()
     if text in ("auto", "green", "blue", "none"):
         return text
@@ -141,6 +162,18 @@ def _check_output(option: str, target: Path, *, example: str, force: bool) -> No
 
 
 def run_measure(args) -> int:
+    """``measure``: the features file (and the sheet) of one walk.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        As :func:`build_parser` parses it.
+
+    Returns
+    -------
+    int
+        The exit code (0).
+    """
     from .features import write_files_atomic
     from .pipeline import measure_walk
 
@@ -165,6 +198,18 @@ def run_measure(args) -> int:
 
 
 def run_combine(args) -> int:
+    """``combine``: several walks' features files into one.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        As :func:`build_parser` parses it.
+
+    Returns
+    -------
+    int
+        The exit code (0).
+    """
     from .combine import combine_walks
     from .features import write_json_atomic
 
@@ -192,6 +237,18 @@ def run_combine(args) -> int:
 
 
 def run_measure_many(args) -> int:
+    """``measure-many``: a features file per walk folder.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        As :func:`build_parser` parses it.
+
+    Returns
+    -------
+    int
+        The exit code: 0, or 2 if any walk failed.
+    """
     import time
 
     from .batch import measure_many, walk_from_folder
@@ -265,6 +322,18 @@ def run_measure_many(args) -> int:
 
 
 def main(argv=None) -> int:
+    """``python -m gait_core``.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        0 success, 2 bad input (one line on stderr), 130 cancelled.
+    """
     quiet_video_decoders()
     parser = build_parser()
     args = parser.parse_args(argv)

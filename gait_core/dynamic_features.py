@@ -122,7 +122,18 @@ def front_direction(volume: SilhouetteVolume, *, min_change_per_s: float = 0.02)
     """Whether the walker approaches ("toward") or leaves ("away") the front camera.
 
     The silhouette grows when approaching: the Theil–Sen slope of log(height in pixels)
-    against time.  None when the relative change is below ``min_change_per_s`` per second.
+    against time.
+
+    Parameters
+    ----------
+    volume : SilhouetteVolume
+        The front view's volume.
+    min_change_per_s : float, optional
+        Relative change of the height per second below which the direction is undecided.
+
+    Returns
+    -------
+    {"toward", "away"} or None
     """
     frames = np.flatnonzero(volume.usable & np.isfinite(volume.height_px) & (volume.height_px > 0))
     if len(frames) < 2:
@@ -220,7 +231,18 @@ class NearLeg:
     sole_gap_px: float | None = None
 
     def front_leg_at(self, frame: float) -> str | None:
-        """Side ("left"/"right") of the leg in front at a frame (None if undecided)."""
+        """Side of the leg in front at a frame.
+
+        Parameters
+        ----------
+        frame : float
+            Frame index into the analysed run (fractions allowed).
+
+        Returns
+        -------
+        {"left", "right"} or None
+            None if undecided.
+        """
         j = int(np.searchsorted(self.boundaries, frame, side="right")) - 1
         j = int(np.clip(j, 0, len(self.front_side) - 1))
         return self.front_side[j]
@@ -527,7 +549,13 @@ class ArmSwing:
     half_cycles: list = field(default_factory=list)
 
     def representative(self) -> HalfCycleSwing | None:
-        """The half cycle whose total swept area is the median one (for the sheet)."""
+        """The half cycle whose total swept area is the median one (for the sheet).
+
+        Returns
+        -------
+        HalfCycleSwing or None
+            None without half cycles.
+        """
         if not self.half_cycles:
             return None
         totals = np.array([h.front_area + h.back_area for h in self.half_cycles])

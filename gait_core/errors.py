@@ -45,6 +45,7 @@ class GaitInputError(ValueError):
 
     @property
     def message(self) -> str:
+        """The one line shown to the user: ``source: problem Hint: hint``."""
         text = f"{self.source}: {self.problem}" if self.source else self.problem
         if self.hint:
             text += f" Hint: {self.hint}"

@@ -128,21 +128,62 @@ class GaitFeatures:
 
     # ------------------------------------------------------------------ JSON
     def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON dictionary, schema first."""
+        """Plain-JSON dictionary, schema first.
+
+        Returns
+        -------
+        dict
+            ``{"schema": "gait-features/1", <field>: value, ...}``; None for what was not measured.
+        """
         data = {"schema": FEATURES_SCHEMA}
         data.update(_jsonable(asdict(self)))
         return data
 
     def to_json(self) -> str:
+        """:meth:`to_dict` as indented JSON text, ending in a newline.
+
+        Returns
+        -------
+        str
+        """
         return json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n"
 
     def save(self, path: str | os.PathLike, *, force: bool = False) -> Path:
-        """Write the JSON file atomically (temporary file, then rename)."""
+        """Write the JSON file atomically (temporary file, then rename).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The features file to write.
+        force : bool, optional
+            Replace an existing file; otherwise it is refused (:class:`~gait_core.errors.OutputFileError`).
+
+        Returns
+        -------
+        pathlib.Path
+        """
         return write_json_atomic(path, self.to_json(), force=force)
 
     @classmethod
     def from_dict(cls, data: Any, *, source: str = "features") -> "GaitFeatures":
-        """Validate a features dictionary, naming the offending key on error."""
+        """Validate a features dictionary, naming the offending key on error.
+
+        Parameters
+        ----------
+        data : dict
+            As :meth:`to_dict` writes it (schema ``gait-features/1``).
+        source : str, optional
+            The file or object named in errors.
+
+        Returns
+        -------
+        GaitFeatures
+
+        Raises
+        ------
+        FeaturesFileError
+            Another schema, an unknown key, or a value of the wrong type or out of range.
+        """
         if not isinstance(data, dict):
             raise FeaturesFileError(f"expected a JSON object, got {type(data).__name__}.", source=source)
         schema = data.get("schema")
@@ -194,6 +235,17 @@ class GaitFeatures:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "GaitFeatures":
+        """Read a features file; one :class:`~gait_core.errors.FeaturesFileError` naming it if bad.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            A ``gait-features/1`` JSON file (``python -m gait_core measure ... --out``).
+
+        Returns
+        -------
+        GaitFeatures
+        """
         path = Path(path)
         if not path.is_file():
             raise FeaturesFileError("features file not found." if not path.exists() else "is not a file.",
@@ -233,12 +285,42 @@ def write_json_atomic(path: str | os.PathLike, text: str, *, force: bool = False
 
     Nothing half-written is ever left at ``path``: either the old file (or nothing) or the
     complete new one.  Refuses to replace an existing file unless ``force``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    text : str
+        The file's contents, written as UTF-8.
+    force : bool, optional
+        Replace an existing file.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    OutputFileError
+        See :func:`write_files_atomic`.
     """
     return write_bytes_atomic(path, text.encode("utf-8"), force=force)
 
 
 def write_bytes_atomic(path: str | os.PathLike, payload: bytes, *, force: bool = False) -> Path:
-    """Binary twin of :func:`write_json_atomic` (used for PNG sheets and other outputs)."""
+    """Binary twin of :func:`write_json_atomic` (used for PNG sheets and other outputs).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    payload : bytes
+        The file's contents.
+    force : bool, optional
+        Replace an existing file.
+
+    Returns
+    -------
+    pathlib.Path
+    """
     return write_files_atomic({path: payload}, force=force)[0]
 
 

@@ -50,6 +50,7 @@ class GsvBox:
 
     @property
     def height_px(self) -> float:
+        """The box's height, image pixels."""
         return self.bottom_px - self.top_px
 
 
@@ -375,6 +376,22 @@ def choose_segmenter(source: FrameSource, first_frame: np.ndarray, *, segmentati
     'auto' takes masks as they are, uses the chroma key when at least 40 % of the first
     frame has the key colour, and otherwise subtracts the background (the given one, or the
     median of frames sampled through the source).
+
+    Parameters
+    ----------
+    source : FrameSource
+        The opened video (sampled for a background when one is needed).
+    first_frame : numpy.ndarray, shape (H, W, 3) or (H, W), uint8
+        Its first frame.
+    segmentation : {"auto", "chroma", "background", "mask"}, optional
+    key_color : str or (int, int, int), optional
+        ``"green"``, ``"blue"`` or a B, G, R colour, for the chroma key.
+    key_tolerance : float, optional
+        The chroma key's tolerance.
+    background : path or numpy.ndarray, optional
+        An image or clip of the empty scene, for background subtraction.
+    cancel : callable, optional
+        Returns True to stop (:class:`~gait_core.errors.MeasurementCancelled`).
 
     Returns
     -------

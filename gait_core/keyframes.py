@@ -52,13 +52,32 @@ class KeyPhaseFrames:
             object.__setattr__(self, "dsp_time", np.asarray(self.dsp, dtype=float))
 
     def ordered(self) -> list[tuple[str, int]]:
-        """All key frames in time order as ``("ssp" | "dsp", frame)`` pairs."""
+        """All key frames in time order.
+
+        Returns
+        -------
+        list of (str, int)
+            ``("ssp" | "dsp", frame)`` pairs, frames as indices into the analysed run.
+        """
         events = [("ssp", int(n)) for n in self.ssp] + [("dsp", int(n)) for n in self.dsp]
         return sorted(events, key=lambda event: event[1])
 
 
 def band_rows(height_px: int, band_top: float, band_bottom: float) -> slice:
-    """Rows whose centres lie in ``[band_top, band_bottom)`` of the height (fractions)."""
+    """Rows whose centres lie in ``[band_top, band_bottom)`` of the height.
+
+    Parameters
+    ----------
+    height_px : int
+        Image (GSV) height, pixels.
+    band_top, band_bottom : float
+        The band as fractions of the height from the top, ``0 <= top < bottom <= 1``.
+
+    Returns
+    -------
+    slice
+        At least one row.
+    """
     if not 0.0 <= band_top < band_bottom <= 1.0:
         raise ValueError(f"band must satisfy 0 <= top < bottom <= 1, got {band_top}, {band_bottom}")
     start = int(np.ceil(band_top * height_px - 0.5))
@@ -202,7 +221,16 @@ def _interior_extremum(curve: np.ndarray, n: int, half_width: int, kind: str) ->
 
 
 def smooth3(curve) -> np.ndarray:
-    """``curve`` smoothed with the binomial kernel (1, 2, 1) / 4, ends repeated: (T,) float."""
+    """``curve`` smoothed with the binomial kernel (1, 2, 1) / 4, ends repeated.
+
+    Parameters
+    ----------
+    curve : array_like, shape (T,)
+
+    Returns
+    -------
+    numpy.ndarray, shape (T,), float
+    """
     curve = np.asarray(curve, dtype=float)
     if len(curve) == 0:
         return curve.copy()

@@ -73,7 +73,13 @@ class Measurement:
     timings_s: dict = field(default_factory=dict)
 
     def summary(self) -> str:
-        """A few human-readable lines: the main features with units."""
+        """A few human-readable lines: the main features with units.
+
+        Returns
+        -------
+        str
+            Lines separated by newlines, the warnings last.
+        """
         f = self.features
 
         def fmt(value, unit, scale=1.0, digits=2):
@@ -106,6 +112,10 @@ def _usable_track(volume: SilhouetteVolume):
 def view_shape(volume: SilhouetteVolume) -> tuple[float, float] | None:
     """How the silhouette changes over the view's longest usable run.
 
+    Parameters
+    ----------
+    volume : SilhouetteVolume
+
     Returns
     -------
     (growth, travel_heights) or None
@@ -124,7 +134,17 @@ def view_shape(volume: SilhouetteVolume) -> tuple[float, float] | None:
 
 
 def looks_like_front_view(volume: SilhouetteVolume) -> bool:
-    """The walker grows or shrinks a lot and stays in place: filmed from the front (or back)."""
+    """The walker grows or shrinks a lot and stays in place: filmed from the front (or back).
+
+    Parameters
+    ----------
+    volume : SilhouetteVolume
+
+    Returns
+    -------
+    bool
+        False also when the usable run is too short to tell (:func:`view_shape`).
+    """
     shape = view_shape(volume)
     if shape is None:
         return False
@@ -133,7 +153,17 @@ def looks_like_front_view(volume: SilhouetteVolume) -> bool:
 
 
 def looks_like_side_view(volume: SilhouetteVolume) -> bool:
-    """The walker keeps its size and crosses the picture: filmed from the side."""
+    """The walker keeps its size and crosses the picture: filmed from the side.
+
+    Parameters
+    ----------
+    volume : SilhouetteVolume
+
+    Returns
+    -------
+    bool
+        False also when the usable run is too short to tell (:func:`view_shape`).
+    """
     shape = view_shape(volume)
     if shape is None:
         return False
@@ -146,6 +176,15 @@ def silhouette_jumps(volume: SilhouetteVolume) -> list[int]:
 
     A jump is a move of the centroid by more than a fifth of the body height from one frame
     to the next: the silhouette switched to another blob, almost always a second person.
+
+    Parameters
+    ----------
+    volume : SilhouetteVolume
+
+    Returns
+    -------
+    list of int
+        Video frame numbers of the frames after each jump.
     """
     usable = np.flatnonzero(volume.usable & np.isfinite(volume.centroid_x_px) & np.isfinite(volume.height_px))
     if len(usable) < 2:

@@ -63,7 +63,17 @@ del _codes
 
 
 def srgb_to_linear(values: np.ndarray) -> np.ndarray:
-    """Linear-light intensities in ``[0, 1]`` (float32) of 8-bit sRGB code values."""
+    """Linear-light intensities of 8-bit sRGB code values.
+
+    Parameters
+    ----------
+    values : numpy.ndarray of uint8, any shape
+
+    Returns
+    -------
+    numpy.ndarray of float32, same shape
+        In ``[0, 1]``.
+    """
     return _SRGB_TO_LINEAR[values]
 
 
@@ -75,6 +85,11 @@ def parse_key_color(key_color) -> tuple[float, float, float]:
     key_color : str or sequence of 3 numbers
         A name (``'green'``, ``'blue'``), an HTML hex colour ``'#RRGGBB'`` (RGB order, as
         colour pickers show it), or a BGR triple in 0–255 (OpenCV's channel order).
+
+    Returns
+    -------
+    (float, float, float)
+        Blue, green, red, each 0–255.
 
     Raises
     ------
@@ -183,7 +198,18 @@ class ChromaKey:
         return (a - np.abs(b)) / np.maximum(intensity, intensity_floor)
 
     def key_fraction(self, image: np.ndarray) -> float:
-        """Fraction of the pixels of ``image`` (BGR) that look like a chroma-key screen."""
+        """Fraction of the pixels of ``image`` that look like a chroma-key screen.
+
+        Parameters
+        ----------
+        image : numpy.ndarray, shape (H, W, 3) or (H, W), uint8
+            A BGR frame (grey: 0).
+
+        Returns
+        -------
+        float
+            In [0, 1].
+        """
         if image.ndim != 3:
             return 0.0
         strength = self._strength(image.reshape(-1, 3), intensity_floor=16.0)
@@ -191,7 +217,17 @@ class ChromaKey:
                      / len(strength))
 
     def calibrate(self, image: np.ndarray) -> "ChromaKey":
-        """Measure the screen's actual hue and key strength on a frame (BGR).
+        """Measure the screen's actual hue and key strength on a frame.
+
+        Parameters
+        ----------
+        image : numpy.ndarray, shape (h, w, 3), uint8
+            BGR pixels (a frame, or a crop of one).
+
+        Returns
+        -------
+        ChromaKey
+            ``self``, calibrated.
 
         Raises
         ------
@@ -228,8 +264,20 @@ class ChromaKey:
         return self
 
     def foreground(self, image: np.ndarray, *, origin=(0, 0), step=1) -> np.ndarray:
-        """Foreground mask of a BGR image, or of a crop / subsampled view of a frame
-        (``origin`` and ``step`` do not matter to a chroma key): ``(h, w) uint8``, 255 = walker."""
+        """Foreground mask of a BGR image, or of a crop / subsampled view of a frame.
+
+        Parameters
+        ----------
+        image : numpy.ndarray, shape (h, w, 3), uint8
+            BGR pixels (a frame, or a crop of one).
+        origin, step : optional
+            Where ``image`` lies in the frame; they do not matter to a chroma key.
+
+        Returns
+        -------
+        numpy.ndarray, shape (h, w), uint8
+            255 = walker, 0 = screen.
+        """
         if not self._calibrated:
             self.calibrate(image)
         scores = cv2.transform(np.ascontiguousarray(image), self._matrix)
@@ -242,8 +290,18 @@ class ChromaKey:
         return cv2.threshold(lowest, 127, 255, cv2.THRESH_BINARY_INV, dst=lowest)[1]
 
     def alpha(self, image: np.ndarray) -> np.ndarray:
-        """Soft foreground alpha in ``[0, 1]`` (float32, ``(h, w)``): 1 = walker, 0 = screen,
-        0.5 on the threshold of :meth:`foreground`, a linear ramp of the key strength between."""
+        """Soft foreground alpha: a linear ramp of the key strength about :meth:`foreground`'s threshold.
+
+        Parameters
+        ----------
+        image : numpy.ndarray, shape (h, w, 3), uint8
+            BGR pixels (a frame, or a crop of one).
+
+        Returns
+        -------
+        numpy.ndarray, shape (h, w), float32
+            In ``[0, 1]``: 1 = walker, 0 = screen, 0.5 on the threshold.
+        """
         if not self._calibrated:
             self.calibrate(image)
         pixels = image.reshape(-1, 3).astype(np.float32)
@@ -324,7 +382,18 @@ class BackgroundSubtractor:
         return foreground.view(np.uint8) * np.uint8(255)
 
     def calibrate(self, image: np.ndarray) -> "BackgroundSubtractor":
-        """Set the chromaticity threshold from the noise of a frame (mostly background)."""
+        """Set the chromaticity threshold from the noise of a frame (mostly background).
+
+        Parameters
+        ----------
+        image : numpy.ndarray, shape (H, W, 3), uint8
+            A BGR frame of the scene.
+
+        Returns
+        -------
+        BackgroundSubtractor
+            ``self``, calibrated.
+        """
         if self.chroma_threshold is None:
             step = max(1, image.shape[1] // 320)
             sample = np.ascontiguousarray(image[::step, ::step])
@@ -335,14 +404,40 @@ class BackgroundSubtractor:
         return self
 
     def foreground(self, image: np.ndarray, *, origin=(0, 0), step=1) -> np.ndarray:
-        """Foreground mask ``(h, w) uint8`` (255 = walker) of ``image``, which is
-        ``frame[y0::row_step, x0::col_step]`` cropped; ``origin = (y0, x0)``, ``step`` an int
-        or ``(row_step, col_step)``."""
+        """Foreground mask of ``image``, a cropped ``frame[y0::row_step, x0::col_step]``.
+
+        Parameters
+        ----------
+        image : numpy.ndarray, shape (h, w, 3), uint8
+            BGR pixels (a frame, or a crop of one).
+        origin : (int, int), optional
+            ``(y0, x0)`` in the frame, pixels.
+        step : int or (int, int), optional
+            ``(row_step, col_step)``; an int for both.
+
+        Returns
+        -------
+        numpy.ndarray, shape (h, w), uint8
+            255 = walker.
+        """
         return self._classify(image, *self._views(origin, step, image.shape))
 
     def foreground_rows(self, image: np.ndarray, *, rows: np.ndarray, x0: int) -> np.ndarray:
-        """Foreground of ``image``, the frame's rows ``rows`` (any, e.g. two bands) from
-        column ``x0`` on."""
+        """Foreground of ``image``, the frame's rows ``rows`` (any, e.g. two bands) from column ``x0`` on.
+
+        Parameters
+        ----------
+        image : numpy.ndarray, shape (len(rows), w, 3), uint8
+        rows : numpy.ndarray of int
+            The frame rows ``image`` holds.
+        x0 : int
+            The frame column of ``image``'s first column.
+
+        Returns
+        -------
+        numpy.ndarray, shape (len(rows), w), uint8
+            255 = walker.
+        """
         width = image.shape[1]
         return self._classify(image, self._planes[:, rows, x0:x0 + width],
                               self._norm2[rows, x0:x0 + width])
@@ -355,9 +450,11 @@ class MaskInput:
     name = "mask"
 
     def calibrate(self, image, **_):
+        """Nothing to calibrate; returns ``self``."""
         return self
 
     def foreground(self, image: np.ndarray, *, origin=(0, 0), step=1) -> np.ndarray:
+        """The mask frame thresholded at 127: ``(h, w) uint8``, 255 = walker (``origin``, ``step`` unused)."""
         if image.ndim == 3:
             image = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_BGR2GRAY)
         _, mask = cv2.threshold(np.ascontiguousarray(image), 127, 255, cv2.THRESH_BINARY)
@@ -416,10 +513,21 @@ class Silhouette:
 
     @property
     def height_px(self) -> float:
+        """Head top to feet bottom, image pixels (sub-pixel)."""
         return self.bottom_px - self.top_px
 
     def full_mask(self, shape: tuple[int, int]) -> np.ndarray:
-        """The blob (holes filled) as a ``(H, W) bool`` mask of the whole frame."""
+        """The blob (holes filled) as a mask of the whole frame.
+
+        Parameters
+        ----------
+        shape : (int, int)
+            The frame's ``(H, W)``, pixels.
+
+        Returns
+        -------
+        numpy.ndarray, shape (H, W), bool
+        """
         canvas = np.zeros(shape, dtype=np.uint8)
         y0, x0 = self.origin
         kx, ky = self.step, self.row_step
@@ -579,6 +687,11 @@ def snap_outline(image: np.ndarray, mask: np.ndarray, *, origin=(0, 0), step: in
         Grid step.
     linear_light : bool
         Unmix sRGB-decoded values (colour footage); False for coverage masks.
+
+    Returns
+    -------
+    numpy.ndarray, shape (h, w), uint8
+        ``mask``, edges moved.
     """
     frame_width = image.shape[1]
     y0, x0 = int(origin[0]), int(origin[1])
@@ -1096,16 +1209,30 @@ class SilhouetteExtractor:
 
     # -- per frame -----------------------------------------------------------------------
     def push(self, image: np.ndarray) -> list:
-        """Take the next frame; returns the silhouettes (None: nobody) of the frames
-        completed meanwhile, in frame order."""
+        """Take the next frame.
+
+        Parameters
+        ----------
+        image : numpy.ndarray, shape (H, W, 3) or (H, W), uint8
+
+        Returns
+        -------
+        list of Silhouette or None
+            The frames completed meanwhile, in frame order (None: nobody); often empty.
+        """
         self._pending.append(self._segment(image))
         if len(self._pending) >= self.batch_frames:
             return self.finish()
         return []
 
     def finish(self) -> list:
-        """Complete the pending frames; returns their silhouettes (None: nobody), in frame
-        order."""
+        """Complete the pending frames.
+
+        Returns
+        -------
+        list of Silhouette or None
+            Their silhouettes in frame order (None: nobody).
+        """
         pending, self._pending = self._pending, []
         jobs = [entry for entry in pending if entry is not None and entry[1] is not None]
         if jobs:

@@ -85,6 +85,16 @@ class FrameInfo:
 def natural_sort_key(name: str) -> tuple:
     """Sort key that orders embedded numbers by value: ``frame2`` before ``frame10``.
 
+    Parameters
+    ----------
+    name : str
+        A file name.
+
+    Returns
+    -------
+    tuple
+        Compares case-insensitively, numbers by value.
+
     Examples
     --------
     >>> sorted(["f10.png", "f2.png", "f1.png"], key=natural_sort_key)
@@ -100,6 +110,10 @@ def is_mask_image(image: np.ndarray) -> bool:
     Parameters
     ----------
     image : (H, W) or (H, W, 3) uint8
+
+    Returns
+    -------
+    bool
     """
     if image.ndim == 3:
         # A colour image whose channels are equal is a grey image saved as RGB.
@@ -142,6 +156,11 @@ class FrameSource:
             next one is asked for; with an int ``k >= 1``, the last ``k`` images handed out
             stay valid (a ring of ``k`` buffers, more with the read-ahead thread).  Copy what
             must be kept longer.
+
+        Returns
+        -------
+        iterator of (int, numpy.ndarray)
+            ``(frame_index, image)``, image ``(H, W, 3)`` BGR or ``(H, W)`` uint8.
         """
         keep = 0 if reuse_buffers is False else max(1, int(reuse_buffers))
         if self.read_ahead > 0:
@@ -156,14 +175,27 @@ class FrameSource:
         raise NotImplementedError
 
     def read_frames_at(self, indices) -> Iterator[tuple[int, np.ndarray]]:
-        """Decode only the frames at ``indices`` (sorted, 0-based), for sampling.
+        """Decode only the frames at ``indices``, for sampling.
 
-        Yields ``(frame_index, image)``; indices beyond the end are skipped.
+        Parameters
+        ----------
+        indices : iterable of int
+            0-based frame numbers, sorted; those beyond the end are skipped.
+
+        Yields
+        ------
+        (int, numpy.ndarray)
+            ``(frame_index, image)``, image ``(H, W, 3)`` or ``(H, W)`` uint8.
         """
         raise NotImplementedError  # pragma: no cover - abstract
 
     def first_frame(self) -> np.ndarray:
-        """The first frame (decoded when the source was opened; no extra decode)."""
+        """The first frame (decoded when the source was opened; no extra decode).
+
+        Returns
+        -------
+        numpy.ndarray, shape (H, W, 3) or (H, W), uint8
+        """
         first = getattr(self, "_first", None)
         if first is None:
             first = next(iter(self.read_frames_at([0])))[1]
@@ -246,9 +278,14 @@ def _read_ahead(make_iterator, depth: int):
 
 
 def default_read_ahead() -> int:
-    """Frames to decode ahead by default: 2 when this process may run on more than one CPU
-    core (decoding then overlaps the caller's work), else 0 (the thread would only add its
-    hand-over cost)."""
+    """Frames to decode ahead by default.
+
+    Returns
+    -------
+    int
+        2 when this process may run on more than one CPU core (decoding then overlaps the
+        caller's work), else 0 (the thread would only add its hand-over cost).
+    """
     try:
         cores = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):   # not on Linux
@@ -365,6 +402,7 @@ class ArraySource(FrameSource):
             yield index, self._frame(index)
 
     def read_frames_at(self, indices):
+        """See :meth:`FrameSource.read_frames_at`."""
         for index in indices:
             if 0 <= index < self._array.shape[0]:
                 yield int(index), self._frame(int(index))
@@ -376,6 +414,16 @@ def read_image(path: Path, *, flags: int = cv2.IMREAD_UNCHANGED) -> np.ndarray:
     """Read an image file (any path, non-ASCII included) as 8-bit BGR ``(H, W, 3)`` or grey ``(H, W)``.
 
     16-bit images are reduced to 8 bits, and an alpha channel is dropped.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+    flags : int, optional
+        ``cv2.imdecode`` flags.
+
+    Returns
+    -------
+    numpy.ndarray, shape (H, W, 3) or (H, W), uint8
 
     Raises
     ------
@@ -448,6 +496,7 @@ class ImageFolderSource(FrameSource):
             yield index, self._load(index)
 
     def read_frames_at(self, indices):
+        """See :meth:`FrameSource.read_frames_at`."""
         for index in indices:
             if 0 <= index < len(self._files):
                 yield int(index), self._load(int(index))
@@ -567,6 +616,7 @@ class VideoSource(FrameSource):
         self._parked: tuple | None = (handle, self._first)
 
     def first_frame(self) -> np.ndarray:
+        """See :meth:`FrameSource.first_frame` (a copy while the first iteration holds it)."""
         first = super().first_frame()
         parked = self._parked
         if parked is not None and parked[1] is first:
@@ -574,6 +624,7 @@ class VideoSource(FrameSource):
         return first
 
     def close(self) -> None:
+        """Release the decoder parked after opening (see :meth:`FrameSource.close`)."""
         parked, self._parked = getattr(self, "_parked", None), None
         if parked is not None:
             parked[0].release()
@@ -632,7 +683,18 @@ class VideoSource(FrameSource):
 
     def read_frames_at(self, indices):
         """Decode the frames at ``indices``, seeking when the gap is long and reading through
-        short gaps (seeking costs a decode from the previous key frame)."""
+        short gaps (seeking costs a decode from the previous key frame).
+
+        Parameters
+        ----------
+        indices : iterable of int
+            0-based frame numbers; negative ones are skipped, the rest decoded in order.
+
+        Yields
+        ------
+        (int, numpy.ndarray)
+            ``(frame_index, image)``.
+        """
         indices = sorted({int(i) for i in indices if i >= 0})
         if not indices:
             return

@@ -121,7 +121,18 @@ def _valid(frames_idx, volume: SilhouetteVolume) -> np.ndarray:
 
 
 def robust_mean(values) -> float:
-    """Mean of the values within ``max(3 * 1.4826 * MAD, 10 % of |median|)`` of the median."""
+    """Mean of the values within ``max(3 * 1.4826 * MAD, 10 % of |median|)`` of the median.
+
+    Parameters
+    ----------
+    values : array_like, shape (N,)
+        At least one value, any unit.
+
+    Returns
+    -------
+    float
+        In the values' unit.
+    """
     values = np.asarray(values, dtype=float)
     median = float(np.median(values))
     spread = max(3.0 * 1.4826 * float(np.median(np.abs(values - median))), 0.10 * abs(median))
@@ -295,7 +306,17 @@ def standing_height_ratio(stoop_slope_deg: float | None = None) -> float:
     """Walking height at mid-stance over standing height, from the back line's lean.
 
     ``WALKING_HEIGHT_RATIO - STOOP_HEIGHT_LOSS_PER_DEG2 * slope^2``, at least 0.90; the
-    lean's sign does not matter (leaning back lowers the head too); unknown lean: 0.
+    lean's sign does not matter (leaning back lowers the head too).
+
+    Parameters
+    ----------
+    stoop_slope_deg : float, optional
+        The back line's lean from vertical, degrees; None or NaN: taken as 0.
+
+    Returns
+    -------
+    float
+        Dimensionless, in [0.90, WALKING_HEIGHT_RATIO].
     """
     slope = 0.0 if stoop_slope_deg is None or not np.isfinite(stoop_slope_deg) else float(stoop_slope_deg)
     return max(_MIN_STANDING_RATIO, WALKING_HEIGHT_RATIO - STOOP_HEIGHT_LOSS_PER_DEG2 * slope ** 2)

@@ -83,7 +83,13 @@ def _openblas_libraries() -> list:
 
 
 def blas_thread_counts() -> dict[str, int]:
-    """Threads each loaded OpenBLAS may use now, by library file name (empty if none is found)."""
+    """Threads each loaded OpenBLAS may use now.
+
+    Returns
+    -------
+    dict of str to int
+        By library file name; empty if none is found.
+    """
     return {os.path.basename(path): int(getter()) for path, getter, _ in _openblas_libraries()}
 
 

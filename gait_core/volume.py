@@ -96,14 +96,22 @@ class SilhouetteVolume:
 
     @property
     def gsv_scale(self) -> np.ndarray:
+        """GSV pixels per image pixel of each frame, shape (T,)."""
         return GSV_HEIGHT_PX / self.height_px
 
     @property
     def duration_s(self) -> float:
+        """The volume's length, seconds."""
         return len(self) / self.fps
 
     def longest_usable_run(self) -> slice:
-        """The longest run of consecutive usable frames, as a slice into the arrays."""
+        """The longest run of consecutive usable frames.
+
+        Returns
+        -------
+        slice
+            Into the volume's arrays; empty when no frame is usable.
+        """
         usable = self.usable.astype(np.int8)
         best_start, best_length, start = 0, 0, None
         for i, flag in enumerate(np.append(usable, 0)):
@@ -116,7 +124,16 @@ class SilhouetteVolume:
         return slice(best_start, best_start + best_length)
 
     def subset(self, index) -> "SilhouetteVolume":
-        """A new volume with only the frames selected by ``index`` (slice or mask)."""
+        """A new volume with only the frames selected by ``index``.
+
+        Parameters
+        ----------
+        index : slice or numpy.ndarray of bool, shape (T,)
+
+        Returns
+        -------
+        SilhouetteVolume
+        """
         return SilhouetteVolume(
             frames=self.frames[index], frame_index=self.frame_index[index],
             top_px=self.top_px[index], bottom_px=self.bottom_px[index],

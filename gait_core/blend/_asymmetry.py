@@ -49,6 +49,12 @@ class AsymmetryControls:
     notes: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
+        """Plain-JSON dictionary (``notes`` as a list).
+
+        Returns
+        -------
+        dict
+        """
         return {"arm_swing_scale_left": self.arm_swing_scale_left,
                 "arm_swing_scale_right": self.arm_swing_scale_right,
                 "leg_phase_offset_cycles": self.leg_phase_offset_cycles,

@@ -110,7 +110,12 @@ class BlendRates:
                                                                  "camera": dict(calibration.get("camera") or {})})
 
     def to_json(self) -> str:
-        """:meth:`to_dict` as indented JSON text, ending in a newline."""
+        """:meth:`to_dict` as indented JSON text, ending in a newline.
+
+        Returns
+        -------
+        str
+        """
         return json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n"
 
     def save(self, path: str | os.PathLike, *, force: bool = False) -> Path:

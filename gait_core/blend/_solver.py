@@ -106,7 +106,13 @@ class BlendResult:
     body_effects: dict[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON dictionary (all numbers finite)."""
+        """Plain-JSON dictionary (all numbers finite).
+
+        Returns
+        -------
+        dict
+            The attributes by name; :meth:`from_dict` reads it back.
+        """
         return {
             "rates": dict(self.rates),
             "residual": self.residual,

@@ -40,7 +40,20 @@ def _side_mean(left, right):
 
 
 def body_feature_values(source_obj, *, source: str = "features") -> dict[str, float | None]:
-    """The static features of ``BODY_FEATURES`` from a GaitFeatures or a mapping (None = missing)."""
+    """The static features of ``BODY_FEATURES`` from a GaitFeatures or a mapping.
+
+    Parameters
+    ----------
+    source_obj : GaitFeatures or mapping
+        Holds ``height_m``, ``width_m``, ``thickness_m`` (metres) or some of them.
+    source : str, optional
+        Name in error messages.
+
+    Returns
+    -------
+    dict of str to float or None
+        Metres; None = not measured.
+    """
     return {f: _number_or_none(_get(source_obj, f), what=f"feature {f!r}", source=source)
             for f in BODY_FEATURES}
 
