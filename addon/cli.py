@@ -48,11 +48,11 @@ from pathlib import Path
 __all__ = ["main", "build_parser", "build_make_parser", "run_make"]
 
 
-class _OneLineParser(argparse.ArgumentParser):
-    """Usage errors as one line on stderr, exit code 2 (like every other bad input)."""
+def _cli_common():
+    """``gait_core._cli_common``: the parser, camera options and progress both CLIs share."""
+    from .services import core
 
-    def error(self, message):
-        self.exit(2, f"error: {message} (see {self.prog} --help)\n")
+    return core.gait_core_module("_cli_common")
 
 
 def _studio():
@@ -63,7 +63,8 @@ def _studio():
 
 
 def build_make_parser() -> argparse.ArgumentParser:
-    parser = _OneLineParser(prog="python -m addon.cli make",
+    common = _cli_common()
+    parser = common.OneLineParser(prog="python -m addon.cli make",
                             description="From a side and a front walk video to a walking character: "
                                         "features.json, sheet.png, blend_rates.json, character.blend, preview.mp4.")
     parser.add_argument("--side", type=Path, required=True, help="side-view walk video")
@@ -72,15 +73,7 @@ def build_make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--front-background", type=Path, help="empty-scene clip of the front camera")
     parser.add_argument("--key", default="auto", metavar="green|blue|none|B,G,R|auto", help="segmentation")
     parser.add_argument("--key-tolerance", type=float, help="chroma-key tolerance")
-    cam = parser.add_argument_group(f"camera (default: the virtual studio, {_studio().STUDIO_SIDE_DISTANCE_M:g} m "
-                                    f"and {_studio().STUDIO_FOCAL_PX:g} px)")
-    cam.add_argument("--camera", type=Path, help="camera.json (schema gait-camera/1)")
-    cam.add_argument("--side-distance-m", type=float, help="side camera to the walking line, metres")
-    cam.add_argument("--front-distance-m", type=float, help="front camera to the middle of the section, metres")
-    cam.add_argument("--focal-px", type=float, help="focal length in pixels (both cameras)")
-    cam.add_argument("--focal-mm", type=float, help="focal length in millimetres (with --sensor-width-mm)")
-    cam.add_argument("--sensor-width-mm", type=float, help="sensor width in millimetres")
-    cam.add_argument("--fps", type=float, help="frame rate (frame folders; overrides the videos')")
+    cam = common.add_camera_options(parser, studio_default=True)
     cam.add_argument("--calibration", type=Path,
                      help="the camera's calibration (python3 build.py calibrate --camera camera.json ...)")
     parser.add_argument("--out", type=Path, required=True, help="output folder")
@@ -97,35 +90,6 @@ def build_make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--force", action="store_true", help="replace existing results in --out")
     parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return parser
-
-
-def _camera_for_make(args):
-    """``CameraSetup`` from --camera or the numbers; the studio's defaults when none is given."""
-    from .services import core
-
-    errors = core.gait_core().errors
-    numbers = (args.side_distance_m, args.front_distance_m, args.focal_px, args.focal_mm, args.sensor_width_mm)
-    if args.camera is not None:
-        if any(n is not None for n in numbers):
-            raise errors.CameraParameterError("give either --camera or the individual camera options, not both.",
-                                              source="command line")
-        return core.gait_core_module("camera").CameraSetup.load(args.camera)
-    focal_px = args.focal_px
-    if args.focal_mm is not None or args.sensor_width_mm is not None:
-        if focal_px is not None or args.focal_mm is None or args.sensor_width_mm is None:
-            raise errors.CameraParameterError("give --focal-px, or --focal-mm with --sensor-width-mm.",
-                                              source="command line")
-        if not args.side.exists():
-            raise errors.InputFileError("side video not found.", source=str(args.side), hint="Check the path.")
-        camera = core.gait_core_module("camera")
-        sources = core.gait_core_module("sources")
-        with sources.open_frames(args.side, fps=1.0) as frames:
-            width_px = frames.info.width_px
-        focal_px = camera.focal_px_from_mm(args.focal_mm, args.sensor_width_mm, width_px)
-    from . import pipeline
-
-    return pipeline.camera_setup(None, side_distance_m=args.side_distance_m, front_distance_m=args.front_distance_m,
-                                 focal_px=focal_px, fps=args.fps, side=True, front=args.front is not None)
 
 
 def _parse_key(text: str):
@@ -151,7 +115,7 @@ def run_make(args) -> int:
                        (args.front_background, "front background clip")):
         if path is not None and not path.exists():
             raise errors.InputFileError(f"{what} not found.", source=str(path), hint="Check the path.")
-    camera = _camera_for_make(args)
+    camera = _cli_common().camera_from_args(args, studio_default=True)
     options = {"key": _parse_key(args.key), "key_tolerance": args.key_tolerance, "fps": args.fps}
     if args.side_background is not None:
         options["side_background"] = args.side_background
@@ -171,8 +135,9 @@ def run_make(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _OneLineParser(prog="python -m addon.cli",
-                                     description="Gait Character without the UI: measure, solve, build, render, export.")
+    common = _cli_common()
+    parser = common.OneLineParser(prog="python -m addon.cli",
+                                  description="Gait Character without the UI: measure, solve, build, render, export.")
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--side", type=Path, help="side-view walk video (measured first)")
     source.add_argument("--features", type=Path, help="features JSON to start from instead of measuring")
@@ -180,12 +145,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--side-background", type=Path, help="empty-scene clip of the side camera")
     parser.add_argument("--front-background", type=Path, help="empty-scene clip of the front camera")
     parser.add_argument("--key", choices=["auto", "green", "blue", "none"], default="auto", help="segmentation")
-    parser.add_argument("--camera", type=Path, help="camera.json of the virtual studio")
-    parser.add_argument("--calibration", type=Path, help="the camera's calibration file, for --solve")
-    parser.add_argument("--side-distance-m", type=float, help="side camera to walking line, metres (default "
-                                                              f"{_studio().STUDIO_SIDE_DISTANCE_M:g})")
-    parser.add_argument("--focal-px", type=float, help=f"focal length, pixels (default {_studio().STUDIO_FOCAL_PX:g})")
-    parser.add_argument("--fps", type=float, help="frame rate (default: the video's)")
+    cam = common.add_camera_options(parser, studio_default=True)
+    cam.add_argument("--calibration", type=Path, help="the camera's calibration file, for --solve")
     parser.add_argument("--output-dir", type=Path, required=True, help="folder for every output")
     parser.add_argument("--name", default="", help="file-name stem of the outputs (default: the video's)")
     parser.add_argument("--solve", action="store_true", help="solve the blend rates")
@@ -237,8 +198,7 @@ def run(args) -> int:
         sheet_path = sheet if sheet.is_file() else None
     else:
         say("measure")
-        camera = pipeline.camera_setup(args.camera, side_distance_m=args.side_distance_m, focal_px=args.focal_px,
-                                       fps=args.fps, front=args.front is not None)
+        camera = _cli_common().camera_from_args(args, studio_default=True)
         options = {"key": _parse_key(args.key), "fps": args.fps}
         for name in ("side_background", "front_background"):
             if getattr(args, name) is not None:
@@ -279,17 +239,9 @@ def run(args) -> int:
     return 0
 
 
-def _quiet_video_decoders() -> None:
-    """OpenCV's and FFmpeg's own log lines off stderr (see ``gait_core.cli.quiet_video_decoders``)."""
-    import os
-
-    os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")
-    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")   # AV_LOG_QUIET
-
-
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    _quiet_video_decoders()
+    _cli_common().quiet_video_decoders()
     from .services import core
 
     try:

@@ -564,7 +564,8 @@ def _make_into(staging: _Staging, targets: dict[str, Path], side, front, *, came
 
         def report(fraction: float, stage: str = step) -> None:
             if progress is not None:
-                progress(low + (high - low) * min(max(float(fraction), 0.0), 1.0), stage)
+                label = f"measuring: {stage}" if step == "measure" else stage   # the measurement's own stages
+                progress(low + (high - low) * min(max(float(fraction), 0.0), 1.0), label)
         return report
 
     started = time.perf_counter()
@@ -611,8 +612,7 @@ def _make_into(staging: _Staging, targets: dict[str, Path], side, front, *, came
     preview_progress = stage_progress("preview")
     with console.blender_output_to(blender_log):
         render_preview(staged["preview"], width_px=preview_size[0], height_px=preview_size[1], still=False,
-                       progress=lambda done, total: preview_progress(done / max(total, 1),
-                                                                     f"rendering frame {done}/{total}"))
+                       progress=lambda done, total: preview_progress(done / max(total, 1), "rendering the preview"))
     seconds["preview"] = time.perf_counter() - started
 
     started = time.perf_counter()

@@ -6,7 +6,9 @@ Runs ``python -m addon.cli make`` (:func:`addon.pipeline.make`) on the sample's 
 - ``features.json`` (schema gait-features/1) and ``sheet.png`` (the measurement sheet),
 - ``blend_rates.json`` (body and motion blend rates, residuals, asymmetry controls),
 - ``character.blend`` (the character walking, a side camera following it) and
-  ``preview.mp4`` (Workbench render of the walk).
+  ``preview.mp4`` (Workbench render of the walk),
+- ``make.log``: what Blender printed while rendering and saving (the terminal shows one
+  progress line instead of a line per frame).
 
 ``out/demo/`` belongs to the demo: its previous results are replaced, and it says so.  When
 the sample folder has a ``truth.json`` (the studio's or the synthetic walker's ground truth),
@@ -46,11 +48,13 @@ def main(argv=None) -> int:
                         help="folder with side.mp4, front.mp4 and camera.json (default samples/studio_walk)")
     parser.add_argument("--out", type=Path, default=OUT, help="output folder (default out/demo)")
     parser.add_argument("--cycles", type=int, default=2, help="gait cycles of the walk (default 2)")
-    parser.add_argument("--preview-size", type=int, nargs=2, metavar=("W", "H"), default=(640, 480))
+    parser.add_argument("--preview-size", type=int, nargs=2, metavar=("W", "H"),
+                        help="preview video size, pixels (default: the studio's 640 480)")
     args = parser.parse_args(argv)
     sys.path.insert(0, str(ROOT))
     from addon import pipeline
     from addon.services import core
+    from addon.services.console import ProgressLine
 
     sample = args.sample
     missing = [name for name in ("side.mp4", "front.mp4", "camera.json") if not (sample / name).is_file()]
@@ -63,10 +67,11 @@ def main(argv=None) -> int:
         print(f"demo: replacing the previous demo results in {args.out}: {', '.join(replaced)}")
     started = time.perf_counter()
     try:
-        result = pipeline.make(sample / "side.mp4", sample / "front.mp4", camera=sample / "camera.json",
-                               out_dir=args.out, name=sample.name, cycles=args.cycles, force=True,
-                               preview_size=tuple(args.preview_size),
-                               log=lambda line: print(f"demo: {line}", flush=True))
+        with ProgressLine(prefix="demo: ") as progress:
+            result = pipeline.make(sample / "side.mp4", sample / "front.mp4", camera=sample / "camera.json",
+                                   out_dir=args.out, name=sample.name, cycles=args.cycles, force=True,
+                                   preview_size=tuple(args.preview_size) if args.preview_size else None,
+                                   log=progress.say, progress=progress)
     except core.user_errors() as error:
         print(f"demo: error: {core.error_message(error)}", file=sys.stderr)
         return 2
@@ -75,7 +80,7 @@ def main(argv=None) -> int:
     if truth:
         print(truth)
     print(f"demo done in {time.perf_counter() - started:.1f} s; results in {args.out}: "
-          + ", ".join(pipeline.MAKE_OUTPUTS.values()))
+          + ", ".join(pipeline.MAKE_OUTPUTS.values()) + f" (Blender's output in {pipeline.MAKE_LOG})")
     return 0
 
 

@@ -17,7 +17,6 @@ Nothing here is imported at register time except this module itself (stdlib only
 from __future__ import annotations
 
 import importlib
-import inspect
 from pathlib import Path
 from types import ModuleType
 
@@ -86,23 +85,3 @@ def error_message(error: BaseException) -> str:
 def blend_assets_file(name: str) -> Path:
     """Path of a run-time asset file of ``blend_assets`` (the .blend, standard_models.json)."""
     return Path(blend_assets().__file__).resolve().parent / name
-
-
-# ---------------------------------------------------------------------------------------------
-# Transitional (removed once addon/services/blend.py no longer calls them): the packages ship
-# together, so a "missing backend" is not a case to handle.
-BackendMissingError = UserError
-
-
-def import_backend(module: str, **_ignored) -> ModuleType:
-    return _import_top(module)
-
-
-def backend_function(module: str, names: tuple[str, ...], **_ignored):
-    mod = _import_top(module)
-    return next(getattr(mod, name) for name in names if callable(getattr(mod, name, None)))
-
-
-def call_with_supported(function, /, **kwargs):
-    parameters = inspect.signature(function).parameters
-    return function(**{k: v for k, v in kwargs.items() if k in parameters})

@@ -20,11 +20,11 @@ _DATA_KINDS = ("objects", "armatures", "meshes", "actions", "materials", "collec
 
 
 def _retarget():
-    return core.import_backend("blend_assets.retarget", feature="Apply Gait", owner="the retargeter")
+    return core.blend_assets_module("retarget")
 
 
 def _bone_map():
-    return core.import_backend("blend_assets.bone_map", feature="Apply Gait", owner="the bone maps")
+    return core.blend_assets_module("bone_map")
 
 
 @dataclass

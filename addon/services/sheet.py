@@ -9,17 +9,10 @@ __all__ = ["load_sheet", "show_in_image_editor", "sheet_png"]
 
 
 def sheet_png(measurement) -> bytes:
-    """The measurement sheet of a ``gait_core.Measurement`` as PNG bytes, in memory.
-
-    Rendered before anything is written, so that the sheet and the features file can be
-    written together, all or nothing.
-    """
-    import cv2
-
-    ok, encoded = cv2.imencode(".png", core.gait_core_module("sheet").render_sheet(measurement))
-    if not ok:  # pragma: no cover - OpenCV always encodes a uint8 BGR image
-        raise RuntimeError("PNG encoding of the measurement sheet failed")
-    return encoded.tobytes()
+    """The measurement sheet of a ``gait_core.Measurement`` as PNG bytes, in memory
+    (``gait_core.sheet.sheet_png``): rendered before anything is written, so that the sheet and
+    the features file can be written together, all or nothing."""
+    return core.gait_core_module("sheet").sheet_png(measurement)
 
 
 def load_sheet(settings, path: Path | None = None):
