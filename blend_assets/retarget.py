@@ -1437,7 +1437,10 @@ def transfer_walk(source_obj, source_action, target_obj, bone_map, *, frames=Non
         _key_controls(target_obj, rig, pose, bone_map, frames, key)
     else:
         for i in sorted(driven):
-            _key_basis(key, target_obj.pose.bones[rig.names[i]], rig.basis(pose, i), location=i in pos_w)
+            # Location too wherever the rig lets a bone move (a mocap import keys it on every
+            # bone): the pose is then the walk's whatever the rig played before.
+            free = i in pos_w or not target_obj.data.bones[rig.names[i]].use_connect
+            _key_basis(key, target_obj.pose.bones[rig.names[i]], rig.basis(pose, i), location=free)
     action.use_frame_range = True
     action.frame_start, action.frame_end = float(frames[0]), float(frames[-1])
     action["gait_bone_map"] = bone_map.name

@@ -101,7 +101,7 @@ def _target(kind: str):
         bpy.context.view_layer.update()
         return rig, "mixamo"
     rig, _body = build_makehuman(kind)
-    return rig, {"mixamo": "mixamo", "game_engine": "makehuman_game_engine"}[kind]
+    return rig, {"mixamo": "mixamo", "game_engine": "makehuman_game_engine", "default": "makehuman_default"}[kind]
 
 
 def _sole_points(rig, bones: dict, frames, floor_z) -> np.ndarray:
@@ -205,7 +205,7 @@ def _users_things(rig, hand: str):
     cube.location = (0.3, 0.2, 0.1)
 
 
-@pytest.mark.parametrize("kind", ["mixamo", "game_engine", "rigify_A", "rigify_T", "mixamo_fbx",
+@pytest.mark.parametrize("kind", ["mixamo", "game_engine", "default", "rigify_A", "rigify_T", "mixamo_fbx",
                                   pytest.param("rigify_generated", marks=pytest.mark.slow)])
 def test_walk_on_someone_elses_rig(scene, makehuman_dir, kind):
     source, walk = _source()
