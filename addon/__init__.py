@@ -30,10 +30,29 @@ def _cancel_jobs_on_load(*_args) -> None:
     character.cancel_pending()
 
 
+def _adopt_saved_characters(*_args) -> None:
+    # A file saved by a headless run (make, a script) has its character but no panel state.
+    import bpy
+
+    from .services import panel
+
+    for scene in bpy.data.scenes:
+        try:
+            panel.adopt_saved_character(scene)
+        except Exception as error:   # opening a file must never fail on the panel's account
+            print(f"Gait Character: could not show the saved character of {scene.name!r}: {error}")
+
+
 def _handler_list():
     import bpy
 
     return bpy.app.handlers.load_pre
+
+
+def _load_post_list():
+    import bpy
+
+    return bpy.app.handlers.load_post
 
 
 def register() -> None:
@@ -48,6 +67,11 @@ def register() -> None:
         handlers = _handler_list()
         if _cancel_jobs_on_load not in handlers:
             handlers.append(_cancel_jobs_on_load)
+        import bpy
+
+        loaded = _load_post_list()
+        if _adopt_saved_characters not in loaded:
+            loaded.append(bpy.app.handlers.persistent(_adopt_saved_characters))
     except BaseException:
         # All or nothing: a registration that fails half-way leaves Blender as it was.
         _remove_registration()
@@ -59,6 +83,9 @@ def _remove_registration() -> None:
     handlers = _handler_list()
     while _cancel_jobs_on_load in handlers:
         handlers.remove(_cancel_jobs_on_load)
+    loaded = _load_post_list()
+    while _adopt_saved_characters in loaded:
+        loaded.remove(_adopt_saved_characters)
     properties.unregister()
     _classes.unregister()
 

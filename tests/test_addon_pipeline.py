@@ -615,6 +615,18 @@ def test_make_writes_every_result_and_never_overwrites(table, asset_dir, tmp_pat
     # The saved character links to its features and its sheet (their final names, not the staging folder's).
     assert character.tag_of(rig)["features"] == str(out / "features.json")
     assert character.tag_of(rig)["sheet"] == str(out / "sheet.png")
+    # make ran without the add-on registered; opened with it, the panel shows that character.
+    addon.register()
+    try:
+        bpy.ops.wm.open_mainfile(filepath=str(out / "character.blend"))
+        settings = bpy.context.scene.gait_character
+        assert settings.character_rig == bpy.data.objects["Sample.rig"]
+        assert (settings.features_path, settings.sheet_path) == (str(out / "features.json"), str(out / "sheet.png"))
+        assert GaitFeatures.from_dict(json.loads(settings.features_json)) == features
+        assert character.rates_from_settings(settings)[1] == pytest.approx(
+            {m: rates["motion"]["rates"].get(m, 0.0) for m in character.rates_from_settings(settings)[1]}, abs=1e-6)
+    finally:
+        addon.unregister()
 
     stamps = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
     again = _make("--side", SAMPLE / "side.mp4", "--camera", SAMPLE / "camera.json", "--out", out,

@@ -11,7 +11,7 @@ import json
 
 from . import character, core
 
-__all__ = ["spec_from_settings", "settings_from_spec", "show_built", "build_from_settings"]
+__all__ = ["spec_from_settings", "settings_from_spec", "show_built", "build_from_settings", "adopt_saved_character"]
 
 
 def spec_from_settings(settings, context=None, *, name: str | None = None):
@@ -68,3 +68,34 @@ def build_from_settings(context, settings, *, name: str | None = None, asset_pat
     built = character.build(context, spec, asset_path=asset_path)
     show_built(settings, built)
     return built
+
+
+def adopt_saved_character(scene) -> bool:
+    """Show a character saved by a headless run (``make``, a script) in the panel of ``scene``.
+
+    A file opened with no character in the panel but a built one in the scene gets it: the
+    sliders at its rates, its walk options, its features file (loaded, when it is readable)
+    and sheet.  Returns whether one was adopted; the panel's own character is never replaced.
+    """
+    settings = getattr(scene, "gait_character", None)
+    if settings is None or settings.character_rig is not None:
+        return False
+    rig = character.current_rig(scene)
+    if rig is None:
+        return False
+    tag = character.tag_of(rig)
+    features = None
+    path = tag.get("features") or ""
+    if path:
+        try:
+            features = core.gait_core().GaitFeatures.load(path)
+        except core.gait_core().errors.GaitInputError:
+            features = None     # moved or unreadable: the link stays, the panel shows no numbers
+    spec = core.blend_assets_module("spec").CharacterSpec(
+        name=tag.get("name", rig.name), body_rates=tag.get("body_rates") or {}, motion_rates=tag.get("motion_rates"),
+        features=features, asymmetry=tag.get("asymmetry") or None, use_asymmetry=bool(tag.get("asymmetry")),
+        cycles=int(tag.get("cycles", 4)), match_stride=bool(tag.get("match_stride", True)),
+        features_path=path, sheet_path=tag.get("sheet") or "")
+    settings_from_spec(settings, spec)
+    settings.character_rig = rig
+    return True
