@@ -1,6 +1,6 @@
 """Apply Gait on other people's rigs: foot skate, speed per leg length, unmapped bones and time
-to apply, per target rig (MakeHuman + MPFB's Mixamo and game-engine rigs, Rigify's metarig in
-A- and T-pose, an FBX-like centimetre Mixamo armature turned and parented).
+to apply, per target rig (MakeHuman + MPFB's Mixamo, game-engine and default rigs, Rigify's metarig in
+A- and T-pose and its generated rig, an FBX-like centimetre Mixamo armature turned and parented).
 
 Run on its own with ``.venv/bin/python -m benchmarks.bench_retarget`` (prints the table); the
 work runs in a fresh bpy process.  Skate is each sole point's horizontal slide while it is
@@ -18,7 +18,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 SKATE_TARGET_M = 0.02
 RATIO_TOLERANCE = 0.03
-KINDS = ("mixamo", "game_engine", "rigify_A", "rigify_T", "mixamo_fbx")
+KINDS = ("mixamo", "game_engine", "default", "rigify_A", "rigify_T", "mixamo_fbx", "rigify_generated")
 
 _CHILD = r"""
 import json, sys, time

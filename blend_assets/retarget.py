@@ -1317,6 +1317,7 @@ def transfer_walk(source_obj, source_action, target_obj, bone_map, *, frames=Non
         frames = np.arange(int(math.floor(lo)), int(math.ceil(hi)) + 1, dtype=float)
     frames = np.asarray(frames, float)
     bpy.context.view_layer.update()
+    _check_target(target_obj, bone_map)
 
     src_rot, src_heads, src_rest_rot, src_rest_heads = _sample_source(source_obj, source_action, frames)
     rig = _Rig(target_obj)
@@ -1555,6 +1556,27 @@ def _key_controls(target_obj, rig: _Rig, pose, bone_map, frames, key) -> None:
     for b, props in bone_map.switches.items():
         for p, value in props.items():
             key(f'pose.bones["{b}"]["{p}"]', 0, b, np.full(len(frames), float(value)))
+
+
+def _check_target(obj, bone_map) -> None:
+    """One clear error for a target this transfer cannot animate faithfully."""
+    from gait_core.errors import GaitInputError
+
+    lin = np.array([list(r) for r in obj.matrix_world.to_3x3()])
+    scales = np.linalg.norm(lin, axis=0)
+    if scales.max() > 1.0001 * scales.min():
+        raise GaitInputError(f"has a non-uniform scale ({', '.join(f'{v:.3g}' for v in scales)}) in the scene",
+                             source=f"armature '{obj.name}'",
+                             hint="apply the scale (Object > Apply > Scale) or scale it evenly, then apply the gait")
+    pelvis = obj.data.bones[bone_map.bones["hips"]]
+    if pelvis.use_connect:
+        raise GaitInputError(f"its pelvis bone '{pelvis.name}' is connected to '{pelvis.parent.name}', so it "
+                             "cannot carry the walk's root motion", source=f"armature '{obj.name}'",
+                             hint="map 'hips' to an unconnected bone (the rig's hips or root)")
+    short = [f"{ours} -> {name}" for ours, name in bone_map.bones.items() if obj.data.bones[name].length < 1e-6]
+    if short:
+        raise GaitInputError(f"has zero-length bone(s): {', '.join(short)}", source=f"armature '{obj.name}'",
+                             hint="give those bones a length in Edit Mode")
 
 
 def _source_floor(source_obj, rest_heads, rest_rot) -> float:

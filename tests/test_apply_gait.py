@@ -325,6 +325,9 @@ def test_bad_maps_name_the_bones(scene, makehuman_dir):
     absent = bm.BoneMap("mine", {**good.bones, "hand.L": "Hand_Left"})
     with pytest.raises(bm.BoneMapError, match="hand.L -> Hand_Left"):
         retarget.transfer_walk(source, walk, target, absent)
+    target.scale = (1.0, 1.0, 2.0)
+    with pytest.raises(Exception, match=r"non-uniform scale \(1, 1, 2\).*Apply > Scale"):
+        retarget.transfer_walk(source, walk, target, good)
     assert [a.name for a in bpy.data.actions if a.name.startswith("gait.walk")] == []  # nothing keyed
     with pytest.raises(bm.BoneMapError, match="thigh.L"):
         bm.detect(["Bone", "Bone.001"])
