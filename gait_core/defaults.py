@@ -7,7 +7,7 @@ from __future__ import annotations
 
 __all__ = ["BODY_MODELS", "MOTION_MODELS", "STUDIO_SIDE_DISTANCE_M", "STUDIO_FRONT_DISTANCE_M",
            "STUDIO_FOCAL_PX", "STUDIO_WIDTH_PX", "STUDIO_HEIGHT_PX", "STUDIO_CAMERA_HEIGHT_M",
-           "STUDIO_FPS"]
+           "STUDIO_FPS", "MODEL_REST_HEIGHT_M"]
 
 # The standard models: 4 body shapes (shape keys) and 7 walk motions (actions ``gait.<name>``).
 BODY_MODELS: tuple[str, ...] = ("tall_large", "tall_small", "short_large", "short_small")
@@ -23,3 +23,7 @@ STUDIO_WIDTH_PX = 640
 STUDIO_HEIGHT_PX = 480
 STUDIO_CAMERA_HEIGHT_M = 1.0
 STUDIO_FPS = 30.0
+
+# The standard character's Basis body (the four shape keys at 0.25 each), on which every motion
+# model is measured: its standing height, metres.
+MODEL_REST_HEIGHT_M = 1.70

@@ -5,6 +5,7 @@ with ``python -m gait_core measure``, kept in tests/data/solve_person).
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import shutil
@@ -82,10 +83,16 @@ def test_the_sample_gets_rates_that_sum_to_one_and_asymmetry_controls(person, ta
     assert rates.out_of_range == [*rates.body.outside_range, *rates.motion.outside_range]
 
 
+def _table_values_digest(table: dict) -> str:
+    """Digest of what the solve reads of a table (a rebuild that only restamps it keeps it)."""
+    keys = ("body", "motion", "motion_mix", "measured", "measured_walks", "motion_arm_scale")
+    return hashlib.sha256(json.dumps({k: table.get(k) for k in keys}, sort_keys=True).encode()).hexdigest()
+
+
 def test_same_result_as_the_add_on_assembled_before_the_solve_moved_into_gait_core(person, table):
-    if table.get("inputs_sha256") != GOLDEN["table_inputs_sha256"]:
-        pytest.skip("the bundled standard models were rebuilt since the golden was taken; the other tests "
-                    "still check the solve against its parts")
+    if _table_values_digest(table) != GOLDEN["table_values_sha256"]:
+        pytest.skip("the bundled standard models' values changed since the golden was taken; the other "
+                    "tests still check the solve against its parts")
     _assert_same(_without_times(solve_person(person, table).to_dict()), GOLDEN["plain"])
     _assert_same(_without_times(solve_person(person, table, calibration=CALIBRATION).to_dict()),
                  GOLDEN["calibrated"])

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import json
 
-from . import assets, character, core
+from . import assets, core
 
 __all__ = ["STANDARD_MODELS_FILE", "standard_models", "features_from_settings", "solve", "solve_features",
-           "load_calibration", "store", "warnings_of", "summary_of"]
+           "load_calibration", "warnings_of"]
 
 STANDARD_MODELS_FILE = assets.STANDARD_MODELS_FILE
 
@@ -72,26 +72,6 @@ def solve(settings) -> dict:
     return solve_features(features, calibration=bpy.path.abspath(path))
 
 
-def store(scene, result: dict) -> None:
-    """Write solved rates into the sliders and keep the full result.
-
-    The sliders then describe the *next* character: characters built before are left as they
-    are (``character_rig`` is cleared), so solving for a new person never changes someone
-    else's character.  Select a character and move a slider to edit it.
-    """
-    settings = scene.gait_character
-    character.set_rates(settings, body=result["body"]["rates"], motion=result["motion"]["rates"])
-    settings.blend_json = json.dumps(result, allow_nan=False)
-    settings.character_rig = None
-    character.apply_rates(scene)   # a hand-made body with the four shape keys follows at once
-
-
 def warnings_of(result: dict) -> list[str]:
+    """The body solve's warnings, then the motion solve's (``BlendRates.warnings`` of a result dict)."""
     return [*result.get("body", {}).get("warnings", []), *result.get("motion", {}).get("warnings", [])]
-
-
-def summary_of(blend_json: str) -> dict:
-    """What the Blend Rates panel shows (see :func:`results.blend_summary`)."""
-    from .results import blend_summary
-
-    return blend_summary(blend_json)

@@ -10,7 +10,7 @@ import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from ..defaults import BODY_MODELS, MOTION_MODELS
+from ..defaults import BODY_MODELS, MODEL_REST_HEIGHT_M, MOTION_MODELS
 from ..errors import FeaturesFileError
 from ._checks import _finite_number, _get, _number_or_none
 
@@ -19,8 +19,6 @@ BODY_FEATURES = ("height_m", "width_m", "thickness_m")
 MOTION_FEATURES = ("step_length_per_height", "arm_swing", "stoop_back_slope_deg", "stoop_back_curvature")
 
 
-# Rest height of the character, on which the motion models are measured (team conventions).
-MODEL_REST_HEIGHT_M = 1.70
 # The leaning motion model, which the asset build also measures on the body models
 # (body_effects).
 LEAN_MODEL = "stoop_large"
