@@ -88,6 +88,8 @@ def build_make_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-match-stride", action="store_true",
                         help="keep the blend's own stride (speed may then differ from the measurement)")
     parser.add_argument("--force", action="store_true", help="replace existing results in --out")
+    parser.add_argument("--onto", metavar="RIG.blend:ARMATURE",
+                        help="also put the walk on your own armature: writes <out>/<RIG>.gait.blend")
     parser.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return parser
 
@@ -115,6 +117,9 @@ def run_make(args) -> int:
                        (args.front_background, "front background clip")):
         if path is not None and not path.exists():
             raise errors.InputFileError(f"{what} not found.", source=str(path), hint="Check the path.")
+    if args.onto and (":" not in args.onto or not Path(args.onto.rpartition(":")[0]).is_file()):
+        raise errors.InputFileError("--onto wants an existing .blend and an armature name, FILE.blend:ARMATURE.",
+                                    source=args.onto, hint="e.g. --onto hero.blend:Armature")
     camera = _cli_common().camera_from_args(args, studio_default=True)
     options = {"key": _parse_key(args.key), "key_tolerance": args.key_tolerance, "fps": args.fps}
     if args.side_background is not None:
@@ -131,6 +136,13 @@ def run_make(args) -> int:
                                log=progress.say, progress=progress, **options)
     if not args.quiet:
         print(result.summary())
+    if args.onto:  # the user's own rig (services.retarget): a new file beside the outputs
+        blend, _colon, armature = args.onto.rpartition(":")
+        out, applied = pipeline.apply_gait_to_file(blend, armature, args.out / "features.json",
+                                                   out=args.out / f"{Path(blend).stem}.gait.blend",
+                                                   overwrite=args.force, name=args.name, cycles=args.cycles)
+        if not args.quiet:
+            print(f"{applied.summary()}; saved {out}")
     return 0
 
 

@@ -36,7 +36,7 @@ from typing import Callable
 
 from .services import core
 
-__all__ = ["measure", "solve", "character_spec", "build", "apply_gait", "render_preview", "save_blend", "make", "MakeResult",
+__all__ = ["measure", "solve", "character_spec", "build", "apply_gait", "apply_gait_to_file", "render_preview", "save_blend", "make", "MakeResult",
            "MAKE_OUTPUTS", "camera_setup", "ensure_registered"]
 
 # What ``make`` writes into its folder (key -> file name); ``make.log`` (Blender's own output
@@ -286,6 +286,36 @@ def apply_gait(rig, features=None, rates: dict | None = None, *, bone_map=None, 
     return retarget.apply_gait(context, rig, build=build_walk, height_m=height, bone_map=bone_map,
                                scale_to_height=scale_to_height,
                                name=action_name or (f"{options['name']}.gait" if options.get("name") else None))
+
+
+def apply_gait_to_file(blend, armature: str, features=None, rates: dict | None = None, *, out,
+                       overwrite: bool = False, bone_map=None, scale_to_height: bool = True, **options):
+    """Open the user's ``blend``, put the person's walk on its armature ``armature`` (as
+    :func:`apply_gait`) and save the result to ``out`` (the user's file is never written).
+
+    Returns ``(out path, ApplyResult)``.  ``make --onto rig.blend:Armature`` calls this.
+    """
+    import bpy
+
+    errors = core.gait_core().errors
+    blend = Path(blend)
+    if not blend.is_file():
+        raise errors.InputFileError("is not a .blend file that exists", source=str(blend),
+                                    hint="give the file with your character, e.g. --onto hero.blend:Armature")
+    if Path(out).absolute() == blend.absolute():
+        raise errors.OutputFileError("would overwrite the character's own file", source=str(out),
+                                     hint="write the result to another file")
+    from .services import paths
+
+    paths.check_writable(Path(out).absolute(), overwrite=overwrite)
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    rig = bpy.data.objects.get(armature)
+    if rig is None or rig.type != "ARMATURE":
+        found = sorted(o.name for o in bpy.data.objects if o.type == "ARMATURE")
+        raise errors.GaitInputError(f"has no armature {armature!r} (armatures: {', '.join(found) or 'none'})",
+                                    source=str(blend), hint="name one of its armatures after the colon")
+    result = apply_gait(rig, features, rates, bone_map=bone_map, scale_to_height=scale_to_height, **options)
+    return save_blend(out, overwrite=overwrite), result
 
 
 def render_preview(path, *, width_px: int | None = None, height_px: int | None = None, still: bool | None = None,

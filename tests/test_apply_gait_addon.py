@@ -117,3 +117,26 @@ def test_undo_restores_the_rig(scene, makehuman_dir, sample_features):
     assert tuple(rig.scale) == pytest.approx(scale)
     assert rig.animation_data is None or rig.animation_data.action is None
     assert sorted(a.name for a in bpy.data.actions) == actions
+
+
+def test_walk_onto_the_users_file(scene, makehuman_dir, sample_features, tmp_path):
+    """``make --onto hero.blend:Hero``'s step: the user's file opened, the walk put on the
+    named armature, the result saved beside the outputs; the user's file is not written."""
+    import hashlib
+
+    target, _body = build_makehuman("mixamo", name="Hero")
+    user_file = tmp_path / "hero.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(user_file))
+    digest = hashlib.sha256(user_file.read_bytes()).hexdigest()
+    with pytest.raises(Exception, match="has no armature 'Villain' \\(armatures: Hero\\)"):
+        pipeline.apply_gait_to_file(user_file, "Villain", sample_features, out=tmp_path / "out.blend")
+    out, result = pipeline.apply_gait_to_file(user_file, "Hero", sample_features, out=tmp_path / "out.blend",
+                                              cycles=2)
+    assert hashlib.sha256(user_file.read_bytes()).hexdigest() == digest
+    assert result.action.name == "Alice.gait"
+    with pytest.raises(Exception, match="exists"):
+        pipeline.apply_gait_to_file(user_file, "Hero", sample_features, out=out)
+    bpy.ops.wm.open_mainfile(filepath=str(out))
+    hero = bpy.data.objects["Hero"]
+    assert hero.animation_data.action.name == "Alice.gait" and hero.animation_data.action_slot is not None
+    assert sorted(o.name for o in bpy.data.objects) == ["Hero", "Hero.body"]
