@@ -450,11 +450,11 @@ class MaskInput:
     name = "mask"
 
     def calibrate(self, image, **_):
-        """Nothing to calibrate; returns ``self``."""
+        """See :meth:`ChromaKey.calibrate`: nothing to calibrate here; returns ``self``."""
         return self
 
     def foreground(self, image: np.ndarray, *, origin=(0, 0), step=1) -> np.ndarray:
-        """The mask frame thresholded at 127: ``(h, w) uint8``, 255 = walker (``origin``, ``step`` unused)."""
+        """See :meth:`ChromaKey.foreground`: the mask frame thresholded at 127 (255 = walker)."""
         if image.ndim == 3:
             image = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_BGR2GRAY)
         _, mask = cv2.threshold(np.ascontiguousarray(image), 127, 255, cv2.THRESH_BINARY)
