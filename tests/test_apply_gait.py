@@ -76,6 +76,10 @@ def _target(kind: str):
         return _metarig("A"), "rigify_metarig"
     if kind == "rigify_T":
         return _metarig("T"), "rigify_metarig"
+    if kind == "ours":  # a character this add-on built earlier
+        twin = motion.build_bare_armature("Twin")
+        twin.location = (2.0, 0.0, 0.0)
+        return twin, "gait_character"
     if kind == "rigify_generated":
         _metarig("A")
         bpy.ops.pose.rigify_generate()
@@ -205,7 +209,7 @@ def _users_things(rig, hand: str):
     cube.location = (0.3, 0.2, 0.1)
 
 
-@pytest.mark.parametrize("kind", ["mixamo", "game_engine", "default", "rigify_A", "rigify_T", "mixamo_fbx",
+@pytest.mark.parametrize("kind", ["mixamo", "game_engine", "default", "rigify_A", "rigify_T", "mixamo_fbx", "ours",
                                   pytest.param("rigify_generated", marks=pytest.mark.slow)])
 def test_walk_on_someone_elses_rig(scene, makehuman_dir, kind):
     source, walk = _source()
