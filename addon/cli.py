@@ -190,8 +190,6 @@ def _output_stem(args) -> str:
 
 def run(args) -> int:
     """The step-by-step run: each step one :mod:`addon.pipeline` call, in order."""
-    import bpy
-
     from . import pipeline
     from .services import console, core, export
 
@@ -239,8 +237,7 @@ def run(args) -> int:
     for fmt in dict.fromkeys(args.export):
         say(f"export {fmt}")
         with console.blender_output_to(blender_log):
-            target = export.export_character(bpy.context, fmt=fmt, path=out / f"{stem}{export.FORMATS[fmt][0]}",
-                                             overwrite=args.force)
+            target = pipeline.export(out / f"{stem}{export.FORMATS[fmt][0]}", fmt=fmt, overwrite=args.force)
         say(f"wrote {target}")
     if args.save_blend is not None:
         # Atomically, as a copy (a full disk leaves no half .blend), never over an existing file

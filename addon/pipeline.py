@@ -36,7 +36,8 @@ from typing import Callable
 
 from .services import core
 
-__all__ = ["measure", "solve", "character_spec", "build", "apply_gait", "apply_gait_to_file", "render_preview", "save_blend", "make", "MakeResult",
+__all__ = ["measure", "solve", "character_spec", "build", "apply_gait", "apply_gait_to_file", "render_preview", "export", "save_blend",
+           "make", "MakeResult",
            "MAKE_OUTPUTS", "camera_setup", "ensure_registered"]
 
 # What ``make`` writes into its folder (key -> file name); ``make.log`` (Blender's own output
@@ -341,6 +342,26 @@ def render_preview(path, *, width_px: int | None = None, height_px: int | None =
         return render.preview_render(scene, width_px=width_px, height_px=height_px, path=path, overwrite=overwrite)
     return render.preview_video(scene, width_px=width_px, height_px=height_px, path=path, overwrite=overwrite,
                                 frames=frames, progress=progress)
+
+
+def export(path, *, fmt: str | None = None, overwrite: bool = False, context=None) -> Path:
+    """Export the current character (mesh, armature, its walk's frames, the shape keys) to ``path``.
+
+    ``fmt`` ('GLB', 'GLTF', 'FBX') defaults to ``path``'s extension; see ``services.export``.
+    """
+    import bpy
+
+    from .services import export as export_service
+
+    path = Path(path)
+    if fmt is None:
+        by_suffix = {suffix: name for name, (suffix, _exporter, _options) in export_service.FORMATS.items()}
+        fmt = by_suffix.get(path.suffix.lower())
+        if fmt is None:
+            raise core.gait_core().errors.OutputFileError(
+                f"has no export format's extension ({', '.join(by_suffix)}).", source=str(path),
+                hint="Name the file .glb, .gltf or .fbx, or pass fmt=.")
+    return export_service.export_character(context or bpy.context, fmt=fmt, path=path, overwrite=overwrite)
 
 
 def save_blend(path, *, overwrite: bool = False) -> Path:

@@ -90,6 +90,7 @@ import bpy
 from addon import pipeline
 built = pipeline.build({str(measured['features'])!r}, name="Ada", cycles=1, location_m=(3.0, 0.0, 0.0))
 still = pipeline.render_preview({str(tmp_path / 'ada.png')!r}, width_px=48, height_px=32)
+pipeline.export({str(tmp_path / 'ada.glb')!r})
 saved = pipeline.save_blend({str(tmp_path / 'ada.blend')!r})
 print("RESULT", hasattr(bpy.types.Scene, "gait_character"), tuple(built.rig.location), built.walk["cycles"])
 """
@@ -97,7 +98,7 @@ print("RESULT", hasattr(bpy.types.Scene, "gait_character"), tuple(built.rig.loca
     assert done.returncode == 0, done.stderr[-3000:]
     line = next(l for l in done.stdout.splitlines() if l.startswith("RESULT"))
     assert line == "RESULT False (3.0, 0.0, 0.0) 1"
-    assert (tmp_path / "ada.png").is_file() and (tmp_path / "ada.blend").is_file()
+    assert all((tmp_path / name).is_file() for name in ("ada.png", "ada.glb", "ada.blend"))
 
 
 # --------------------------------------------------------------------------- defects
