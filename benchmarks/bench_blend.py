@@ -41,10 +41,10 @@ def run(*, quick: bool = False) -> dict:
     import json
     from pathlib import Path
 
-    from gait_core.blend import MOTION_FEATURES, motion_blend_rates, motion_feature_values
+    from gait_core.blend import MODEL_REST_HEIGHT_M, MOTION_FEATURES, motion_blend_rates, motion_feature_values
 
     table = json.loads((Path(__file__).resolve().parents[1] / "blend_assets" / "standard_models.json").read_text())
-    rows = [motion_feature_values(row, default_height_m=1.7) for row in table["motion"].values()]
+    rows = [motion_feature_values(row, default_height_m=MODEL_REST_HEIGHT_M) for row in table["motion"].values()]
     low = {f: min(r[f] for r in rows) for f in MOTION_FEATURES}
     high = {f: max(r[f] for r in rows) for f in MOTION_FEATURES}
     body = {"tall_large": 0.3, "short_small": 0.7}
