@@ -217,9 +217,9 @@ class CameraSetup:
         True
         """
         def view(distance_m):
-            return ViewCamera(distance_m=distance_m, focal_px=defaults.STUDIO_FOCAL_PX, width_px=defaults.STUDIO_WIDTH_PX,
-                              height_px=defaults.STUDIO_HEIGHT_PX, camera_height_m=defaults.STUDIO_CAMERA_HEIGHT_M,
-                              fps=fps)
+            return ViewCamera(distance_m=distance_m, focal_px=defaults.STUDIO_FOCAL_PX,
+                              width_px=defaults.STUDIO_WIDTH_PX, height_px=defaults.STUDIO_HEIGHT_PX,
+                              camera_height_m=defaults.STUDIO_CAMERA_HEIGHT_M, fps=fps)
 
         return cls(side=view(defaults.STUDIO_SIDE_DISTANCE_M) if side else None,
                    front=view(defaults.STUDIO_FRONT_DISTANCE_M) if front else None)

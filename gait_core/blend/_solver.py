@@ -486,7 +486,8 @@ def solve_blend_rates(model_features, measured, *, feature_names: Sequence[str] 
         alpha_lp, lp_status = _lp_tie_break(z_matrix, z_values, alpha_qp)
         if alpha_lp is not None:
             alpha_lp = _clean_rates(alpha_lp)
-            if _residual(z_matrix, z_values, alpha_lp) <= residual_qp + _tunable("LP_RESIDUAL_SLACK") * max(1.0, residual_qp):
+            slack = _tunable("LP_RESIDUAL_SLACK") * max(1.0, residual_qp)
+            if _residual(z_matrix, z_values, alpha_lp) <= residual_qp + slack:
                 alpha, rates_from = alpha_lp, "lp"
             else:
                 lp_status = "rejected: fits worse than the least-squares rates"
