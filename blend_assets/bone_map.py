@@ -194,11 +194,11 @@ def detect(bone_names, *, extra_folders=()) -> Detection:
                 bones = _resolve(doc, names, prefix)
                 signature = sum(1 for s in doc.get("signature", ()) if prefix + s in names)
                 exact = sum(1 for v in bones.values() if v in names)
-                candidates.append(((len(bones), signature, exact, -rank), name, prefix, bones, doc))
+                candidates.append(((len(bones), folder is not None, signature, exact, -rank), name, prefix, bones, doc))
     candidates.sort(key=lambda c: c[0], reverse=True)
     scores: dict[str, tuple[int, int]] = {}
     for score, name, _prefix, _bones, _doc in candidates:
-        scores.setdefault(name, score[:2])
+        scores.setdefault(name, (score[0], score[2]))
     best = candidates[0] if candidates else None
     if best is None or not all(b in best[3] for b in REQUIRED_BONES):
         found = best[3] if best else {}

@@ -140,3 +140,20 @@ def test_walk_onto_the_users_file(scene, makehuman_dir, sample_features, tmp_pat
     hero = bpy.data.objects["Hero"]
     assert hero.animation_data.action.name == "Alice.gait" and hero.animation_data.action_slot is not None
     assert sorted(o.name for o in bpy.data.objects) == ["Hero", "Hero.body"]
+
+
+def test_save_bone_map_outside_an_extension_says_where(scene, makehuman_dir, tmp_path):
+    """Outside an installed extension there is no user folder: one clear report; with a
+    folder the detected map is written under the given name, and detection finds it there."""
+    from addon.services import retarget as service
+    from blend_assets import bone_map as bm
+
+    target, _body = build_makehuman("game_engine")
+    _select(target)
+    with pytest.raises(RuntimeError, match="no user folder outside an installed extension"):
+        bpy.ops.gait_character.save_bone_map(name="hero rig")
+    found, _summary = service.resolve_bone_map(target)
+    path = service.save_user_map(found, "hero rig", folder=tmp_path)
+    assert path.name == "hero_rig.json"
+    again = bm.detect(target.data.bones.keys(), extra_folders=[tmp_path])
+    assert again.bone_map.name == "hero_rig" and again.bone_map.bones == found.bones

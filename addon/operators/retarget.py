@@ -4,7 +4,7 @@ from bpy.types import Operator
 
 from ._common import call_service
 
-__all__ = ["GAIT_CHARACTER_OT_apply_gait", "CLASSES"]
+__all__ = ["GAIT_CHARACTER_OT_apply_gait", "GAIT_CHARACTER_OT_save_bone_map", "CLASSES"]
 
 
 class GAIT_CHARACTER_OT_apply_gait(Operator):
@@ -38,4 +38,35 @@ class GAIT_CHARACTER_OT_apply_gait(Operator):
         return {'FINISHED'}
 
 
-CLASSES = (GAIT_CHARACTER_OT_apply_gait,)
+class GAIT_CHARACTER_OT_save_bone_map(Operator):
+    """Save the bone map found for the selected armature as a JSON file in the add-on's user folder, to edit and reuse"""
+
+    bl_idname = "gait_character.save_bone_map"
+    bl_label = "Save Bone Map"
+    bl_options = {'REGISTER'}
+
+    name: StringProperty(name="Name", default="", description="File name of the map (default: the armature's)")
+    overwrite: BoolProperty(name="Overwrite", default=False)
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and obj.type == 'ARMATURE'
+
+    def execute(self, context):
+        from ..services import retarget
+
+        rig = context.active_object
+        ok, found = call_service(self, retarget.resolve_bone_map, rig)
+        if not ok:
+            return {'CANCELLED'}
+        bone_map, summary = found
+        name = self.name.strip() or rig.name
+        ok, path = call_service(self, retarget.save_user_map, bone_map, name, overwrite=self.overwrite)
+        if not ok:
+            return {'CANCELLED'}
+        self.report({'INFO'}, f"Saved {summary} as {path}")
+        return {'FINISHED'}
+
+
+CLASSES = (GAIT_CHARACTER_OT_apply_gait, GAIT_CHARACTER_OT_save_bone_map)

@@ -68,13 +68,18 @@ def user_maps_folder(*, create: bool = False) -> Path | None:
 
 
 def save_user_map(bone_map, name: str, *, folder=None, overwrite: bool = False) -> Path:
-    """Save ``bone_map`` as ``<name>.json`` in ``folder`` (default the user folder)."""
+    """Save ``bone_map`` as ``<name>.json`` in ``folder`` (default the user folder), named ``name``
+    (so detection offers it by that name from then on)."""
+    import dataclasses
+
     errors = core.gait_core().errors
     folder = Path(folder) if folder is not None else user_maps_folder(create=True)
     if folder is None:
         raise errors.GaitInputError("there is no user folder outside an installed extension", source="bone map",
                                     hint="pass a folder to save the map in")
-    return _bone_map().save_map(bone_map, folder / f"{name}.json", overwrite=overwrite)
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in name).strip("._") or "bone_map"
+    renamed = dataclasses.replace(bone_map, name=safe, label=name)
+    return _bone_map().save_map(renamed, folder / f"{safe}.json", overwrite=overwrite)
 
 
 def resolve_bone_map(target, bone_map=None, *, folders=()):
