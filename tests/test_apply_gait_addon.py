@@ -67,8 +67,10 @@ def test_operator_applies_the_scene_characters_walk(scene, makehuman_dir, sample
     height = GaitFeatures.load(sample_features).height_m
     assert retarget.rig_height_m(target)[0] == pytest.approx(height, rel=1e-3)   # scaled to the person
     assert action["gait_skate_m"] <= 0.02
+    bpy.ops.object.mode_set(mode="POSE")      # from Pose Mode too, and back to it
     assert bpy.ops.gait_character.apply_gait(scale_to_height=False) == {"FINISHED"}
     assert target.animation_data.action.name == "Alice.gait.001"
+    assert bpy.context.mode == "POSE"
 
 
 def test_operator_reports_a_rig_no_preset_fits(scene):

@@ -23,13 +23,23 @@ class GAIT_CHARACTER_OT_apply_gait(Operator):
     @classmethod
     def poll(cls, context):
         obj = context.active_object
-        return obj is not None and obj.type == 'ARMATURE' and context.mode == 'OBJECT'
+        return obj is not None and obj.type == 'ARMATURE' and context.mode in {'OBJECT', 'POSE'}
 
     def execute(self, context):
+        import bpy
+
         from ..services import retarget
 
-        ok, result = call_service(self, retarget.apply_gait, context, context.active_object,
-                                  bone_map=self.bone_map.strip() or None, scale_to_height=self.scale_to_height)
+        rig = context.active_object
+        posing = context.mode == 'POSE'   # an animator is usually posing the rig: back to that after
+        if posing:
+            bpy.ops.object.mode_set(mode='OBJECT')
+        try:
+            ok, result = call_service(self, retarget.apply_gait, bpy.context, rig,
+                                      bone_map=self.bone_map.strip() or None, scale_to_height=self.scale_to_height)
+        finally:
+            if posing and bpy.context.view_layer.objects.active == rig:
+                bpy.ops.object.mode_set(mode='POSE')
         if not ok:
             return {'CANCELLED'}
         for note in result.notes:
