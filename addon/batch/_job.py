@@ -153,13 +153,13 @@ def _error_line(log_text: str, returncode: int, log_path: Path) -> str:
             if last else f"the Blender process failed (exit code {returncode}); its output is in {log_path}.")
 
 
-def _run(command: list[str], *, env: dict, log_path: Path, timeout_s: float | None, cwd: str) -> tuple[int, float]:
+def _run(command: list[str], *, env: dict, log_path: Path, timeout_s: float | None, cwd: str) -> tuple[int, float | None]:
     """Run ``command`` with its output into ``log_path``; (exit code, peak memory in MiB)."""
     with open(log_path, "wb") as log:
         process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
                                    env=env, cwd=cwd, start_new_session=True)
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
-    peak_mib = float("nan")
+    peak_mib = None
     try:
         if hasattr(os, "wait4"):
             # wait4 gives this child's own peak memory (ru_maxrss, KiB on Linux), which

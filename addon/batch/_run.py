@@ -72,10 +72,22 @@ class _LocalPool:
         self._pool.shutdown(wait=not cancel, cancel_futures=cancel)
 
 
+class _PersonTask:
+    """Pickles as "call ``run_person(job)``", with ``run_person`` by value (cloudpickle): a Dask
+    worker that unpickles it runs the job without importing ``addon`` (whose ``__init__``
+    imports bpy)."""
+
+    def __init__(self, job: dict):
+        self.job = job
+
+    def __reduce__(self):
+        return _job.run_person, (self.job,)
+
+
 class _DaskPool:
-    """The same jobs on a Dask distributed cluster (``tcp://host:port``).  The job function is
-    sent by value: the workers need neither ``addon`` nor bpy imported, only the shared paths
-    and the Python that has bpy (``python``)."""
+    """The same jobs on a Dask distributed cluster (``tcp://host:port``).  Each task is
+    ``cloudpickle.loads(<run_person(job) by value>)``: the workers need neither ``addon`` nor
+    bpy imported, only the shared paths and the Python that has bpy (``python``)."""
 
     def __init__(self, address: str):
         try:
@@ -86,6 +98,7 @@ class _DaskPool:
                                   f".venv/bin/pip install {DASK_PINS} (a development dependency, "
                                   "requirements-dev.txt), or run without --scheduler for the local pool.") from None
         cloudpickle.register_pickle_by_value(_job)
+        self._cloudpickle = cloudpickle
         self._distributed = distributed
         try:
             self.client = distributed.Client(address, timeout="20s", set_as_default=False)
@@ -97,13 +110,15 @@ class _DaskPool:
         self.workers = sum(w.get("nthreads", 1) for w in self.client.scheduler_info()["workers"].values())
 
     def submit(self, job: dict):
+        task = self._cloudpickle.dumps(_PersonTask(job))
         # pure=False: a person made again (changed inputs) is a new task, not a cached result.
-        return self.client.submit(_job.run_person, job, pure=False, key=f"gait-person-{job['person']}-{job['key'][:12]}")
+        return self.client.submit(self._cloudpickle.loads, task, pure=False,
+                                  key=f"gait-person-{job['person']}-{job['key'][:12]}")
 
     def wait(self, futures, timeout_s: float):
         try:
             done, _ = self._distributed.wait(list(futures), timeout=timeout_s, return_when="FIRST_COMPLETED")
-        except (TimeoutError, self._distributed.TimeoutError):
+        except TimeoutError:
             return set()
         return done
 
