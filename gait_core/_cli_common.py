@@ -1,8 +1,8 @@
 """What both command lines share (``python -m gait_core`` and ``python -m addon.cli``).
 
 One parser class whose usage errors are one line, the camera options and the
-:class:`~gait_core.camera.CameraSetup` they describe, the per-stage progress line, and the
-measurement sheet as PNG bytes.  Stdlib only at import; the rest of gait_core loads on use.
+:class:`~gait_core.camera.CameraSetup` they describe, the ``--key`` colour, the per-stage
+progress line, and the measurement sheet as PNG bytes.  Stdlib only at import; the rest of gait_core loads on use.
 
 Use::
 
@@ -21,8 +21,8 @@ import os
 import sys
 from pathlib import Path
 
-__all__ = ["OneLineParser", "quiet_video_decoders", "add_camera_options", "camera_from_args", "stage_progress",
-           "sheet_png", "CAMERA_OPTIONS"]
+__all__ = ["OneLineParser", "quiet_video_decoders", "add_camera_options", "camera_from_args", "parse_key",
+           "stage_progress", "sheet_png", "CAMERA_OPTIONS"]
 
 # The attributes add_camera_options sets (besides ``fps``): any one of them excludes --camera.
 CAMERA_OPTIONS = ("side_distance_m", "front_distance_m", "focal_px", "focal_mm", "sensor_width_mm")
@@ -163,6 +163,38 @@ def camera_from_args(args: argparse.Namespace, *, studio_default: bool = False, 
         side=ViewCamera(distance_m=side_distance_m, focal_px=focal_px, fps=fps) if side else None,
         front=ViewCamera(distance_m=defaults.STUDIO_FRONT_DISTANCE_M if front_distance_m is None else front_distance_m,
                          focal_px=focal_px, fps=fps) if front else None)
+
+
+def parse_key(text: str):
+    """The ``--key`` option's colour.
+
+    Parameters
+    ----------
+    text : str
+        ``auto``, ``green``, ``blue``, ``none`` or ``B,G,R`` (0–255 each).
+
+    Returns
+    -------
+    str or (int, int, int)
+
+    Raises
+    ------
+    GaitInputError
+        Anything else.
+    """
+    text = text.strip().lower()
+    if text in ("auto", "green", "blue", "none"):
+        return text
+    try:
+        parts = tuple(int(p) for p in text.split(","))
+    except ValueError:
+        parts = ()
+    if len(parts) != 3 or not all(0 <= p <= 255 for p in parts):
+        from .errors import GaitInputError
+
+        raise GaitInputError(f"--key {text!r} is not a colour.", source="command line",
+                             hint="Use green, blue, none, auto or B,G,R with values 0–255.")
+    return parts
 
 
 def _probe_width(path) -> int:

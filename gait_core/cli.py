@@ -18,12 +18,12 @@ import math
 import sys
 from pathlib import Path
 
-from ._cli_common import (OneLineParser, add_camera_options, camera_from_args, quiet_video_decoders, sheet_png,
-                          stage_progress)
+from ._cli_common import (OneLineParser, add_camera_options, camera_from_args, parse_key, quiet_video_decoders,
+                          sheet_png, stage_progress)
 from .errors import CameraParameterError, GaitInputError, OutputFileError
 from .features import GaitFeatures
 
-__all__ = ["main", "build_parser", "quiet_video_decoders", "sheet_png"]
+__all__ = ["main", "build_parser", "parse_key", "quiet_video_decoders", "sheet_png"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -89,36 +89,6 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--force", action="store_true", help="measure again walks whose features file exists")
     b.add_argument("--quiet", action="store_true", help="print nothing but errors")
     return parser
-
-
-def parse_key(text: str):
-    """The ``--key`` option's colour.
-
-    Parameters
-    ----------
-    text : str
-        ``auto``, ``green``, ``blue``, ``none`` or ``B,G,R`` (0–255 each).
-
-    Returns
-    -------
-    str or (int, int, int)
-
-    Raises
-    ------
-    GaitInputError
-        Anything else.
-    """
-    text = text.strip().lower()
-    if text in ("auto", "green", "blue", "none"):
-        return text
-    try:
-        parts = tuple(int(p) for p in text.split(","))
-    except ValueError:
-        parts = ()
-    if len(parts) != 3 or not all(0 <= p <= 255 for p in parts):
-        raise GaitInputError(f"--key {text!r} is not a colour.", source="command line",
-                             hint="Use green, blue, none, auto or B,G,R with values 0–255.")
-    return parts
 
 
 def _check_options(args) -> None:
