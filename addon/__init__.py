@@ -77,6 +77,7 @@ def register() -> None:
         _remove_registration()
         raise
     LAST_REGISTER_SECONDS = time.perf_counter() - start
+    _compat.unregister_at_exit(unregister)  # bpy 4.5 as a module hangs at exit otherwise
 
 
 def _remove_registration() -> None:

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 __all__ = ["UnsupportedBlenderError", "minimum_blender_version", "maximum_blender_version",
-           "check_blender_version", "MANIFEST"]
+           "check_blender_version", "unregister_at_exit", "MANIFEST"]
 
 MANIFEST = Path(__file__).resolve().parent / "blender_manifest.toml"
 # Used only if the manifest cannot be read (it always ships with the add-on).
@@ -89,3 +89,32 @@ def check_blender_version(version=None, *, python_version=None) -> None:
         raise UnsupportedBlenderError(
             f"Gait Character needs Python {'.'.join(map(str, _WHEELS_PYTHON))} (its bundled wheels); this "
             f"Blender runs Python {'.'.join(map(str, python_version[:2]))}. Hint: use Blender 4.5 LTS or 5.0.")
+
+
+_exit_hooks: list = []
+
+
+def _run_exit_hooks() -> None:
+    while _exit_hooks:
+        try:
+            _exit_hooks.pop()()
+        except Exception:  # already unregistered, or Blender half torn down: nothing to keep
+            pass
+
+
+def unregister_at_exit(unregister) -> None:
+    """With bpy as a Python module (``bpy.app.module``), call ``unregister`` before Python exits.
+
+    The bpy 4.5 module hangs at interpreter exit while an operator class is still registered
+    (5.0 does not); a script that registers the add-on (``addon.cli make``, a pipeline script)
+    would never return.  In Blender itself, add-ons are Blender's to unload.
+    """
+    import atexit
+
+    import bpy
+
+    if not getattr(bpy.app, "module", False) or unregister in _exit_hooks:
+        return
+    if not _exit_hooks:
+        atexit.register(_run_exit_hooks)
+    _exit_hooks.append(unregister)
