@@ -115,6 +115,17 @@ def test_table_is_up_to_date_with_its_generator(table):
     pytest.fail(f"standard_models.json is out of date (changed: {', '.join(changed) or 'unknown'}); {REBUILD}")
 
 
+def test_a_docstring_or_comment_change_needs_no_rebuild(tmp_path):
+    """Rewording prose leaves the table current; changing code does not."""
+    source = tmp_path / "module.py"
+    source.write_text('"""Old words."""\n\ndef f(x):\n    """Old."""\n    return x + 1  # why\n')
+    before = build._source_bytes(source)
+    source.write_text('"""New, longer words."""\n\ndef f(x):\n    """New."""\n    # a comment\n    return x + 1\n')
+    assert build._source_bytes(source) == before
+    source.write_text('"""New, longer words."""\n\ndef f(x):\n    return x + 2\n')
+    assert build._source_bytes(source) != before
+
+
 # ------------------------------------------------------------------------- ordered as designed
 
 def test_body_models_order_as_designed(table):

@@ -349,8 +349,23 @@ def render_digest(job: ModelJob, inputs: dict, *, root: Path = ROOT) -> str:
 
 
 def _source_bytes(path: Path) -> bytes:
-    # Line endings normalized: a checkout with CRLF endings hashes the same.
-    return path.read_bytes().replace(b"\r\n", b"\n")
+    """What of a source file the table depends on: its code, not its prose.
+
+    Python files hash as their syntax tree without docstrings (comments are not in it), so a
+    reworded docstring or comment does not call for a rebuild; other files by their bytes,
+    line endings normalized (a checkout with CRLF endings hashes the same).
+    """
+    data = path.read_bytes().replace(b"\r\n", b"\n")
+    if path.suffix != ".py":
+        return data
+    tree = ast.parse(data, filename=str(path))
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+                and body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
+                and isinstance(body[0].value.value, str)):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree, annotate_fields=False).encode()
 
 
 def input_fingerprints(*, frames_margin: int = 0, root: Path = ROOT) -> dict:
