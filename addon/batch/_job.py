@@ -153,7 +153,12 @@ def _error_line(log_text: str, returncode: int, log_path: Path) -> str:
             if last else f"the Blender process failed (exit code {returncode}); its output is in {log_path}.")
 
 
-def _run(command: list[str], *, env: dict, log_path: Path, timeout_s: float | None, cwd: str) -> tuple[int, float | None]:
+class Cancelled(Exception):
+    """The batch was stopped while this person's Blender process ran (it was killed)."""
+
+
+def _run(command: list[str], *, env: dict, log_path: Path, timeout_s: float | None, cwd: str,
+         cancel=None) -> tuple[int, float | None]:
     """Run ``command`` with its output into ``log_path``; (exit code, peak memory in MiB)."""
     with open(log_path, "wb") as log:
         process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
@@ -172,6 +177,8 @@ def _run(command: list[str], *, env: dict, log_path: Path, timeout_s: float | No
                     break
                 if deadline is not None and time.monotonic() > deadline:
                     raise subprocess.TimeoutExpired(command, timeout_s)
+                if cancel is not None and cancel():
+                    raise Cancelled()
                 time.sleep(0.05)
         else:
             process.wait(timeout=timeout_s)
@@ -208,7 +215,7 @@ def make_command(job: dict, out: Path) -> list[str]:
     return command
 
 
-def run_person(job: dict) -> dict:
+def run_person(job: dict, cancel=None) -> dict:
     """Make one person's outputs in ``OUT/<person>/``, all at once or not at all.
 
     Parameters
@@ -244,9 +251,12 @@ def run_person(job: dict) -> dict:
         env.setdefault("PYTHONUNBUFFERED", "1")
         try:
             returncode, peak_mib = _run(make_command(job, made), env=env, log_path=work / "log",
-                                        timeout_s=job.get("timeout_s"), cwd=job["code_root"])
+                                        timeout_s=job.get("timeout_s"), cwd=job["code_root"], cancel=cancel)
         except subprocess.TimeoutExpired:
             returncode, peak_mib = None, None
+        except Cancelled:
+            outcome["error"] = "not made: the batch was stopped (Ctrl-C) while Blender ran."
+            return outcome
         log_text = (work / "log").read_text(encoding="utf-8", errors="replace")
         os.replace(work / "log", log_path)
         outcome["peak_memory_mib"] = peak_mib

@@ -78,9 +78,9 @@ th, td { border-bottom: 1px solid #ddd; padding: 6px 8px; text-align: left; vert
 th { background: #f4f4f4; }
 img { width: 240px; height: auto; border: 1px solid #ccc; }
 .done { color: #126b12; } .skipped { color: #1b4f9c; } .failed { color: #b00020; font-weight: bold; }
-.error { color: #b00020; max-width: 36em; }
+.error { color: #b00020; max-width: 36em; font-weight: normal; }
 dl { margin: 0; display: grid; grid-template-columns: auto auto; gap: 0 8px; }
-dt { color: #666; } dd { margin: 0; }
+dt { color: #666; white-space: nowrap; } dd { margin: 0; white-space: nowrap; }
 .muted { color: #777; }
 """
 
@@ -109,15 +109,21 @@ def render_html(report: dict) -> str:
             for field, label, unit, fmt in KEY_FEATURES if field in features)
         rates = person.get("rates") or {}
         rate_list = "".join(
-            f"<dt>{e(part)}</dt><dd>{e(', '.join(f'{m} {v:.2f}' for m, v in values.items()))}</dd>"
+            f"<dt>{e(part)}</dt><dd>{'<br>'.join(e(f'{m} {v:.2f}') for m, v in values.items())}</dd>"
             for part, values in rates.items() if values)
         seconds = person.get("seconds") or {}
         timing = ", ".join(f"{e(stage)} {value:.1f} s" for stage, value in seconds.items()
                            if isinstance(value, (int, float)))
-        memory = person.get("peak_memory_mib")
+        made = person.get("made") or {}
+        if made.get("seconds"):   # skipped: when and how fast it was made
+            timing += ("<br><span class=\"muted\">made " + e(str(made.get("finished") or "")) + ": "
+                       + ", ".join(f"{e(stage)} {value:.1f} s" for stage, value in made["seconds"].items()
+                                   if isinstance(value, (int, float))) + "</span>")
+        memory = person.get("peak_memory_mib", made.get("peak_memory_mib"))
+        memory = memory if memory is not None else made.get("peak_memory_mib")
         if isinstance(memory, (int, float)) and math.isfinite(memory):
             timing += f"<br><span class=\"muted\">peak memory {memory:.0f} MiB</span>"
-        files = " · ".join(x for x in (link("preview", "preview"), link("blend", ".blend"), link("gltf", "glTF"),
+        files = "<br>".join(x for x in (link("preview", "preview"), link("blend", ".blend"), link("gltf", "glTF"),
                                         link("features", "features"), link("blend_rates", "blend rates"))
                            if x) if status != "failed" else ""
         log = f'<a href="{e(person["log"])}">log</a>' if person.get("log") else ""

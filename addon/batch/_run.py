@@ -6,6 +6,7 @@ from __future__ import annotations
 import concurrent.futures
 import contextlib
 import sys
+import threading
 import time
 import traceback
 from dataclasses import asdict, dataclass, field
@@ -60,16 +61,19 @@ class _LocalPool:
     def __init__(self, workers: int):
         self.workers = workers
         self._pool = concurrent.futures.ThreadPoolExecutor(max_workers=workers, thread_name_prefix="gait-batch")
+        self._cancel = threading.Event()
 
     def submit(self, job: dict):
-        return self._pool.submit(_job.run_person, job)
+        return self._pool.submit(_job.run_person, job, self._cancel.is_set)
 
     def wait(self, futures, timeout_s: float):
         done, _ = concurrent.futures.wait(futures, timeout=timeout_s, return_when=concurrent.futures.FIRST_COMPLETED)
         return done
 
     def close(self, *, cancel: bool = False) -> None:
-        self._pool.shutdown(wait=not cancel, cancel_futures=cancel)
+        if cancel:   # Ctrl-C: the running Blender processes are killed, the queued never start
+            self._cancel.set()
+        self._pool.shutdown(wait=True, cancel_futures=cancel)
 
 
 class _PersonTask:
@@ -107,13 +111,16 @@ class _DaskPool:
                                   "one (dask scheduler; dask worker ADDRESS --nthreads 1) or check the address.") \
                 from None
         self.name = f"dask {address}"
+        self.futures: set = set()
         self.workers = sum(w.get("nthreads", 1) for w in self.client.scheduler_info()["workers"].values())
 
     def submit(self, job: dict):
         task = self._cloudpickle.dumps(_PersonTask(job))
         # pure=False: a person made again (changed inputs) is a new task, not a cached result.
-        return self.client.submit(self._cloudpickle.loads, task, pure=False,
-                                  key=f"gait-person-{job['person']}-{job['key'][:12]}")
+        future = self.client.submit(self._cloudpickle.loads, task, pure=False,
+                                    key=f"gait-person-{job['person']}-{job['key'][:12]}")
+        self.futures.add(future)
+        return future
 
     def wait(self, futures, timeout_s: float):
         try:
@@ -124,6 +131,8 @@ class _DaskPool:
 
     def close(self, *, cancel: bool = False) -> None:
         with contextlib.suppress(Exception):
+            if cancel:   # queued people never start; a running one finishes on its worker
+                self.client.cancel(list(self.futures))
             self.client.close()
 
 
@@ -422,8 +431,10 @@ def run_batch(source, out_dir, *, camera=None, calibration=None, options: ChainO
         pool.close(cancel=interrupted)
         for entry in batch.entries.values():
             if entry["status"] == "queued":
-                entry.update(status="failed", error="not made: the batch was stopped (Ctrl-C) before it ran.")
+                entry.update(status="failed", error="not made: the batch was stopped (Ctrl-C).")
         report = _report(batch)
         write_reports(out_dir, report)
         progress.close()
+        with contextlib.suppress(OSError):
+            (out_dir / _job.WORK_FOLDER).rmdir()   # only when empty: nothing else is there
     return report
