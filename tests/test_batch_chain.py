@@ -239,6 +239,19 @@ def test_watch_mode_makes_a_person_folder_that_arrives_later(first_batch, tmp_pa
     assert people["dave"]["status"] == "done" and set(people["dave"]["outputs"]) == set(KINDS)
 
 
+def test_a_blender_process_that_hangs_is_stopped_and_costs_its_person_one_line(tmp_path):
+    source = tmp_path / "visitors"
+    _person_folder(source / "alice", "studio_walk")
+    run = _batch(source, "--out", tmp_path / "out", "--timeout-s", "1.5", *FAST)
+    assert run.returncode == 2
+    lines = [line for line in run.stderr.replace("\r", "\n").splitlines() if ": error: " in line]
+    assert len(lines) == 1 and "longer than 1.5 s and was stopped" in lines[0], run.stderr[-2000:]
+    assert not (tmp_path / "out" / "alice").exists()
+    assert not any((tmp_path / "out").glob(".batch-work/*"))
+    survivors = subprocess.run(["pgrep", "-f", str(tmp_path / "out")], capture_output=True, text=True).stdout
+    assert not survivors.strip(), "the stopped Blender process is still running"
+
+
 # ------------------------------------------------------------------------------ no Blender needed
 def test_a_manifest_with_a_bad_row_costs_that_person_and_a_broken_manifest_stops_with_one_line(tmp_path):
     from addon.batch import BatchInputError, people_from_manifest
