@@ -4,7 +4,8 @@ save, reopen and play.
 Each step runs in a fresh Python in which only ``bpy`` and ``numpy`` are importable (Blender's
 own), with a fresh user folder (``BLENDER_USER_RESOURCES``): the add-on, gait_core and the
 wheels can only come from the installed extension.  The first process installs the zip and
-drives the panel's operators on the bundled sample (``samples/studio_walk``); the second
+drives the panel's operators on the bundled sample (``samples/studio_walk``), then Apply Gait
+on a Rigify human metarig (the user's own character); the second
 starts Blender again, enables the installed extension, opens the saved file and plays it.
 """
 from __future__ import annotations
@@ -94,6 +95,24 @@ WORKFLOW = _PRELUDE + textwrap.dedent("""\
                         "strip_range": list(strip.action.frame_range) if strip.action else None,
                         "old_name": old_name, "old_range": old_range,
                         "travel_m": root_y(rig, first) - root_y(rig, last)}
+
+    # The user's own character: Rigify's human metarig gets the person's walk (Apply Gait).
+    import addon_utils
+    addon_utils.enable("rigify", default_set=True)
+    bpy.ops.object.armature_human_metarig_add()
+    own = bpy.context.object
+    report["apply_gait"] = timed("apply_gait", bpy.ops.gait_character.apply_gait)
+    own_action, own_slot = own.animation_data.action, own.animation_data.action_slot
+    start, end = (int(round(f)) for f in own_action.frame_range)
+    spine = []
+    for frame in (start, end):
+        scene.frame_set(frame)
+        spine.append(list(own.matrix_world @ own.pose.bones["spine"].head))
+    report["retarget"] = {"action": own_action.name, "slot": own_slot.identifier if own_slot else None,
+                          "rig": own.name, "fcurves": len(api.fcurves(own_action, own_slot)),
+                          "skate_m": own_action.get("gait_skate_m"), "spine": spine,
+                          "character_keeps_its_walk": rig.animation_data.action == remixed}
+    settings.character_rig = rig  # Preview and Export act on the character
 
     report["preview"] = timed("preview", bpy.ops.gait_character.preview_render)
     report["glb"] = timed("glb", lambda: bpy.ops.gait_character.export(format="GLB"))
@@ -204,6 +223,17 @@ def test_a_slider_edit_remixes_and_keeps_the_animators_copy_on_45(session):
     # The NLA strip still plays the walk it was given (it is not deleted by the re-mix).
     assert slider["strip_action"] is not None and slider["strip_action"] != slider["action"]
     assert slider["strip_range"] == slider["old_range"]
+
+
+def test_apply_gait_puts_the_walk_on_the_users_own_rig_on_45(session):
+    report = session["report"]
+    assert report["apply_gait"] == ["FINISHED"]
+    own = report["retarget"]
+    assert own["slot"] == f"OB{own['rig']}" and own["fcurves"] > 20
+    assert own["skate_m"] is not None and own["skate_m"] <= 0.02
+    (x0, y0, _z0), (x1, y1, _z1) = own["spine"]
+    assert ((x1 - x0) ** 2 + (y1 - y0) ** 2) ** 0.5 > 1.5   # it walks, more than a stride
+    assert own["character_keeps_its_walk"] is True
 
 
 def test_preview_and_exports_on_45(session):
