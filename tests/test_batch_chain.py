@@ -191,10 +191,11 @@ def test_a_dask_cluster_runs_the_same_jobs_and_gives_the_same_report(first_batch
         writer.writerow(["carol", os.path.relpath(source / "carol" / "side.mp4", tmp_path), "", ""])
     out = tmp_path / "dask out"
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=":0") as cluster, distributed.Client(cluster) as client:
+                                  dashboard_address=":0") as cluster:
         report = run_batch(manifest, out, scheduler=cluster.scheduler_address, quiet=True,
                            options=ChainOptions(cycles=1, preview_size=(64, 48)))
-        worker_modules = client.run(lambda: sorted(m for m in ("bpy", "addon") if m in sys.modules))
+        with distributed.Client(cluster) as client:   # only now: the batch needs no default client of ours
+            worker_modules = client.run(lambda: sorted(m for m in ("bpy", "addon") if m in sys.modules))
     assert report["scheduler"].startswith("dask tcp://127.0.0.1")
     assert all(modules == [] for modules in worker_modules.values()), worker_modules   # Blender ran as a subprocess
     local = _people(first_batch["out"])

@@ -123,11 +123,14 @@ class _DaskPool:
         return future
 
     def wait(self, futures, timeout_s: float):
-        try:
-            done, _ = self._distributed.wait(list(futures), timeout=timeout_s, return_when="FIRST_COMPLETED")
-        except TimeoutError:
-            return set()
-        return done
+        # distributed.wait needs a default client, which this one is not (a caller's own
+        # client stays their default): poll the futures' states instead.
+        deadline = time.monotonic() + timeout_s
+        while True:
+            done = {future for future in futures if future.done()}
+            if done or time.monotonic() >= deadline:
+                return done
+            time.sleep(0.05)
 
     def close(self, *, cancel: bool = False) -> None:
         with contextlib.suppress(Exception):
