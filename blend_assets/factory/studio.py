@@ -364,10 +364,15 @@ def _heel_rest_points(rig):
     """Rest position (armature space) of each heel's floor contact point, or None.
 
     ``skeleton.HEEL_L`` is given for the Basis body; for a blended body it is carried along
-    with the foot bone (same offset from the ankle, scaled with the foot's length).
+    with the foot bone (same offset from the ankle, scaled with the foot's length).  A rig with
+    a ``gait_heel_points_json`` property (``{"left": [bone, [x, y, z]], "right": ...}``, e.g.
+    ``factory.independent_body``'s) names its own.
     """
     if rig.type != "ARMATURE":
         return None
+    if rig.get("gait_heel_points_json"):   # another rig names its heels: {side: [bone, [x, y, z]]}
+        named = json.loads(rig["gait_heel_points_json"])
+        return {side: (bone, Vector(point)) for side, (bone, point) in named.items()}
     points = {}
     for side, bone_name in (("left", "foot.L"), ("right", "foot.R")):
         bone = rig.data.bones.get(bone_name)
