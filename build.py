@@ -5,7 +5,8 @@ Usage::
 
     python3 build.py test [pytest args...]   # set up both venvs, run the whole test suite (the
                                              # args go to the main suite) and the Blender 4.5 part
-    python3 build.py test45 [pytest args...] # only the Blender 4.5 LTS part (tests/bpy45/)
+    python3 build.py test45 [pytest args...] # only the Blender 4.5 LTS part (tests/bpy45/ and the
+                                             # walk, character and retargeting tests on 4.5)
     python3 build.py demo                    # set up .venv, run the main job on the bundled sample
     python3 build.py assets                  # rebuild blend_assets/ (.blend + standard_models.json)
     python3 build.py calibrate --camera camera.json --out calibration.json
@@ -32,8 +33,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent
 SUPPORTED_PYTHON = (3, 11)
 STAMP_NAME = ".gait-character-requirements.sha256"
-# The Blender 4.5 LTS part of the suite: run in .venv-bpy45 after the main suite.
-BPY45_TESTS = "tests/bpy45"
+# The Blender 4.5 LTS part of the suite, run in .venv-bpy45 after the main suite: the LTS tests
+# proper, and the main suite's walk-action, character and retargeting tests again on 4.5.
+BPY45_TESTS = ("tests/bpy45", "tests/test_motion.py", "tests/test_character.py", "tests/test_retarget.py")
 
 
 @dataclass(frozen=True)
@@ -107,7 +109,9 @@ def _run_bpy45_part(args: list[str]) -> int:
     python = ensure_venv(BPY45_ENV)
     # The comparison with 5.0 runs a script in the main environment too.
     env = dict(os.environ, GAIT_BPY50_PYTHON=str(MAIN_ENV.python))
-    return _run([python, "-m", "pytest", BPY45_TESTS, *args], env=env)
+    # test45 tests/bpy45/test_x.py picks its own tests; other arguments go with the default set.
+    chosen = [] if any((ROOT / a.split("::")[0]).exists() for a in args if not a.startswith("-")) else BPY45_TESTS
+    return _run([python, "-m", "pytest", *chosen, *args], env=env)
 
 
 def cmd_test(args: list[str]) -> int:
@@ -118,7 +122,7 @@ def cmd_test(args: list[str]) -> int:
     lts_code = _run_bpy45_part([])
     verdict = lambda code: "passed" if code == 0 else f"FAILED (exit {code})"
     print(f"build.py test: main suite (bpy 5.0) {verdict(main_code)}; "
-          f"Blender 4.5 LTS part ({BPY45_TESTS}) {verdict(lts_code)}", flush=True)
+          f"Blender 4.5 LTS part ({', '.join(BPY45_TESTS)}) {verdict(lts_code)}", flush=True)
     return main_code or lts_code
 
 
