@@ -35,7 +35,8 @@ SUPPORTED_PYTHON = (3, 11)
 STAMP_NAME = ".gait-character-requirements.sha256"
 # The Blender 4.5 LTS part of the suite, run in .venv-bpy45 after the main suite: the LTS tests
 # proper, and the main suite's walk-action, character and retargeting tests again on 4.5.
-BPY45_TESTS = ("tests/bpy45", "tests/test_motion.py", "tests/test_character.py", "tests/test_retarget.py")
+BPY45_TESTS = ("tests/bpy45", "tests/test_motion.py", "tests/test_remix_keeps_actions.py", "tests/test_character.py",
+               "tests/test_retarget.py")
 
 
 @dataclass(frozen=True)
