@@ -144,7 +144,7 @@ def render_html(report: dict) -> str:
 </head>
 <body>
 <h1>Gait Character batch</h1>
-<p>{e(header)}. Scheduler: {e(str(report.get("scheduler", "")))}; started {e(str(report.get("started", "")))},
+<p>{e(header)}. Scheduler: {e(str(report.get("scheduler", "")))} ({e(str(report.get("workers", "?")))} at once); started {e(str(report.get("started", "")))},
 updated {e(str(report.get("updated", "")))}; wall time {e(_number(report.get("wall_s"), "{:.1f}"))} s.</p>
 <table>
 <thead><tr><th>person</th><th>status</th><th>sheet</th><th>key features</th><th>blend rates</th>

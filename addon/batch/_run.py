@@ -156,6 +156,7 @@ class _Batch:
     started: str = ""
     started_s: float = 0.0
     scheduler: str = ""
+    workers: int = 0
 
 
 def _now() -> str:
@@ -216,6 +217,7 @@ def _report(batch: _Batch) -> dict:
     counts = {status: sum(1 for p in people if p["status"] == status)
               for status in ("done", "skipped", "failed", "queued")}
     return {"schema": REPORT_SCHEMA, "out_dir": str(batch.out_dir), "scheduler": batch.scheduler,
+            "workers": batch.workers,
             "started": batch.started, "updated": _now(), "wall_s": time.perf_counter() - batch.started_s,
             "options": batch.options.as_dict(), "versions": batch.versions, "counts": counts, "people": people}
 
@@ -331,7 +333,8 @@ def run_batch(source, out_dir, *, camera=None, calibration=None, options: ChainO
     except OSError as error:
         raise BatchInputError(f"{out_dir}: cannot be created ({error.strerror}).") from None
     pool = _DaskPool(scheduler) if scheduler else _LocalPool(jobs or default_workers())
-    batch.scheduler, batch.started, batch.started_s = pool.name, _now(), time.perf_counter()
+    batch.scheduler, batch.workers = pool.name, pool.workers
+    batch.started, batch.started_s = _now(), time.perf_counter()
 
     def arrivals():
         """New people, in order: everyone at once from a manifest; from a folder, each person
