@@ -272,7 +272,7 @@ class VendoringError(SystemExit):
 def rewrite_vendored_imports(vendor_root: Path, *, packages=VENDORED_PACKAGES) -> int:
     """Make the vendored packages' imports of each other relative; returns how many changed.
 
-    ``from gait_core.errors import X`` in ``_vendor/blend_assets/studio.py`` becomes
+    ``from gait_core.errors import X`` in ``_vendor/blend_assets/motion.py`` becomes
     ``from ..gait_core.errors import X`` (statements inside functions too).  A plain
     ``import gait_core...`` cannot be rewritten without changing the names it binds, so it
     is refused with the file and line.
