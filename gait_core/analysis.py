@@ -15,12 +15,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .camera import ViewCamera
-from .dynamic_features import (ArmSwing, NearLeg, Stoop, arm_passing_frames, arm_swing, canonical_frames,
-                               foot_moments, front_direction, front_leg_moment, front_reach_times, leg_phase_asymmetry,
-                               near_leg, stoop, view_tangents, view_weights, walking_velocity)
+from .dynamic_features import (ArmSwing, NearLeg, Stoop, TrunkLean, arm_passing_frames, arm_swing,
+                               canonical_frames, foot_moments, front_direction, front_leg_moment, front_reach_times,
+                               leg_phase_asymmetry, near_leg, stoop, trunk_lean, view_tangents, view_weights,
+                               walking_velocity)
 from .errors import NoPersonError
 from .keyframes import (ARM_BAND, LEG_BAND, KeyPhaseFrames, head_bob, key_phase_frames,
                         second_moment_about_vertical)
+from .plausibility import BACK_VS_TRUNK_DEG
 from .period import GaitPeriod, estimate_gait_period, period_from_steps
 from .static_features import (estimate_height, estimate_thickness, estimate_width, front_sole_rows,
                               walking_line_floor)
@@ -38,7 +40,8 @@ class SideAnalysis:
     ``cadence_steps_per_min``, ``speed_m_per_s``, ``step_length_m``, ``stride_length_m``,
     ``walking_direction_side`` ("left"/"right"), ``leg_phase_asymmetry_frames`` (left minus
     right swing), ``arm_swing_front_left`` / ``_front_right`` / ``_back_left`` / ``_back_right``
-    (GSV pixels), ``stoop_back_slope_deg``, ``stoop_back_curvature`` (radians).
+    (GSV pixels), ``stoop_back_slope_deg``, ``stoop_back_curvature`` (radians), ``trunk_lean_deg``
+    (hip to head from vertical, forward +).
 
     Diagnostics: ``period`` (autocorrelation curve), ``period_source`` ("steps": the period
     refined from the front-leg reaches, :func:`~gait_core.period.period_from_steps`, else
@@ -48,6 +51,7 @@ class SideAnalysis:
     are timed on: the leg in front reaching farthest forward, indices into the run),
     ``near_leg`` (per-interval front leg), ``foot_moment_front`` / ``_back``, ``arm_swing``
     (per half cycle, with the swept masks), ``stoop`` (back and front lines of the SSP frame),
+    ``trunk`` (the trunk lean's landmarks per frame),
     ``canonical_frames`` (the run's GSV mirrored so the walker walks left), ``height_px``
     (walking height in image pixels: head top to the walking line's floor), ``walking_height_m``
     (the same in metres, before the walking-to-standing posture ratio), ``height_floor`` (what
@@ -77,6 +81,7 @@ class SideAnalysis:
     arm_swing_back_right: float | None = None
     stoop_back_slope_deg: float | None = None
     stoop_back_curvature: float | None = None
+    trunk_lean_deg: float | None = None
     # diagnostics
     height_px: float | None = None
     walking_height_m: float | None = None
@@ -96,6 +101,7 @@ class SideAnalysis:
     foot_moment_back: np.ndarray | None = None
     arm_swing: ArmSwing | None = None
     stoop: Stoop | None = None
+    trunk: TrunkLean | None = None
     canonical_frames: np.ndarray | None = None
     warnings: list = field(default_factory=list)
 
@@ -132,7 +138,7 @@ class SideAnalysis:
                  "speed_m_per_s", "step_length_m", "stride_length_m", "arm_swing_front_left",
                  "arm_swing_front_right", "arm_swing_back_left", "arm_swing_back_right",
                  "leg_phase_asymmetry_frames", "stoop_back_slope_deg", "stoop_back_curvature",
-                 "walking_direction_side")
+                 "trunk_lean_deg", "walking_direction_side")
         values = {name: getattr(self, name) for name in names}
         values.update(key_frames={"ssp": self.leg_ssp_source, "dsp": self.leg_dsp_source},
                       fps_side=self.fps, frames_used_side=self.frames_used)
@@ -300,14 +306,23 @@ def analyse_side(volume: SilhouetteVolume, camera: ViewCamera) -> SideAnalysis:
         back = posture_back
     result.stoop = back
     known_direction = velocity.direction is not None
+    # The trunk's lean over every frame of the run (the arms' swing across the hip rows averages out).
+    result.trunk = trunk_lean(frames) if known_direction else None
+    if known_direction:
+        result.trunk_lean_deg = _finite(result.trunk.lean_deg, "trunk_lean_deg", warnings)
     floor_px, floor_source, floor_warning = walking_line_floor(
         sub, camera=camera, ssp_frames=result.leg_keys.ssp, canonical=frames if known_direction else None,
         dsp_frames=result.leg_keys.dsp, period_frames=period.frames)
     if floor_warning:
         warnings.append(floor_warning)
+    # The posture ratio was fitted to back lines that lean with the trunk; where the two part
+    # (a bag or rucksack at the back, a strongly hunched back) the trunk's lean stands in.
+    posture_lean = posture_back.slope_deg if known_direction else None
+    if (posture_lean is not None and result.trunk_lean_deg is not None and back.slope_deg is not None
+            and abs(back.slope_deg - result.trunk_lean_deg) > BACK_VS_TRUNK_DEG):
+        posture_lean = result.trunk_lean_deg
     height = estimate_height(sub, ssp_frames=result.leg_keys.ssp, camera=camera, floor_px=floor_px,
-                             floor_source=floor_source,
-                             stoop_slope_deg=posture_back.slope_deg if known_direction else None)
+                             floor_source=floor_source, stoop_slope_deg=posture_lean)
     result.height_floor = height.floor
     result.walking_height_m = _finite(height.walking_m, "walking_height_m", warnings, positive=True)
     result.height_m = _finite(height.value, "height_m", warnings, positive=True)

@@ -38,6 +38,7 @@ __all__ = [
     "ArmSwing", "HalfCycleSwing", "arm_swing", "arm_passing_frames", "view_weights", "view_tangents",
     "front_back_lines",
     "Stoop", "stoop", "k_curvature",
+    "TrunkLean", "trunk_lean", "TRUNK_HIP_ROWS", "TRUNK_HEAD_ROWS",
 ]
 
 FOOT_LINE = 0.914          # y_L as a fraction of h_g (ARM_BAND: a_top, a_bottom, from keyframes)
@@ -1045,3 +1046,93 @@ def stoop(frames, *, ssp_frames, k: int = CURVATURE_K, band_top: float = ARM_BAN
     rows, back, front = first
     return Stoop(float(np.median(slopes)), float(np.median(curvatures)), np.array(slopes),
                  np.array(curvatures), np.array(used), rows, back, front)
+
+
+# ---------------------------------------------------------------------- trunk lean
+# Landmarks of the trunk's axis in a canonical side GSV (fractions of its height from the top):
+# the hip joint, 0.47 H below the head top standing (Drillis & Contini: hip 0.530 H), a
+# little higher in the walking silhouette (the head top is lower); and the crown of the head,
+# rows 0-6 %.  Chosen on four studio walks (bandai_normal, bandai_elderly, stoop_strong,
+# xia_old: errors +0.2, +0.9, +0.9, -2.6 degrees); the other walks are the hold-out
+# (BENCHMARKS.md).
+TRUNK_HIP_ROWS = (0.43, 0.47)
+TRUNK_HEAD_ROWS = (0.0, 0.06)
+
+
+@dataclass(frozen=True)
+class TrunkLean:
+    """The trunk's forward lean from the side silhouettes (:func:`trunk_lean`).
+
+    Attributes
+    ----------
+    lean_deg : float or None
+        Median over the frames used, degrees from vertical, positive forward.
+    per_frame_deg : (N,) float
+    frames : (N,) int
+        Frames used (indices into the frames given).
+    hip_x, head_x : (N,) float
+        The two landmarks' columns per frame (canonical GSV pixels, edge coordinates).
+    hip_row, head_row : float
+        Their rows (GSV pixels).
+    """
+
+    lean_deg: float | None
+    per_frame_deg: np.ndarray
+    frames: np.ndarray
+    hip_x: np.ndarray
+    head_x: np.ndarray
+    hip_row: float
+    head_row: float
+
+
+def _run_centres(frames: np.ndarray) -> np.ndarray:
+    """Centre column (edge coordinates) of each row's longest run; NaN for an empty row."""
+    columns = np.arange(frames.shape[-1])
+    last_gap = np.maximum.accumulate(np.where(frames, -1, columns), axis=-1)
+    length = np.where(frames, columns - last_gap, 0)
+    end = length.argmax(axis=-1) + 1
+    longest = length.max(axis=-1)
+    return np.where(longest > 0, end - longest / 2.0, np.nan)
+
+
+def trunk_lean(frames, *, frames_used=None, hip_rows: tuple[float, float] = TRUNK_HIP_ROWS,
+               head_rows: tuple[float, float] = TRUNK_HEAD_ROWS) -> TrunkLean:
+    """Forward lean of the trunk: the line from the hip to the head, from vertical.
+
+    In each canonical side frame (walking left) the hip is the middle of the trunk's run of
+    pixels (the longest run: an arm or hand beside it with background between is not
+    counted) over the hip rows, the head the middle of the head rows' runs; the lean is the
+    angle of the line between them from vertical.  Two points rather than a line fitted
+    along the back: a hunched back bends the back line (the method's slope reads a 21°
+    lean as 6°), while the hip and the head carry the lean of the spine as a whole.  The
+    GSV keeps the image's aspect ratio, so angles are the image's.
+
+    Parameters
+    ----------
+    frames : (T, H, W) bool
+        Canonical GSV frames (walking left).
+    frames_used : (N,) int, optional
+        Frames to measure (default all); the median over whole gait cycles averages the
+        arms' swing across the hip rows.
+    hip_rows, head_rows : (float, float), optional
+        The landmarks' bands, fractions of the height from the top.
+
+    Returns
+    -------
+    TrunkLean
+    """
+    frames = np.asarray(frames, dtype=bool)
+    used = np.arange(len(frames)) if frames_used is None else np.asarray(frames_used, dtype=int)
+    used = used[(used >= 0) & (used < len(frames))]
+    rows = frames.shape[1]
+    hip, head = band_rows(rows, *hip_rows), band_rows(rows, *head_rows)
+    with warnings.catch_warnings():   # a band empty in a frame: NaN, dropped below
+        warnings.simplefilter("ignore", RuntimeWarning)
+        hip_x = np.nanmean(_run_centres(frames[used, hip, :]), axis=1) if len(used) else np.zeros(0)
+        head_x = np.nanmean(_run_centres(frames[used, head, :]), axis=1) if len(used) else np.zeros(0)
+    hip_row = 0.5 * (hip.start + hip.stop)
+    head_row = 0.5 * (head.start + head.stop)
+    keep = np.isfinite(hip_x) & np.isfinite(head_x)
+    per_frame = np.degrees(np.arctan2(hip_x[keep] - head_x[keep], hip_row - head_row))
+    lean = float(np.median(per_frame)) if keep.any() else None
+    return TrunkLean(lean, per_frame, used[keep], hip_x[keep], head_x[keep], hip_row, head_row)

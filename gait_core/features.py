@@ -32,13 +32,13 @@ _OPTIONAL_FLOATS = (
     "gait_period_s", "gait_period_frames", "cadence_steps_per_min",
     "speed_m_per_s", "step_length_m", "stride_length_m",
     "arm_swing_front_left", "arm_swing_front_right", "arm_swing_back_left", "arm_swing_back_right",
-    "leg_phase_asymmetry_frames", "stoop_back_slope_deg", "stoop_back_curvature",
+    "leg_phase_asymmetry_frames", "stoop_back_slope_deg", "stoop_back_curvature", "trunk_lean_deg",
     "fps_side", "fps_front",
 )
 # Quantities that are positive whenever they were measured (the rest may be negative:
 # asymmetry and stoop are signed, arm swing may be 0).
 _POSITIVE = frozenset(_OPTIONAL_FLOATS) - {"leg_phase_asymmetry_frames", "stoop_back_slope_deg",
-                                           "stoop_back_curvature", "arm_swing_front_left",
+                                           "stoop_back_curvature", "trunk_lean_deg", "arm_swing_front_left",
                                            "arm_swing_front_right", "arm_swing_back_left",
                                            "arm_swing_back_right"}
 # A features file is a few kB; anything far larger is the wrong file (a video, say).
@@ -69,6 +69,10 @@ class GaitFeatures:
         (positive = leaning forward, in the direction of travel).
     stoop_back_curvature : float or None
         Mean k-curvature (k = 8) of the back line, radians (positive = convex, hunched back).
+    trunk_lean_deg : float or None
+        Forward lean of the trunk's axis (hip to the base of the neck) from vertical, degrees
+        (positive = forward), from the side view's silhouettes.  Optional in the file: one
+        written before it existed loads with None.
     walking_direction_side : {"left", "right"} or None
         Direction of travel in the side image.
     walking_direction_front : {"toward", "away"} or None
@@ -81,7 +85,9 @@ class GaitFeatures:
     camera : dict
         The camera set-up used (``CameraSetup.to_dict()``).
     warnings : list of str
-        Why a feature is missing or less trustworthy.
+        Why a feature is missing or less trustworthy; those starting ``"implausible: "``
+        (:mod:`gait_core.plausibility`) say the silhouettes or the features do not look like
+        one whole person, naming what looks wrong.
     details : dict
         Diagnostics in pixels (height in pixels, period autocorrelation peak, ...), for the
         measurement sheet and for debugging; not part of the stable schema.
@@ -103,6 +109,7 @@ class GaitFeatures:
     leg_phase_asymmetry_frames: float | None = None
     stoop_back_slope_deg: float | None = None
     stoop_back_curvature: float | None = None
+    trunk_lean_deg: float | None = None
     walking_direction_side: str | None = None
     walking_direction_front: str | None = None
     key_frames: dict = field(default_factory=lambda: {"ssp": [], "dsp": []})

@@ -19,6 +19,7 @@ from .camera import CameraSetup, ViewCamera
 from .errors import CameraParameterError, GaitInputError, ViewMismatchError, WalkTooShortError
 from .features import GaitFeatures
 from .gsv import build_silhouette_volume
+from .plausibility import check_features, check_view
 from .threads import single_threaded
 from .volume import SilhouetteVolume
 
@@ -95,6 +96,7 @@ class Measurement:
             f"{fmt(f.arm_swing_front_right, 'px', digits=0)}, back L/R "
             f"{fmt(f.arm_swing_back_left, 'px', digits=0)} / {fmt(f.arm_swing_back_right, 'px', digits=0)}",
             f"leg phase asymmetry {fmt(f.leg_phase_asymmetry_frames, 'frames', digits=1)}, "
+            f"trunk lean {fmt(f.trunk_lean_deg, '°', digits=1)}, "
             f"stoop {fmt(f.stoop_back_slope_deg, '°', digits=1)} slope, "
             f"{fmt(f.stoop_back_curvature, 'rad', digits=3)} curvature",
         ]
@@ -420,6 +422,12 @@ def _measure_walk(side, front, *, camera, side_background, front_background, key
             warnings.append("width needs the metric height from the side view.")
     else:
         warnings.append("no front view: width_m is null (it needs the front view).")
+    # Nothing implausible leaves silently: a whole person in each view, human proportions.
+    if side_result is not None:
+        warnings += check_view(side_volume, view="side", frame_index=side_result.frame_index)
+    if front_result is not None:
+        warnings += check_view(front_volume, view="front", frame_index=front_result.frame_index)
+    warnings += check_features(values, camera=camera.to_dict())
     details = {}
     if side_result is not None:
         details["side"] = {"height_px": side_result.height_px, "thickness_px": side_result.thickness_px,
