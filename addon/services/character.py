@@ -138,8 +138,8 @@ def current_rig(scene, context=None):
     """The character the sliders, Preview Render and Export act on.
 
     The active object's character if it is one, else ``settings.character_rig`` (the one the
-    panel shows), else the newest character built in the scene (a headless run has no
-    panel settings), else None.
+    panel shows); without the add-on registered (a headless run has no panel settings) the
+    newest character built in the scene; else None.
     """
     view_layer = getattr(context, "view_layer", None) if context is not None else None
     active = view_layer.objects.active if view_layer is not None else None
@@ -148,9 +148,9 @@ def current_rig(scene, context=None):
         if rig is not None and tag_of(rig) and scene.objects.get(rig.name) is not None:
             return rig
     settings = getattr(scene, "gait_character", None)
-    rig = getattr(settings, "character_rig", None)
-    if _alive(rig) and scene.objects.get(rig.name) is not None:
-        return rig
+    if settings is not None:
+        rig = settings.character_rig
+        return rig if _alive(rig) and scene.objects.get(rig.name) is not None else None
     rigs = [obj for obj in scene.objects if obj.type == 'ARMATURE' and tag_of(obj).get("role") == "armature"]
     return max(rigs, key=lambda obj: float(tag_of(obj).get("built", 0.0)), default=None)
 

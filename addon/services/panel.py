@@ -80,9 +80,10 @@ def adopt_saved_character(scene) -> bool:
     settings = getattr(scene, "gait_character", None)
     if settings is None or settings.character_rig is not None:
         return False
-    rig = character.current_rig(scene)
-    if rig is None:
+    rigs = [obj for obj in scene.objects if obj.type == 'ARMATURE' and character.tag_of(obj).get("role") == "armature"]
+    if not rigs:
         return False
+    rig = max(rigs, key=lambda obj: float(character.tag_of(obj).get("built", 0.0)))   # the newest
     tag = character.tag_of(rig)
     features = None
     path = tag.get("features") or ""
