@@ -50,8 +50,15 @@ class ApplyResult:
         scaled = f"scaled x{self.scale:.3f} to {self.height_m:.2f} m" if abs(self.scale - 1.0) > 1e-9 \
             else f"height {self.height_m:.2f} m kept"
         return (f"Walk applied to {self.target.name!r} as action {self.action.name!r} ({self.detection}); "
-                f"{scaled}; foot skate {100 * self.skate_m:.1f} cm; {len(self.unmapped_target)} bones follow "
-                f"their parents")
+                f"{scaled}; foot skate {100 * self.skate_m:.1f} cm; {self.unmapped_text()}")
+
+    def unmapped_text(self, shown: int = 4) -> str:
+        """How many of the rig's bones the walk leaves to follow their parents, naming a few."""
+        names = self.unmapped_target
+        if not names:
+            return "every bone of the rig is driven"
+        more = f", ... ({len(names) - shown} more)" if len(names) > shown else ""
+        return f"{len(names)} bones follow their parents ({', '.join(names[:shown])}{more})"
 
 
 def user_maps_folder(*, create: bool = False) -> Path | None:
