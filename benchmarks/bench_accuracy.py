@@ -67,7 +67,7 @@ MOTION_MODELS = ("average", "arm_swing_large", "arm_swing_small", "stoop_large",
 LOOP_LENGTH_M = 10.0      # short mocap clips are looped to this (the studio run is 7.5 m + body)
 
 TARGETS = {"height_cm": 1.0, "speed_pct": 2.0, "step_length_pct": 3.0, "period_frames": 0.5,
-           "width_pct": 5.0, "thickness_pct": 5.0, "asymmetry_sign": 0.95, "rank": 0.9}
+           "width_pct": 5.0, "thickness_pct": 5.0, "asymmetry_sign": 0.95, "rank": 0.9, "trunk_lean_deg": 3.0}
 ASYMMETRY_THRESHOLD = 0.20
 
 
@@ -110,6 +110,10 @@ class StudioCase:
     side_only : bool
         Render the side view only (no front.mp4): a walk wanted for the side view's
         features, in about 40 % less time.  False leaves the case's render key as it was.
+    independent : bool
+        The independent test body (``blend_assets.factory.independent_body``: the MakeHuman
+        human, dressed, the walk carried over from our skeleton) instead of our character;
+        ``body`` is then unused and ``scale`` scales that body.
     """
 
     name: str
@@ -125,10 +129,11 @@ class StudioCase:
     group: str = "model"
     start_offset_strides: float = 0.0
     side_only: bool = False
+    independent: bool = False
 
     def to_dict(self) -> dict:
         data = json.loads(json.dumps(asdict(self), sort_keys=True))
-        for name in ("start_offset_strides", "side_only"):   # the renders cached before these fields
+        for name in ("start_offset_strides", "side_only", "independent"):   # renders cached before these fields
             if not data[name]:
                 del data[name]
         return data
@@ -141,6 +146,8 @@ class StudioCase:
         """One short line: body, motion, camera."""
         parts = []
         body = ", ".join(f"{k} {v:.2f}" for k, v in self.body.items() if v > 0.005) or "Basis"
+        if self.independent:
+            body = "MakeHuman, dressed"
         parts.append(body + (f" ×{self.scale:.3f}" if self.scale != 1.0 else ""))
         if self.bvh:
             parts.append(Path(self.bvh).stem)
@@ -150,7 +157,8 @@ class StudioCase:
             parts.append(", ".join(f"{k} {v:g}" for k, v in self.asymmetry.items()))
         s = self.studio
         parts.append(f"{s.get('side_distance_m', 3.5):g} m, {s.get('side_focal_px', 560):g} px, "
-                     f"{self.fps:g} fps" + (", walks left→right" if s.get("side_on_walker_left") is False else ""))
+                     f"{self.fps:g} fps" + (", walks left→right" if s.get("side_on_walker_left") is False else "")
+                     + (f", {s['shading_light']} light" if s.get("shading_light", "FLAT") != "FLAT" else ""))
         if self.start_offset_strides:
             parts.append(f"started {self.start_offset_strides:.2f} stride later")
         if self.side_only:
@@ -227,7 +235,41 @@ def _cases() -> tuple[StudioCase, ...]:
 
 CASES = _cases()
 DEFAULT_CASE = CASES[0]
-QUICK_CASES = tuple(c for c in CASES if c.name in ("default", "arms_left_big", "bandai_normal"))
+
+
+def _independent_cases() -> tuple[StudioCase, ...]:
+    """The independent body (MakeHuman, dressed) under other cameras and the STUDIO light:
+    the five motion-capture walks and four of our standard motions carried over onto it."""
+    from blend_assets.factory.independent_body import CAMERA
+
+    cam = lambda **kw: {**CAMERA, **kw}  # noqa: E731
+    far = cam(side_distance_m=4.2, side_focal_px=700.0, front_focal_px=700.0, fps=30.0, side_camera_height_m=1.05)
+    return (
+        StudioCase("ib_bandai_normal", bvh="bandai_walk/dataset-2_walk_normal_001.bvh", studio=cam()),
+        StudioCase("ib_bandai_elderly", scale=0.95, bvh="bandai_walk/dataset-2_walk_elderly_001.bvh", studio=cam()),
+        StudioCase("ib_bandai_active", scale=1.08, bvh="bandai_walk/dataset-2_walk_active_001.bvh", studio=far),
+        StudioCase("ib_xia_neutral", bvh="xia_walk/neutral_01_000.bvh", studio=cam()),
+        StudioCase("ib_xia_old", bvh="xia_walk/old_13_000.bvh", studio=cam(side_on_walker_left=False)),
+        StudioCase("ib_average", motion={"average": 1.0}, studio=cam()),
+        StudioCase("ib_stoop", scale=0.97, motion={"stoop_large": 0.8, "average": 0.2}, studio=far),
+        StudioCase("ib_arms_left_big", scale=1.04, motion={"arm_swing_large": 0.5, "average": 0.5},
+                   asymmetry={"arm_front_L": 1.4, "arm_back_L": 1.4, "arm_front_R": 0.7, "arm_back_R": 0.7},
+                   studio=cam()),
+        StudioCase("ib_stride_small", scale=1.1, motion={"stride_small": 0.7, "stoop_small": 0.3}, period_s=1.2,
+                   studio=cam(side_on_walker_left=False)),
+    )
+
+
+INDEPENDENT_CASES = tuple(dataclasses.replace(c, independent=True, group="mocap" if c.bvh else "model")
+                          for c in _independent_cases())
+ALL_CASES = CASES + INDEPENDENT_CASES
+QUICK_CASES = tuple(c for c in ALL_CASES if c.name in ("default", "arms_left_big", "bandai_normal",
+                                                       "ib_bandai_normal", "ib_average", "ib_xia_old"))
+# What an independent-body render runs beyond the studio (blend_assets/), and its shared data.
+INDEPENDENT_SOURCES = ("factory/independent_body.py", "makehuman_rig.py", "bone_map.py",
+                       "bone_maps/makehuman_game_engine.json", "retarget.py", "bvh.py", "_action_api.py")
+INDEPENDENT_DATA = ("makehuman_rigs/base.obj.gz", "makehuman_rigs/rig.game_engine.json.gz",
+                    "makehuman_rigs/weights.game_engine.json.gz")
 
 
 # =============================================================================================
@@ -262,10 +304,16 @@ def case_key(case: StudioCase) -> str:
     """Hash of everything the render depends on (12 hex digits)."""
     digest = hashlib.sha256()
     digest.update(json.dumps({"case": case.to_dict(), "version": RENDER_VERSION}, sort_keys=True).encode())
-    for name in GENERATOR_SOURCES + (MOCAP_SOURCES if case.bvh else ()):
+    for name in GENERATOR_SOURCES + (MOCAP_SOURCES if case.bvh else ()) + (INDEPENDENT_SOURCES if case.independent
+                                                                          else ()):
         digest.update(name.encode() + source_digest(ROOT / "blend_assets" / name))
     if case.bvh:
         digest.update(_file_digest(SHARED_DATA / case.bvh).encode())
+    if case.independent:   # its render also writes the scene truth, over these bands
+        digest.update(json.dumps(measurement_bands(), sort_keys=True).encode())
+        for name in INDEPENDENT_DATA:
+            path = SHARED_DATA / name
+            digest.update(_file_digest(path).encode() if path.is_file() else b"-")
     return digest.hexdigest()[:12]
 
 
@@ -446,11 +494,43 @@ def started_later(config, strides: float, *, stride_m: float):
     return dataclasses.replace(config, acceleration_m=config.acceleration_m + strides * stride_m)
 
 
+def _independent_walk(case: dict) -> dict:
+    """``independent_body.prepare`` / ``render_case`` arguments of an independent-body case."""
+    return {"bvh": SHARED_DATA / case["bvh"] if case["bvh"] else None,
+            "motion": None if case["bvh"] else case["motion"], "studio": case["studio"], "scale": case["scale"],
+            "period_s": case["period_s"], "speed_scale": case["speed_scale"], "asymmetry": case["asymmetry"] or None}
+
+
+def _independent_worker(case: dict, out: Path) -> int:
+    """Render an independent-body case and write its scene truth (every video frame)."""
+    import bpy
+
+    from blend_assets.factory import independent_body
+
+    started = time.perf_counter()
+    views = ("side",) if case.get("side_only") else ("side", "front")
+    done = independent_body.render_case(out, frames=None if case["full_crossing"] else "in_view", views=views,
+                                        **_independent_walk(case))
+    truth = done["render"]["truth"]
+    scene = independent_body.scene_truth(done["built"], truth, bands=measurement_bands(), version=TRUTH_VERSION)
+    (out / truth_file()).write_text(json.dumps(scene) + "\n")
+    walk = done["drive"]
+    info = {"action_speed_m_per_s": walk["speed_m_per_s"], "leg_scale": walk["transfer"].leg_scale,
+            "transfer_skate_m": walk["transfer"].skate_m, "retarget": walk["retarget"],
+            "render_timing": done["render"]["timing"], "worker_s": time.perf_counter() - started,
+            "blender": bpy.app.version_string}
+    (out / "extra.json").write_text(json.dumps(info, indent=1, default=float) + "\n")
+    (out / "case.json").write_text(json.dumps(case, indent=1) + "\n")
+    return 0
+
+
 def _worker(params_path) -> int:
     """Render one case (runs in its own process, with bpy)."""
     params = json.loads(Path(params_path).read_text())
     case = params["case"]
     out = Path(params["out_dir"])
+    if case.get("independent"):
+        return _independent_worker(case, out)
     import bpy
 
     from blend_assets.factory import studio
@@ -546,6 +626,13 @@ def _truth_worker(params_path) -> int:
     truth = json.loads((folder / "truth.json").read_text())
     path = folder / params["truth_file"]
     bands = params["bands"]
+    if params["case"].get("independent"):   # (its render wrote it; here only if the bands changed)
+        from blend_assets.factory import independent_body
+
+        built, _walk, _config = independent_body.prepare(**_independent_walk(params["case"]))
+        path.write_text(json.dumps(independent_body.scene_truth(built, truth, bands=bands,
+                                                                version=TRUTH_VERSION)) + "\n")
+        return 0
     rig, body, _config, _info = _build_case_character(params["case"])
     scene = bpy.context.scene
     first, n = int(truth["first_scene_frame"]), int(truth["n_frames"])
@@ -720,6 +807,7 @@ def measured_values(features) -> dict:
             "arm_swing_front_left": f.arm_swing_front_left, "arm_swing_back_left": f.arm_swing_back_left,
             "arm_swing_front_right": f.arm_swing_front_right, "arm_swing_back_right": f.arm_swing_back_right,
             "leg_phase_asymmetry_frames": f.leg_phase_asymmetry_frames,
+            "trunk_lean_deg": getattr(f, "trunk_lean_deg", None),   # (a feature gait_core is gaining)
             "direction": f.walking_direction_side, "warnings": list(f.warnings)}
 
 
@@ -754,7 +842,8 @@ def evaluate(cases, folders, *, log=print) -> list[dict]:
     rows, results = [], {}
     for case in cases:
         folder = folders.get(case.name)
-        row = {"case": case.name, "group": case.group, "describe": case.describe(), "params": case.to_dict()}
+        row = {"case": case.name, "group": case.group, "independent": case.independent, "describe": case.describe(),
+               "params": case.to_dict()}
         rows.append(row)
         if folder is None:
             failed = case_dir(case) / "failed.txt"
@@ -817,8 +906,10 @@ def _concordance(measured, truth, *, min_gap: float) -> dict:
     return {"pairs": judged, "share": right / judged if judged else None, "min_gap": min_gap}
 
 
-def summarize(rows: list[dict], *, groups=None) -> dict:
-    """MAE, worst case, rank correlations and asymmetry sign accuracy over measured rows."""
+def summarize(rows: list[dict], *, groups=None, independent: bool = False) -> dict:
+    """MAE, worst case, rank correlations and asymmetry sign accuracy over measured rows (our
+    character's, or with ``independent`` the independent body's)."""
+    rows = [r for r in rows if bool(r.get("independent")) == independent]
     ok = [r for r in rows if "errors" in r and (groups is None or r["group"] in groups)]
     out = {"cases": len(ok), "failed": [r["case"] for r in rows if "error" in r
                                         and (groups is None or r["group"] in groups)]}
@@ -845,6 +936,16 @@ def summarize(rows: list[dict], *, groups=None) -> dict:
                                       [r["truth"]["trunk_lean_deg"] for r in ok], min_gap=2.0)
     out["stoop_curvature_rank"] = dict(zip(("rho", "n"), _spearman(
         [r["measured"]["stoop_back_curvature"] for r in ok], [r["truth"]["trunk_lean_deg"] for r in ok])))
+    # The measured trunk lean (GaitFeatures.trunk_lean_deg, where gait_core has it) against the bones'.
+    lean = [(r["measured"].get("trunk_lean_deg"), r["truth"]["trunk_lean_deg"], r["case"]) for r in ok
+            if r["measured"].get("trunk_lean_deg") is not None]
+    out["trunk_lean_rank"] = dict(zip(("rho", "n"), _spearman([m for m, _, _ in lean], [t for _, t, _ in lean])))
+    if lean:
+        errs = [(abs(m - t), c, m - t) for m, t, c in lean]
+        worst = max(errs)
+        out["trunk_lean_deg"] = {"mae": float(np.mean([e[0] for e in errs])), "bias": float(np.mean([e[2] for e in errs])),
+                                 "worst": worst[2], "worst_case": worst[1], "n": len(errs),
+                                 "missing": [r["case"] for r in ok if r["measured"].get("trunk_lean_deg") is None]}
     # Asymmetry: arm swing (left - right) / mean, and leg phase (frames / half period).
     arm_cases, leg_cases = [], []
     for r in ok:
@@ -868,22 +969,25 @@ def summarize(rows: list[dict], *, groups=None) -> dict:
 
 
 def available(cases) -> tuple[list, list]:
-    """``(cases that can run, names of mocap cases whose BVH file is missing)``."""
-    missing = [c.name for c in cases if c.bvh and not (SHARED_DATA / c.bvh).is_file()]
+    """``(cases that can run, names of cases whose shared data (BVH file, MakeHuman body) is missing)``."""
+    missing = [c.name for c in cases if (c.bvh and not (SHARED_DATA / c.bvh).is_file())
+               or (c.independent and not all((SHARED_DATA / n).is_file() for n in INDEPENDENT_DATA))]
     return [c for c in cases if c.name not in missing], missing
 
 
 def run(*, quick: bool = False, log=print) -> dict:
-    cases, skipped = available(QUICK_CASES if quick else CASES)
+    cases, skipped = available(QUICK_CASES if quick else ALL_CASES)
     if skipped:
-        log(f"  skipped (motion-capture data missing in {SHARED_DATA}): {', '.join(skipped)}")
+        log(f"  skipped (shared data missing in {SHARED_DATA}): {', '.join(skipped)}")
     started = time.perf_counter()
     folders = ensure_renders(cases, log=log)
     render_s = time.perf_counter() - started
     rows = evaluate(cases, folders, log=log)
     return {"rows": rows, "summary": summarize(rows), "summary_models": summarize(rows, groups=("model",)),
-            "summary_mocap": summarize(rows, groups=("mocap",)), "targets": TARGETS,
-            "render_s": render_s, "quick": quick, "skipped": skipped}
+            "summary_mocap": summarize(rows, groups=("mocap",)),
+            "summary_independent": summarize(rows, independent=True),
+            "summary_independent_mocap": summarize(rows, groups=("mocap",), independent=True),
+            "targets": TARGETS, "render_s": render_s, "quick": quick, "skipped": skipped}
 
 
 # =============================================================================================
@@ -948,6 +1052,14 @@ def feature_table(summary: dict) -> list[str]:
                  f"ρ ≥ {TARGETS['rank']:g} | **{_verdict(stoop['rho'], TARGETS['rank'], higher_is_better=True)}** |")
     lines.append(f"| stoop (back curvature vs trunk lean) | {curv['n']} | Spearman ρ {_f(curv['rho'])} | | | "
                  "(diagnostic) | |")
+    lean = summary.get("trunk_lean_deg")
+    if lean:   # gait_core measures the trunk lean itself
+        rank = summary["trunk_lean_rank"]
+        lines.append(f"| trunk lean (measured vs posed bones) | {lean['n']} | {lean['mae']:.2f}° | {lean['bias']:+.2f}° | "
+                     f"{lean['worst']:+.2f}° ({lean['worst_case']}) | MAE ≤ {TARGETS['trunk_lean_deg']:g}° | "
+                     f"**{_verdict(lean['mae'], TARGETS['trunk_lean_deg'])}** |")
+        lines.append(f"| trunk lean rank (measured vs posed bones) | {rank['n']} | Spearman ρ {_f(rank['rho'])} | | | "
+                     f"ρ ≥ {TARGETS['rank']:g} | **{_verdict(rank['rho'], TARGETS['rank'], higher_is_better=True)}** |")
     for key, label, unit in (("arm_swing_pairs", "arm swing", "°"), ("stoop_pairs", "stoop", "°")):
         c = summary[key]
         share = "—" if c["share"] is None else f"{100 * c['share']:.0f} % of {c['pairs']} pairs"
@@ -963,16 +1075,45 @@ def feature_table(summary: dict) -> list[str]:
     return lines
 
 
-def verdicts(results: dict) -> list[dict]:
-    """The issue's targets over all cases, as the *All cases* table judges them: ``{"target",
-    "figure", "ok"}`` each (for the report's *Targets at a glance*)."""
-    found = []
-    for line in feature_table(results["summary"]):
+def _table_cells(summary: dict) -> dict[str, list[str]]:
+    """:func:`feature_table`'s rows by feature: ``[feature, cases, figure, mean signed, worst,
+    target, result]``."""
+    rows = {}
+    for line in feature_table(summary)[2:]:
         cells = [c.strip() for c in line.strip("|").split("|")]
-        verdict = cells[6].strip("*") if len(cells) == 7 else ""
-        if verdict.startswith(("PASS", "FAIL")):   # not the diagnostics, nor "no case"
-            found.append({"target": f"{cells[0]}: {cells[5]}", "figure": cells[2], "ok": verdict.startswith("PASS")})
+        if len(cells) == 7:
+            rows[cells[0]] = cells
+    return rows
+
+
+def verdicts(results: dict) -> list[dict]:
+    """The issue's targets over all cases, as the *All cases* tables judge them (our character;
+    the independent body's prefixed so): ``{"target", "figure", "ok"}`` each (for the report's
+    *Targets at a glance*)."""
+    found = []
+    bodies = [("", results["summary"])]
+    if (results.get("summary_independent") or {}).get("cases"):
+        bodies.append(("independent body: ", results["summary_independent"]))
+    for prefix, summary in bodies:
+        for cells in _table_cells(summary).values():
+            verdict = cells[6].strip("*")
+            if verdict.startswith(("PASS", "FAIL")):   # not the diagnostics, nor "no case"
+                found.append({"target": f"{prefix}{cells[0]}: {cells[5]}", "figure": cells[2],
+                              "ok": verdict.startswith("PASS")})
     return found
+
+
+def side_by_side(ours: dict, theirs: dict) -> list[str]:
+    """Every feature of :func:`feature_table` judged on both bodies, in one table."""
+    a, b = _table_cells(ours), _table_cells(theirs)
+    lines = ["| feature | target | our character: cases | figure | result | independent body: cases | figure | "
+             "result |", "|---|---|---:|---:|---|---:|---:|---|"]
+    for label in list(a) + [k for k in b if k not in a]:
+        x, y = a.get(label), b.get(label)
+        target = (x or y)[5]
+        lines.append(f"| {label} | {target} | " + " | ".join(
+            " | ".join((c[1], c[2], c[6])) if c else "— | — | " for c in (x, y)) + " |")
+    return lines
 
 
 def markdown(results: dict) -> str:
@@ -991,11 +1132,28 @@ def markdown(results: dict) -> str:
              "shoulder→wrist angle relative to the trunk; leg-phase difference from heel strikes for mocap, "
              "`2 × leg_phase × period` as constructed for the mixes). "
              f"Renders cached in `build_tmp/bench/studio/` (this run: {results['render_s']:.0f} s rendering); "
-             "measurement sheets in `build_tmp/bench/sheets/accuracy/`.", "",
-             "### All cases", ""]
+             "measurement sheets in `build_tmp/bench/sheets/accuracy/`.", ""]
+    independent = results.get("summary_independent") or {"cases": 0}
+    if independent["cases"]:
+        lines += ["### Our character and an independent body, side by side", "",
+                  "The independent body (`blend_assets/factory/independent_body.py`, `ib_*` cases) shares nothing "
+                  "with our character but the studio's code: the MakeHuman base mesh skinned to MPFB's game-engine "
+                  "rig (CC0), scaled 0.95–1.10 (1.58–1.83 m), in a loose raspberry shirt with short sleeves, navy "
+                  "trousers and dark shoes (copies of its own torso and leg skin pushed out 1.5–6 cm along the "
+                  "normals, looser toward the hems), walking the five motion-capture walks and four of our standard "
+                  "motions carried over from our skeleton by `retarget.transfer_walk`, filmed by other cameras "
+                  "(side 3.0 m / 520 px / 25 fps at 0.95 m height, or 4.2 m / 700 px / 30 fps at 1.05 m; front "
+                  "camera 1.2 m high) under Workbench's STUDIO light instead of FLAT. Its truth is its own: rest height and "
+                  "abdomen-band widths of the dressed mesh (skin, shirt and trousers together), heel strikes of its "
+                  "own heel vertices, trunk lean (pelvis → neck) and arm swing from its own posed bones.", ""]
+        lines += side_by_side(results["summary"], independent)
+        lines += [""]
+    lines += ["### All cases" + (" (our character)" if independent["cases"] else ""), ""]
     lines += feature_table(results["summary"])
-    for key, title in (("summary_models", "Standard-motion cases only"), ("summary_mocap", "Motion-capture cases only")):
-        if results[key]["cases"]:
+    for key, title in (("summary_models", "Standard-motion cases only"), ("summary_mocap", "Motion-capture cases only"),
+                       ("summary_independent", "Independent body: all cases"),
+                       ("summary_independent_mocap", "Independent body: motion-capture cases only")):
+        if (results.get(key) or {"cases": 0})["cases"]:
             lines += ["", f"### {title}", ""] + feature_table(results[key])
     if results.get("skipped"):
         lines += ["", f"Skipped (the motion-capture files in ../shared/data are missing): "
@@ -1026,7 +1184,7 @@ def markdown(results: dict) -> str:
             f"{_f(m['arm_swing_left'], 0)}/{_f(m['arm_swing_right'], 0)} |")
     for key, label in (("arm_asymmetry", "Arm-swing asymmetry (left − right) / mean"),
                        ("leg_asymmetry", "Leg-phase asymmetry (left − right swing, frames)")):
-        items = results["summary"][key]["cases"]
+        items = results["summary"][key]["cases"] + (independent[key]["cases"] if independent["cases"] else [])
         if items:
             lines += ["", f"{label}:", "", "| case | truth | measured | sign |", "|---|---:|---:|---|"]
             lines += [f"| {i['case']} | {i['truth']:+.2f} | {_f(i['measured'], 2)} | {'right' if i['sign_ok'] else 'WRONG'} |"

@@ -24,13 +24,15 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["RIG", "CAMERA", "COLOURS_LINEAR", "HEEL_PROPERTY", "TRUTH_BONES", "build_body", "dress", "drive",
-           "bone_angles", "scene_truth", "render_case"]
+           "bone_angles", "scene_truth", "prepare", "render_case"]
 
 RIG = "game_engine"
 # The studio follows a bone named "root" and the heels named here (armature-space rest points).
 HEEL_PROPERTY = "gait_heel_points_json"
-# Other cameras and light than the standard studio's (3.5 m, 560 px, 30 fps, FLAT).
-CAMERA = {"side_distance_m": 3.0, "side_focal_px": 700.0, "front_focal_px": 700.0, "fps": 25.0,
+# Other cameras and light than the standard studio's (3.5 m, 560 px, 30 fps, 1.0 m high, FLAT):
+# nearer, a wider lens (3.7 m of the walk in view: 1.5 gait cycles of the whole body at 1.3 m/s),
+# lower, another frame rate.
+CAMERA = {"side_distance_m": 3.0, "side_focal_px": 520.0, "front_focal_px": 600.0, "fps": 25.0,
           "side_camera_height_m": 0.95, "front_camera_height_m": 1.2, "shading_light": "STUDIO"}
 # Linear RGB: none of them green (the studio keys green), the shirt far from skin.
 COLOURS_LINEAR = {"skin": (0.70, 0.45, 0.33), "shoes": (0.04, 0.03, 0.025),
@@ -320,6 +322,31 @@ def _section(truth) -> np.ndarray:
     return np.arange(lo, hi + 1) if hi - lo >= 10 else np.arange(n)
 
 
+def prepare(*, bvh=None, motion=None, studio=None, scale: float = 1.0, period_s=None, speed_scale: float = 1.0,
+            asymmetry=None, folder=None) -> tuple[dict, dict, object]:
+    """A fresh empty scene at the studio's frame rate with the body walking in it.
+
+    Parameters as :func:`render_case`.  Returns ``(built, walk, config)``: :func:`build_body`'s
+    dict, :func:`drive`'s dict and the ``StudioConfig``.
+    """
+    import bpy
+
+    from .studio_config import StudioConfig
+
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    overrides = {**CAMERA, **(studio or {})}
+    fps = float(overrides["fps"])
+    # Keyed at the studio's own frame rate: no time remapping.
+    config = StudioConfig(**{**overrides, "fps": fps, "animation_fps": fps})
+    whole = max(1, int(math.ceil(fps - 1e-9)))
+    scene.render.fps, scene.render.fps_base = whole, whole / fps
+    built = build_body(scale=scale, folder=folder)
+    walk = drive(built["rig"], bvh=bvh, motion=motion, fps=fps, period_s=period_s, speed_scale=speed_scale,
+                 asymmetry=asymmetry, min_length_m=10.0 / scale)
+    return built, walk, config
+
+
 def render_case(out_dir, *, bvh=None, motion=None, studio=None, scale: float = 1.0, frames="in_view",
                 views=("side", "front"), period_s=None, speed_scale: float = 1.0, asymmetry=None,
                 folder=None) -> dict:
@@ -330,7 +357,8 @@ def render_case(out_dir, *, bvh=None, motion=None, studio=None, scale: float = 1
     out_dir : path
         Gets ``side.mp4``, ``front.mp4``, ``camera.json``, ``truth.json``.
     bvh, motion
-        The walk (see :func:`drive`).
+        The walk (see :func:`drive`); ``period_s``, ``speed_scale``, ``asymmetry`` as
+        ``motion.mix_walk_actions`` takes them.
     studio : dict, optional
         ``StudioConfig`` overrides on top of :data:`CAMERA` (e.g. a smaller image for tests).
     scale : float
@@ -339,6 +367,8 @@ def render_case(out_dir, *, bvh=None, motion=None, studio=None, scale: float = 1
         'in_view': the frames in which the whole body can be inside the side view; otherwise
         as ``studio.render_walk``'s ``frames``.
     views : sequence of {'side', 'front'}
+    folder : path, optional
+        The ``makehuman_rigs`` folder.
 
     Returns
     -------
@@ -349,24 +379,15 @@ def render_case(out_dir, *, bvh=None, motion=None, studio=None, scale: float = 1
     import bpy
 
     from . import studio as studio_module
-    from .studio_config import StudioConfig
 
-    bpy.ops.wm.read_homefile(use_empty=True)
-    scene = bpy.context.scene
-    overrides = {**CAMERA, **(studio or {})}
-    fps = float(overrides["fps"])
-    config = StudioConfig(**{**overrides, "fps": fps, "animation_fps": fps})
-    whole = max(1, int(math.ceil(fps - 1e-9)))
-    scene.render.fps, scene.render.fps_base = whole, whole / fps
-    built = build_body(scale=scale, folder=folder)
-    walk = drive(built["rig"], bvh=bvh, motion=motion, fps=fps, period_s=period_s, speed_scale=speed_scale,
-                 asymmetry=asymmetry, min_length_m=10.0 / scale)
+    built, walk, config = prepare(bvh=bvh, motion=motion, studio=studio, scale=scale, period_s=period_s,
+                                  speed_scale=speed_scale, asymmetry=asymmetry, folder=folder)
     if frames == "in_view":
         frames = _frames_in_view(config, walk["speed_m_per_s"])
     result = studio_module.render_walk(out_dir, character=built["rig"], config=config, frames=frames, views=views)
     truth = result["truth"]
     section = _section(truth)
-    angles = bone_angles(scene, built["rig"], truth["first_scene_frame"] + section)
+    angles = bone_angles(bpy.context.scene, built["rig"], truth["first_scene_frame"] + section)
     truth["independent_body"] = {
         "rig": f"MakeHuman base mesh, MPFB {RIG} rig", "scale": scale,
         "walk": str(bvh) if bvh is not None else motion,
