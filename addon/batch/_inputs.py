@@ -9,7 +9,6 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
-import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -229,7 +228,3 @@ def scan_signature(folder: Path) -> tuple:
                             for s in [p.stat()]))
     except OSError:
         return ()
-
-
-def resolve(path) -> str:
-    return os.fspath(Path(path).absolute())

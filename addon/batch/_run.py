@@ -322,30 +322,30 @@ def run_batch(source, out_dir, *, camera=None, calibration=None, options: ChainO
             raise BatchInputError(getattr(error, "message", str(error))) from None
     code_root = Path(__file__).resolve().parents[2]
     python = python or sys.executable
-    progress = _Progress(quiet)
     batch = _Batch(out_dir=out_dir, options=options, camera=Path(camera).absolute() if camera else None,
                    calibration=Path(calibration).absolute() if calibration else None, python=python,
                    code_root=code_root, force=force, timeout_s=timeout_s,
-                   say=(lambda line: None) if quiet else progress.line)
+                   say=lambda line: None if quiet else progress.line(line))
     batch.versions = versions(python, code_root)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise BatchInputError(f"{out_dir}: cannot be created ({error.strerror}).") from None
+
+    # The people: a manifest's all at once; one person's own folder; or, from a folder of
+    # person folders, each folder as scanned (in watch mode once its files have settled).
+    if source.is_file():
+        single = people_from_manifest(source, camera=batch.camera, calibration=batch.calibration)
+    elif any(p.is_file() and p.stem == "side" for p in source.iterdir()):
+        single = [person_from_folder(source, camera=batch.camera, calibration=batch.calibration)]
+    else:
+        single = None
     pool = _DaskPool(scheduler) if scheduler else _LocalPool(jobs or default_workers())
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)   # once the batch can run: no empty folder otherwise
+    except OSError as error:
+        pool.close()
+        raise BatchInputError(f"{out_dir}: cannot be created ({error.strerror}).") from None
+    progress = _Progress(quiet)
     batch.scheduler, batch.workers = pool.name, pool.workers
     batch.started, batch.started_s = _now(), time.perf_counter()
 
-    def arrivals():
-        """New people, in order: everyone at once from a manifest; from a folder, each person
-        folder once its files have settled (watch) or at once."""
-        if source.is_file():
-            return people_from_manifest(source, camera=batch.camera, calibration=batch.calibration), True
-        if any(p.is_file() and p.stem == "side" for p in source.iterdir()):   # one person's own folder
-            return [person_from_folder(source, camera=batch.camera, calibration=batch.calibration)], True
-        return None, False
-
-    single, _ = arrivals()
     seen: dict[str, tuple] = {}       # folder -> (signature, since)
     taken: set[str] = set()
     futures: dict = {}                # future -> Person
