@@ -54,9 +54,10 @@ HEAD_TO_SHOULDERS_MAX = 0.97
 # by more than this fraction: walking changes it by up to ~20 % (legs spreading).
 AREA_JUMP_FRACTION = 0.4
 _AREA_WINDOW_S = 0.5
-# Back-line slope minus trunk lean beyond this (degrees): something at the back.  The two
-# agree within ~6 degrees on the studio's walks and CASIA-B's normal walks.
-BACK_VS_TRUNK_DEG = 12.0
+# Back-line slope minus trunk lean beyond this (degrees): something at the back.  The slope
+# exceeds the lean by at most ~4 degrees on the studio's walks and CASIA-B's normal walks
+# (and falls short of it by up to 18 on a hunched back); a bag at the hip: +12 to +14.
+BACK_VS_TRUNK_DEG = 10.0
 
 
 def _frames_of(volume: SilhouetteVolume, frame_index=None) -> np.ndarray:
@@ -219,7 +220,9 @@ def check_features(values: dict, *, camera: dict | None = None) -> list[str]:
             if note:
                 out.append(note)
     slope, lean = values.get("stoop_back_slope_deg"), values.get("trunk_lean_deg")
-    if slope is not None and lean is not None and abs(slope - lean) > BACK_VS_TRUNK_DEG:
+    # One way only: a hunched back reads a back line *less* steep than the trunk (a
+    # hunched walk is not implausible); something carried at the back makes it steeper.
+    if slope is not None and lean is not None and slope - lean > BACK_VS_TRUNK_DEG:
         out.append(f"{PREFIX}the back line leans {slope:.0f}° but the trunk {lean:.0f}°: something at the back "
                    "(a bag, a rucksack, loose clothing) bends it; stoop and arm swing are unreliable.")
     return out
