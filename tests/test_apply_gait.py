@@ -249,6 +249,10 @@ def test_walk_on_someone_elses_rig(scene, makehuman_dir, kind):
     starts = sorted([(a, s) for s in "LR" for a, _e in runs[s]])
     assert all(len(runs[s]) >= CYCLES for s in "LR"), runs
     assert all(x[1] != y[1] for x, y in zip(starts, starts[1:])), starts
+    # ... once per gait period: the person's.
+    for side in "LR":
+        plants = [a for a, _e in runs[side] if a > 0]
+        assert np.median(np.diff(plants)) == pytest.approx(PERIOD_S * FPS, abs=1.0), (side, plants)
     # Foot skate over each contact <= 2 cm (each sole point's slide while it is down).
     skate = gk.foot_skate_m(points - np.array([0.0, 0.0, floor_z]), contact_height_m=0.03,
                             touch_height_m=0.005, per_point=True)
