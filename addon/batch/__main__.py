@@ -6,6 +6,8 @@ import os
 import sys
 from pathlib import Path
 
+from gait_core.defaults import STUDIO_HEIGHT_PX, STUDIO_WIDTH_PX
+
 
 class _OneLineParser(argparse.ArgumentParser):
     """Usage errors as one line on stderr, exit code 2 (like every other bad input)."""
@@ -33,8 +35,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--python", help="interpreter with bpy for each person (default: this one)")
     chain = parser.add_argument_group("each character (as python -m addon.cli make)")
     chain.add_argument("--cycles", type=int, default=4, help="gait cycles of the walk (default 4)")
-    chain.add_argument("--preview-size", type=int, nargs=2, metavar=("W", "H"), default=(640, 480),
-                       help="preview video size, pixels (default 640 480)")
+    chain.add_argument("--preview-size", type=int, nargs=2, metavar=("W", "H"),
+                       default=(STUDIO_WIDTH_PX, STUDIO_HEIGHT_PX),
+                       help=f"preview video size, pixels (default: the studio's, {STUDIO_WIDTH_PX} {STUDIO_HEIGHT_PX})")
     chain.add_argument("--no-gltf", action="store_true", help="no glTF (GLB) export")
     chain.add_argument("--key", default="auto", metavar="green|blue|none|B,G,R|auto", help="segmentation")
     chain.add_argument("--key-tolerance", type=float, help="chroma-key tolerance")

@@ -13,6 +13,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from gait_core.defaults import STUDIO_HEIGHT_PX, STUDIO_WIDTH_PX
+
 from . import _job
 from ._inputs import (BatchInputError, Person, people_from_manifest, person_folders, person_from_folder,
                       person_key, scan_signature, versions)
@@ -30,7 +32,7 @@ class ChainOptions:
     cycles : int
         Gait cycles of the walk.
     preview_size : (int, int)
-        Preview video width and height, pixels.
+        Preview video width and height, pixels (default: the studio camera's image).
     gltf : bool
         Export the character as GLB beside the .blend.
     key, key_tolerance, fps, asymmetry
@@ -38,7 +40,7 @@ class ChainOptions:
     """
 
     cycles: int = 4
-    preview_size: tuple[int, int] = (640, 480)
+    preview_size: tuple[int, int] = (STUDIO_WIDTH_PX, STUDIO_HEIGHT_PX)
     gltf: bool = True
     key: str = "auto"
     key_tolerance: float | None = None
