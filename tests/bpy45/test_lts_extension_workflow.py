@@ -28,9 +28,10 @@ MODULE = "bl_ext.user_default.gait_character"
 _PRELUDE = textwrap.dedent("""\
     import glob, importlib, json, os, sys, time
     sys.path.append(os.environ["GAIT_TEST_BPY_ONLY"])
+    # Before bpy adds its own script folders (which live in the repository's .venv-bpy45).
+    repo_on_path = [p for p in sys.path if p and os.path.realpath(p).startswith(os.environ["GAIT_TEST_REPO"])]
     import bpy
-    report = {"blender": list(bpy.app.version),
-              "repo_on_path": [p for p in sys.path if p and os.path.realpath(p).startswith(os.environ["GAIT_TEST_REPO"])]}
+    report = {"blender": list(bpy.app.version), "repo_on_path": repo_on_path}
     seconds = report["seconds"] = {}
 
     def timed(name, call):
