@@ -294,3 +294,23 @@ def test_without_dask_the_scheduler_option_is_one_clear_error(tmp_path, monkeypa
 
     with pytest.raises(BatchInputError, match=r"Dask is not installed.*pip install"):
         run_batch(run_dir, tmp_path / "out", scheduler="tcp://127.0.0.1:1", quiet=True)
+
+
+def test_blender_runs_with_the_batchs_environment_not_a_dask_workers(tmp_path, monkeypatch):
+    from addon.batch import _job
+
+    fake_python = tmp_path / "python"   # stands in for Blender: records its environment, fails
+    fake_python.write_text('#!/bin/sh\nenv > "$BATCH_TEST_ENV"\necho "error: side.mp4: no walker."\nexit 2\n')
+    fake_python.chmod(0o755)
+    monkeypatch.setenv("BATCH_TEST_ENV", str(tmp_path / "env.txt"))
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")   # as a Dask nanny sets it for its worker
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    job = {"person": "alice", "inputs": {"side": str(tmp_path / "side.mp4")}, "out_dir": str(tmp_path / "out"),
+           "options": {"cycles": 1, "preview_size": [64, 48], "gltf": True}, "python": str(fake_python),
+           "code_root": str(ROOT), "key": "k", "inputs_record": {}, "timeout_s": 60,
+           "environ": {"MALLOC_TRIM_THRESHOLD_": None, "OMP_NUM_THREADS": "2"}}
+    outcome = _job.run_person(job)
+    assert (outcome["status"], outcome["error"]) == ("failed", "side.mp4: no walker.")
+    env = dict(line.split("=", 1) for line in (tmp_path / "env.txt").read_text().splitlines() if "=" in line)
+    assert "MALLOC_TRIM_THRESHOLD_" not in env and env["OMP_NUM_THREADS"] == "2"
+    assert not (tmp_path / "out" / "alice").exists() and (tmp_path / "out" / "logs" / "alice.log").is_file()

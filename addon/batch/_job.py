@@ -27,6 +27,11 @@ STATE_SCHEMA = "gait-batch-person/1"
 WORK_FOLDER = ".batch-work"          # inside OUT: each run's temporary folder, renamed into place
 LOG_FOLDER = "logs"                  # OUT/logs/<person>.log: the Blender process's own output
 
+# Set by a Dask nanny for its own worker process (distributed.nanny.pre-spawn-environ): a
+# Blender started from a worker would inherit them, and the low malloc trim threshold with
+# one BLAS thread made a make ~25 % slower here.  A job carries the batch's own values.
+WORKER_ENVIRON = ("MALLOC_TRIM_THRESHOLD_", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
 # Output kinds in report order, and how each is recognised by its first bytes.
 OUTPUT_KINDS = ("features", "sheet", "blend_rates", "blend", "preview", "gltf")
 _PNG = b"\x89PNG\r\n\x1a\n"
@@ -247,6 +252,11 @@ def run_person(job: dict, cancel=None) -> dict:
     try:
         made = work / person
         env = dict(os.environ)
+        for name, value in job.get("environ", {}).items():   # as where the batch was started
+            if value is None:
+                env.pop(name, None)
+            else:
+                env[name] = value
         env["PYTHONPATH"] = os.pathsep.join([job["code_root"]] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
         env.setdefault("PYTHONUNBUFFERED", "1")
         try:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
+import os
 import sys
 import threading
 import time
@@ -210,7 +211,8 @@ def _plan(batch: _Batch, person: Person):
         batch.say(f"{person.name}: made again ({problem})")
     job = {"person": person.name, "inputs": dict(person.inputs), "options": options, "out_dir": str(batch.out_dir),
            "python": batch.python, "code_root": str(batch.code_root), "key": key, "inputs_record": records,
-           "versions": batch.versions, "timeout_s": batch.timeout_s}
+           "versions": batch.versions, "timeout_s": batch.timeout_s,
+           "environ": {name: os.environ.get(name) for name in _job.WORKER_ENVIRON}}
     return "run", job
 
 
