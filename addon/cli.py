@@ -203,9 +203,10 @@ def run(args) -> int:
     features_path = sheet_path = None
     if args.features is not None:
         say("load features")
+        from .services import results
+
         features, features_path = args.features, args.features.absolute()
-        sheet = out / f"{stem}.sheet.png"
-        sheet_path = sheet if sheet.is_file() else None
+        sheet_path = results.sheet_next_to(features_path)   # <stem>.sheet.png beside it, if measured so
     else:
         say("measure")
         camera = _cli_common().camera_from_args(args, studio_default=True)

@@ -101,6 +101,23 @@ print("RESULT", hasattr(bpy.types.Scene, "gait_character"), tuple(built.rig.loca
     assert all((tmp_path / name).is_file() for name in ("ada.png", "ada.glb", "ada.blend"))
 
 
+def test_the_step_by_step_command_line_runs_through_the_pipeline_without_registering(tmp_path, measured):
+    script = f"""
+import sys; sys.path.insert(0, {str(ROOT)!r})
+import bpy
+from addon import cli
+code = cli.main(["--features", {str(measured['features'])!r}, "--output-dir", {str(tmp_path / 'out')!r}, "--solve",
+                 "--build", "--cycles", "1", "--export", "FBX", "--save-blend", {str(tmp_path / 'ada.blend')!r}])
+print("RESULT", code, hasattr(bpy.types.Scene, "gait_character"))
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert next(l for l in done.stdout.splitlines() if l.startswith("RESULT")) == "RESULT 0 False"
+    # Named after the person (the features file's stem); Blender's exporter chatter in blender.log.
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["ada.fbx", "blender.log"]
+    assert "FBX export starting" in (tmp_path / "out" / "blender.log").read_text(encoding="utf-8")
+
+
 # --------------------------------------------------------------------------- defects
 def test_a_new_solve_keeps_driving_the_built_character(scene, measured):
     settings = scene.gait_character

@@ -18,13 +18,23 @@ __all__ = ["blender_output_to", "ProgressLine"]
 
 @contextlib.contextmanager
 def blender_output_to(log_path: Path):
-    """Send everything written to file descriptors 1 and 2 to ``log_path`` (appended)."""
+    """Send everything written to file descriptors 1 and 2 to ``log_path`` (appended).
+
+    A log that cannot be opened (a read-only folder, one that cannot be made) leaves the output where it
+    was: the work itself must not fail on the log's account.
+    """
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(Exception):
             stream.flush()
+    try:
+        Path(log_path).parent.mkdir(parents=True, exist_ok=True)
+        log = open(log_path, "ab")
+    except OSError:
+        yield None
+        return
     saved = (os.dup(1), os.dup(2))
     try:
-        with open(log_path, "ab") as log:
+        with log:
             os.dup2(log.fileno(), 1)
             os.dup2(log.fileno(), 2)
             try:
