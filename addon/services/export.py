@@ -117,7 +117,13 @@ def export_character(context, *, fmt: str, path: Path | None = None, overwrite: 
     try:
         rig = next((obj for obj in objects if obj.type == 'ARMATURE' and character.tag_of(obj)), None)
         with _selected_only(context, objects), _walk_frame_range(context.scene, rig):
-            result = operator(filepath=str(written), use_selection=True, check_existing=False, **options)
+            try:
+                result = operator(filepath=str(written), use_selection=True, check_existing=False, **options)
+            except RuntimeError as error:   # bpy.ops' form of the exporter's error report (a full disk ...)
+                reason = core.error_message(error).removeprefix("Error: ").rstrip(".")
+                raise errors.OutputFileError(f"the {exporter} exporter failed ({reason}).",
+                                             source=str(target),
+                                             hint="Free some disk space or choose another output folder.") from None
         if 'FINISHED' not in result or not written.is_file():
             raise errors.OutputFileError(f"the {exporter} exporter wrote no file.", source=str(target),
                                          hint="See Blender's console for the exporter's message.")
