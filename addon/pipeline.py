@@ -7,9 +7,14 @@ Blender (``blender -b --python script.py``)::
 
     measurement = pipeline.measure("side.mp4", "front.mp4", camera="camera.json")
     rates = pipeline.solve(measurement.features)
-    built = pipeline.build(measurement.features, rates, name="Alice", cycles=4)
+    built = pipeline.build(measurement.features, rates, name="Alice", cycles=4)   # at the origin
     pipeline.render_preview("alice.mp4", width_px=640, height_px=480)
+    pipeline.export("alice.glb")
     pipeline.save_blend("alice.blend")
+
+``build`` makes a ``blend_assets.spec.CharacterSpec`` (:func:`character_spec`) or takes one
+(``build(spec=...)``): the typed request the character build takes, as the panel's *Build
+Character* does.
 
 or all of it, into one folder, as ``python -m addon.cli make`` does (all or nothing: a make
 that fails leaves ``out_dir`` as it was)::
@@ -17,10 +22,12 @@ that fails leaves ``out_dir`` as it was)::
     result = pipeline.make("side.mp4", "front.mp4", camera="camera.json", out_dir="out/alice")
 
 :func:`measure` and :func:`solve` need no Blender data (they can run in any process);
-:func:`build`, :func:`render_preview` and :func:`save_blend` work on ``bpy.context.scene``
-through the same services as the panel's buttons.  Errors from bad input are gait_core's
+:func:`build`, :func:`render_preview`, :func:`export` and :func:`save_blend` work on
+``bpy.context.scene`` through the same services as the panel's buttons, and need no registered
+add-on (when it is registered, the panel shows what was built).  Errors from bad input are gait_core's
 typed errors (``GaitInputError``: one line naming the file or parameter, and a hint) or
-:class:`services.assets.AssetError` for a missing or out-of-date ``blend_assets``.
+:class:`services.assets.AssetError` (a ``services.core.UserError``) for a missing or
+out-of-date ``blend_assets``.
 """
 from __future__ import annotations
 
