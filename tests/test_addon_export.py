@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from addon import pipeline  # noqa: E402
-from addon.services import character, export, panel  # noqa: E402
+from addon.services import export, panel  # noqa: E402
 from gait_core.defaults import BODY_MODELS  # noqa: E402
 
 VALIDATOR = ROOT / "tools" / "gltf_validator"

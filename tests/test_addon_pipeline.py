@@ -662,5 +662,6 @@ def test_pipeline_steps_run_on_their_own(scene, sample_features, table, tmp_path
     assert json.loads((tmp_path / "rates.json").read_text(encoding="utf-8"))["body"]["rates"] == rates["body"]["rates"]
     built = pipeline.build(sample_features, rates, name="Piped", cycles=1)
     assert built.collection.name == "Piped" and built.walk["cycles"] == 1
+    assert tuple(built.rig.location) == (0.0, 0.0, 0.0)         # a script's default placement: the origin
     still = pipeline.render_preview(tmp_path / "still.png", width_px=64, height_px=48)
     assert still.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
