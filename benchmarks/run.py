@@ -22,7 +22,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 # Accuracy first: it renders (and caches) the studio walks that later sections reuse.
 SECTIONS = ("benchmarks.bench_accuracy", "benchmarks.bench_real", "benchmarks.bench_closed_loop",
-            "benchmarks.bench_measure", "benchmarks.bench_blend", "benchmarks.bench_blender")
+            "benchmarks.bench_measure", "benchmarks.bench_blend", "benchmarks.bench_blender",
+            "benchmarks.bench_batch")
 
 
 def machine() -> dict:
@@ -112,7 +113,8 @@ def main(argv=None) -> int:
 
 
 _SECTION_LABELS = {"bench_accuracy": "accuracy", "bench_real": "real footage", "bench_closed_loop": "closed loop",
-                   "bench_measure": "speed", "bench_blend": "blend solve", "bench_blender": "Blender"}
+                   "bench_measure": "speed", "bench_blend": "blend solve", "bench_blender": "Blender",
+                   "bench_batch": "batch"}
 
 
 def _verdicts(results: dict) -> list[dict]:

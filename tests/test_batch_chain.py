@@ -314,3 +314,18 @@ def test_blender_runs_with_the_batchs_environment_not_a_dask_workers(tmp_path, m
     env = dict(line.split("=", 1) for line in (tmp_path / "env.txt").read_text().splitlines() if "=" in line)
     assert "MALLOC_TRIM_THRESHOLD_" not in env and env["OMP_NUM_THREADS"] == "2"
     assert not (tmp_path / "out" / "alice").exists() and (tmp_path / "out" / "logs" / "alice.log").is_file()
+
+
+def test_the_batch_benchmark_judges_its_targets_and_writes_its_table():
+    from benchmarks import bench_batch
+
+    chain = {"people": 4, "done": 4, "wall_s": 24.4, "per_min": 9.8, "mean_s": {"measure": 2.5, "total": 11.6},
+             "peak_memory_mib": 608.8, "rerun_s": 0.2, "rerun_skipped": 4}
+    results = {"measure": {"people": 100, "ok": 100, "wall_s": 13.0, "per_min": 461.5},
+               "local_1": dict(chain, wall_s=38.7), "local_2": chain, "dask_2": dict(chain, wall_s=25.9),
+               "local_2_preview": dict(chain, wall_s=90.0)}
+    verdicts = bench_batch.verdicts(results)
+    assert [v["ok"] for v in verdicts] == [True, True]          # 462 a minute; Dask +6.1 %
+    assert bench_batch.verdicts(dict(results, dask_2=dict(chain, wall_s=30.0)))[1]["ok"] is False
+    text = bench_batch.markdown(results)
+    assert "Scaling 1 → 2 workers: 1.59 ×" in text and "+6.1 %" in text and "609 MiB" in text
