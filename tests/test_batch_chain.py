@@ -329,3 +329,29 @@ def test_the_batch_benchmark_judges_its_targets_and_writes_its_table():
     assert bench_batch.verdicts(dict(results, dask_2=dict(chain, wall_s=30.0)))[1]["ok"] is False
     text = bench_batch.markdown(results)
     assert "Scaling 1 → 2 workers: 1.59 ×" in text and "+6.1 %" in text and "609 MiB" in text
+
+
+def test_a_folder_the_batch_did_not_make_is_never_replaced_and_a_bad_booth_camera_stops_at_once(tmp_path):
+    from addon.batch import BatchInputError, run_batch
+
+    source = tmp_path / "visitors"
+    _person_folder(source / "alice", "studio_walk")
+    mine = tmp_path / "out" / "alice" / "notes.txt"
+    mine.parent.mkdir(parents=True)
+    mine.write_text("the user's own file")
+    report = run_batch(source, tmp_path / "out", quiet=True, options=_fast_options())
+    (alice,) = report["people"]
+    assert alice["status"] == "failed" and "was not made by the batch; not replaced" in alice["error"]
+    assert mine.read_text() == "the user's own file" and sorted(mine.parent.iterdir()) == [mine]
+    assert not (tmp_path / "out" / "logs" / "alice.log").exists()     # refused before any Blender ran
+    bad_camera = tmp_path / "camera.json"
+    bad_camera.write_text("{not json")
+    with pytest.raises(BatchInputError, match="camera.json"):
+        run_batch(source, tmp_path / "out2", camera=bad_camera, quiet=True)
+    assert not (tmp_path / "out2").exists()
+
+
+def _fast_options():
+    from addon.batch import ChainOptions
+
+    return ChainOptions(cycles=1, preview_size=(64, 48))
