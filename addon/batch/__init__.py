@@ -11,7 +11,10 @@ fork-safe, and a crash costs that person only), run by a local pool or, with
 ``scheduler="tcp://host:port"``, by the workers of a Dask cluster: the same job function
 either way.  Re-runs skip people whose outputs are complete and whose inputs, options and
 versions hash as before (``<person>/batch.json``); outputs appear all at once (made in a
-temporary folder inside OUT, renamed into place).  This package never imports bpy.
+temporary folder inside OUT, renamed into place).  Its modules never import bpy, and what a
+Dask worker runs (``_job.run_person``, sent by value) needs nothing of the repository's but
+the subprocess's own paths; only ``_blender`` runs inside Blender.  (Importing the ``addon``
+package itself loads bpy today: its ``__init__`` imports the UI classes.)
 """
 from ._inputs import BatchInputError, Person, people_from_manifest, person_from_folder
 from ._run import ChainOptions, run_batch
