@@ -6,12 +6,13 @@ Panels (side view unless noted):
    framed in blue, DSP frames in red, the near leg's side under each frame.
 2. The SSP silhouette, enlarged: abdomen band (thickness, Eq. 6), front line l_f and back
    line l_b (Eq. 13–15, green / magenta), the arm area swept beyond them in one half cycle
-   (forward red, backward blue), the fitted back line (stoop).
+   (forward red, backward blue), the fitted back line (stoop), the trunk axis hip to head
+   (trunk lean, orange).
 3. The front SSP silhouette with its abdomen band (width, Eq. 5).
 4. Autocorrelation of the GSV against lag with the chosen period; the 2nd moments of the
    leg and arm bands (Eq. 2) with the SSP / DSP found (Eq. 3–4); the near/far leg per interval
    (Eq. 9–12).
-5. The table of values with units, and the warnings.
+5. The table of values with units, and the warnings (what looks implausible first).
 
 Drawn with OpenCV only (no plotting library), deterministic: the same measurement gives the
 same pixels.
@@ -25,6 +26,7 @@ import numpy as np
 
 from .features import write_bytes_atomic
 from .keyframes import ARM_BAND, LEG_BAND
+from .plausibility import PREFIX
 from .static_features import ABDOMEN_BAND
 from .volume import GSV_HEIGHT_PX, GSV_WIDTH_PX
 
@@ -41,6 +43,7 @@ _SSP = (200, 110, 20)      # blue
 _DSP = (40, 40, 210)       # red
 _FRONT_LINE = (60, 170, 60)
 _BACK_LINE = (170, 60, 170)
+_TRUNK = (0, 140, 255)      # orange: the trunk axis, hip to head
 _SWEEP_FRONT = (60, 60, 230)
 _SWEEP_BACK = (230, 120, 40)
 _BAND = (120, 220, 250)
@@ -145,10 +148,18 @@ def _ssp_panel(canvas, measurement, x0, y0, scale=3):
         p0 = (int(round(np.polyval(fit, r0) * scale)), int(round(r0 * scale)))
         p1 = (int(round(np.polyval(fit, r1) * scale)), int(round(r1 * scale)))
         cv2.line(image, p0, p1, _INK, 1, cv2.LINE_AA)
+    trunk = side.trunk
+    if trunk is not None and n in set(trunk.frames.tolist()):
+        k = trunk.frames.tolist().index(n)
+        head = (int(round(trunk.head_x[k] * scale)), int(round(trunk.head_row * scale)))
+        hip = (int(round(trunk.hip_x[k] * scale)), int(round(trunk.hip_row * scale)))
+        cv2.line(image, head, hip, _TRUNK, 2, cv2.LINE_AA)
+        cv2.circle(image, hip, 4, _TRUNK, -1, cv2.LINE_AA)
     _paste(canvas, image, x0, y0)
     cv2.rectangle(canvas, (x0, y0), (x0 + image.shape[1], y0 + image.shape[0]), _GREY, 1)
     y = y0 + image.shape[0] + 18
     legend = (("abdomen band", _BAND), ("front line", _FRONT_LINE), ("back line", _BACK_LINE),
+              ("trunk axis (lean)", _TRUNK),
               ("swept forward", _SWEEP_FRONT), ("swept backward", _SWEEP_BACK))
     for k, (label, colour) in enumerate(legend):
         yy = y + 16 * k
@@ -267,6 +278,7 @@ def _value_rows(features):
         ("arm swing forward L / R", f"{val(f.arm_swing_front_left, 'px', 0)} / {val(f.arm_swing_front_right, 'px', 0)}"),
         ("arm swing backward L / R", f"{val(f.arm_swing_back_left, 'px', 0)} / {val(f.arm_swing_back_right, 'px', 0)}"),
         ("leg phase asymmetry (L - R)", val(f.leg_phase_asymmetry_frames, "frames", 2)),
+        ("trunk lean (hip to head)", val(f.trunk_lean_deg, "deg", 1)),
         ("stoop: back slope", val(f.stoop_back_slope_deg, "deg", 1)),
         ("stoop: back curvature", val(f.stoop_back_curvature, "rad", 3)),
         ("walking direction", f"side: {f.walking_direction_side or '—'}, front: {f.walking_direction_front or '—'}"),
@@ -290,8 +302,18 @@ def _table(canvas, measurement, x0, y0, w):
         _text(canvas, f"side camera: {camera.get('distance_m')} m to the walking line, "
                       f"f = {camera.get('focal_px'):.1f} px", (x0 + 6, y), scale=0.4, colour=_GREY)
         y += 20
-    for warning in measurement.features.warnings[:6]:
-        for chunk in _wrap(f"! {warning}", 80):
+    # What looks implausible first (gait_core.plausibility), then the other warnings, as many
+    # as fit; the rest are counted (all are in the features file).
+    warnings = measurement.features.warnings
+    ordered = [w for w in warnings if w.startswith(PREFIX)] + [w for w in warnings if not w.startswith(PREFIX)]
+    bottom = canvas.shape[0] - 12
+    for k, warning in enumerate(ordered):
+        chunks = _wrap(f"! {warning}", 80)
+        if y + 16 * len(chunks) > bottom - (16 if k + 1 < len(ordered) else 0):
+            _text(canvas, f"(+{len(ordered) - k} more warning(s) in the features file)", (x0 + 6, y),
+                  scale=0.38, colour=_GREY)
+            break
+        for chunk in chunks:
             _text(canvas, chunk, (x0 + 6, y), scale=0.38, colour=_DSP)
             y += 16
 

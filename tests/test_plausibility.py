@@ -12,6 +12,7 @@ import pytest
 from gait_core import CameraSetup, GaitFeatures
 from gait_core.pipeline import measure_walk
 from gait_core.plausibility import PREFIX, check_features, head_over_shoulders
+from gait_core.sheet import render_sheet
 from tools.synthetic import CHROMA_GREEN_BGR, SyntheticWalker
 
 WALKER = SyntheticWalker()
@@ -51,6 +52,9 @@ def test_a_silhouette_cut_at_the_waist_is_named(walk, tmp_path):
     assert any(w.startswith(f"{PREFIX}height 0.9") and "1.0–2.3 m" in w for w in warnings), warnings
     # On the command line's summary, and in the features file.
     assert "no head over shoulders" in result.summary()
+    # On the sheet: the warning in red under the table (implausible first).
+    table = render_sheet(result)[590:, 1060:]
+    assert (np.abs(table.astype(int) - (40, 40, 210)).sum(axis=2) < 60).sum() > 200
     path = result.features.save(tmp_path / "cut.features.json")
     assert _implausible(GaitFeatures.load(path)) == warnings
 
