@@ -81,6 +81,12 @@ def test_the_panel_converts_to_and_from_a_spec(scene):
     back = properties.spec_from_settings(settings, bpy.context, name="Eve")
     assert back.replace(location_m=(0.0, 0.0, 0.0)) == spec
     assert back.location_m == (0.5, -2.0, 0.0)               # the UI places at the 3D cursor
+    # A request the panel cannot build is one report naming the panels, not the dataclass.
+    character.set_rates(settings, motion={m: 0.0 for m in character.rates_from_settings(settings)[1]})
+    with pytest.raises(RuntimeError) as info:
+        bpy.ops.gait_character.build_character()
+    assert "Blend Rates / Character: all motion blend rates are 0." in str(info.value)
+    assert "CharacterSpec" not in str(info.value)
 
 
 def test_scripts_build_render_and_save_without_registering_the_add_on(tmp_path, measured):

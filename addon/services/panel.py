@@ -27,12 +27,17 @@ def spec_from_settings(settings, context=None, *, name: str | None = None):
         asymmetry = json.loads(settings.blend_json).get("asymmetry") or None
     body, motion = character.rates_from_settings(settings)
     scene = getattr(context, "scene", None) or settings.id_data
-    return spec_module.CharacterSpec(
-        name=name or character.character_name(settings), body_rates=body, motion_rates=motion, features=features,
-        asymmetry=asymmetry, use_asymmetry=settings.asymmetry, cycles=int(settings.cycles),
-        match_stride=settings.match_stride, location_m=tuple(scene.cursor.location),
-        features_path=settings.features_path, sheet_path=settings.sheet_path,
-        fit_frame_range=settings.fit_frame_range)
+    errors = core.gait_core().errors
+    try:
+        return spec_module.CharacterSpec(
+            name=name or character.character_name(settings), body_rates=body, motion_rates=motion,
+            features=features, asymmetry=asymmetry, use_asymmetry=settings.asymmetry, cycles=int(settings.cycles),
+            match_stride=settings.match_stride, location_m=tuple(scene.cursor.location),
+            features_path=settings.features_path, sheet_path=settings.sheet_path,
+            fit_frame_range=settings.fit_frame_range)
+    except errors.GaitInputError as error:
+        # The request's wording names its own fields; the report names the panels to change them in.
+        raise type(error)(error.problem, source="Blend Rates / Character", hint=error.hint) from None
 
 
 def settings_from_spec(settings, spec) -> None:
