@@ -15,6 +15,7 @@ in the order the solve uses them:
 ``_surface``                       the motion models' features as a quadratic in the rates
 ``_rates``                         :func:`body_blend_rates`, :func:`motion_blend_rates`
 ``_asymmetry``                     arm-swing scales and leg phase (:func:`asymmetry_controls`)
+``_library``                       a studio's motion library as motion models (:func:`merge_motion_library`)
 ``_person``                        :func:`solve_person`: all of the above for one person
 =================================  =============================================================
 
@@ -32,6 +33,7 @@ from ._asymmetry import (ARM_SCALE_RANGE, LEG_PHASE_OFFSET_RANGE_CYCLES, Asymmet
                          arm_asymmetry_noise, arm_scale_for_area, arm_swing_response, arm_swing_responses,
                          asymmetry_controls, blend_arm_asymmetry, left_walk_share)
 from ._body_effects import body_effects, refer_to_motion_body
+from ._library import MOTION_LIBRARY_SCHEMA, merge_motion_library, read_motion_library
 from ._person import BLEND_RATES_SCHEMA, BlendRates, solve_person
 from ._rates import body_blend_rates, motion_blend_rates
 from ._solver import (LP_BAND, LP_RESIDUAL_SLACK, QP_SOLVERS, TYPICAL_SCALES, BlendResult, _compiled_qp,
@@ -39,7 +41,7 @@ from ._solver import (LP_BAND, LP_RESIDUAL_SLACK, QP_SOLVERS, TYPICAL_SCALES, Bl
 from ._surface import SURFACE_MAX_STEPS, SURFACE_RATE_TOL, _MotionSurface, _simplex_least_squares
 from ._tables import (BODY_FEATURES, LEAN_MODEL, MODEL_REST_HEIGHT_M, MOTION_FEATURES, OPPOSITE_MOTION_MODELS,
                       STANDARD_MODELS_SCHEMA, _motion_rows, body_feature_values, bundled_standard_models_path,
-                      load_standard_models, motion_feature_values)
+                      load_standard_models, motion_feature_values, motion_model_names)
 
 __all__ = [
     "solve_person", "BlendRates", "BLEND_RATES_SCHEMA",
@@ -50,6 +52,7 @@ __all__ = [
     "blend_arm_asymmetry", "left_walk_share",
     "body_effects", "refer_to_motion_body",
     "load_standard_models", "bundled_standard_models_path", "STANDARD_MODELS_SCHEMA",
+    "merge_motion_library", "read_motion_library", "MOTION_LIBRARY_SCHEMA", "motion_model_names",
     "BODY_MODELS", "MOTION_MODELS", "BODY_FEATURES", "MOTION_FEATURES", "TYPICAL_SCALES", "LEAN_MODEL",
     "OPPOSITE_MOTION_MODELS", "MODEL_REST_HEIGHT_M", "ARM_SCALE_RANGE", "LEG_PHASE_OFFSET_RANGE_CYCLES",
     "QP_SOLVERS", "LP_BAND", "LP_RESIDUAL_SLACK", "SURFACE_MAX_STEPS", "SURFACE_RATE_TOL",

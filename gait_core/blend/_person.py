@@ -39,12 +39,21 @@ class BlendRates:
     calibration : dict or None
         ``{"gains": {feature: gain}, "camera": {...}}`` of the camera calibration the features
         were referred with; None without one.
+    motion_library : dict or None
+        ``{"name", "source", "models", "alone"}`` of the motion library the table was merged
+        with (:func:`merge_motion_library`); None: the built-in seven only.
     """
 
     body: BlendResult
     motion: BlendResult
     asymmetry: AsymmetryControls
     calibration: dict | None = None
+    motion_library: dict | None = None
+
+    @property
+    def motion_models(self) -> list[str]:
+        """The motion models the solve blended (the keys of ``motion.rates``), in order."""
+        return list(self.motion.rates)
 
     @property
     def warnings(self) -> list[str]:
@@ -63,10 +72,14 @@ class BlendRates:
         -------
         dict
             ``{"schema", "body": BlendResult.to_dict(), "motion": ..., "asymmetry":
-            AsymmetryControls.to_dict()}``, and ``"calibration"`` when one was used.
+            AsymmetryControls.to_dict()}``, and ``"calibration"`` when one was used;
+            ``"motion_models"`` and ``"motion_library"`` when a motion library was merged.
         """
         data = {"schema": BLEND_RATES_SCHEMA, "body": self.body.to_dict(), "motion": self.motion.to_dict(),
                 "asymmetry": self.asymmetry.to_dict()}
+        if self.motion_library is not None:
+            data["motion_models"] = self.motion_models
+            data["motion_library"] = dict(self.motion_library)
         if self.calibration is not None:
             data["calibration"] = {"gains": dict(self.calibration.get("gains", {})),
                                    "camera": dict(self.calibration.get("camera", {}))}
@@ -103,11 +116,15 @@ class BlendRates:
         calibration = data.get("calibration")
         if calibration is not None and not isinstance(calibration, Mapping):
             raise FeaturesFileError("'calibration' must be an object.", source=source)
+        library = data.get("motion_library")
+        if library is not None and not isinstance(library, Mapping):
+            raise FeaturesFileError("'motion_library' must be an object.", source=source)
         return cls(body=BlendResult.from_dict(data["body"], source=f"{source} (body)"),
                    motion=BlendResult.from_dict(data["motion"], source=f"{source} (motion)"),
                    asymmetry=AsymmetryControls.from_dict(data.get("asymmetry") or {}, source=f"{source} (asymmetry)"),
                    calibration=None if calibration is None else {"gains": dict(calibration.get("gains") or {}),
-                                                                 "camera": dict(calibration.get("camera") or {})})
+                                                                 "camera": dict(calibration.get("camera") or {})},
+                   motion_library=None if library is None else dict(library))
 
     def to_json(self) -> str:
         """:meth:`to_dict` as indented JSON text, ending in a newline.
@@ -181,8 +198,9 @@ def solve_person(features, models=None, *, calibration=None) -> BlendRates:
     features : GaitFeatures, mapping, or path of a features JSON
         The person's measurement (:func:`gait_core.measure`, :func:`gait_core.combine_walks`).
     models : dict, path, or None, optional
-        The standard-models table, as :func:`load_standard_models` returns it, or the path of
-        its JSON file.  None: the bundled ``blend_assets/standard_models.json`` beside the
+        The standard-models table, as :func:`load_standard_models` returns it (or merged with
+        a motion library by :func:`merge_motion_library`: the motion rates are then over its
+        ``"motion_models"``), or the path of its JSON file.  None: the bundled ``blend_assets/standard_models.json`` beside the
         ``gait_core`` package (:func:`bundled_standard_models_path`).  The add-on passes the
         table it loaded itself (it also checks the table's character version).
     calibration : CameraCalibration, path, or None, optional
@@ -235,4 +253,6 @@ def solve_person(features, models=None, *, calibration=None) -> BlendRates:
                                   blend_arm_asymmetry=blend_arm_asymmetry(table, motion.rates, direction=direction))
     if stale:
         motion.warnings.insert(0, stale)
-    return BlendRates(body=body, motion=motion, asymmetry=controls, calibration=used)
+    library = table.get("motion_library")
+    return BlendRates(body=body, motion=motion, asymmetry=controls, calibration=used,
+                      motion_library=None if library is None else dict(library))

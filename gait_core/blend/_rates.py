@@ -10,8 +10,8 @@ from ..defaults import BODY_MODELS, MOTION_MODELS
 from ._body_effects import body_effects
 from ._solver import BlendResult, solve_blend_rates
 from ._surface import _MotionSurface, _one_end_each
-from ._tables import (BODY_FEATURES, LEAN_MODEL, MOTION_FEATURES, _complete, _motion_rows, _standard_table,
-                      body_feature_values, motion_feature_values)
+from ._tables import (BODY_FEATURES, LEAN_MODEL, MOTION_FEATURES, _complete, _motion_rows, _motion_table,
+                      _standard_table, body_feature_values, motion_feature_values)
 
 
 def body_blend_rates(models_json: Mapping, features, *, scales: Mapping[str, float] | None = None,
@@ -79,11 +79,12 @@ def motion_blend_rates(models_json: Mapping, features, *, body_rates: Mapping[st
     Returns
     -------
     BlendResult
-        Rates keyed by ``MOTION_MODELS``, features ``MOTION_FEATURES``;
+        Rates keyed by ``MOTION_MODELS`` (or the table's ``"motion_models"``: a merged motion
+        library, :func:`merge_motion_library`), features ``MOTION_FEATURES``;
         ``solver["gauss_newton_steps"]``: the steps the chosen candidate took on the surface.
     """
-    table = _standard_table(models_json, "motion", MOTION_MODELS, source)
-    rows = _motion_rows(models_json, table, source=source)
+    names, table = _motion_table(models_json, source)
+    rows = _motion_rows(models_json, table, source=source, names=names)
     effects = {} if body_rates is None else body_effects(models_json, body_rates, source=source)
     # Each row's arm swing as the person's body would read it: the body's effect interpolated
     # between the average walk's and the leaning walk's by the row's share of the leaning
@@ -96,15 +97,15 @@ def motion_blend_rates(models_json: Mapping, features, *, body_rates: Mapping[st
         ratio = (1.0 - lean_share) * ratio_average + lean_share * ratio_lean
         return dict(values, arm_swing=values["arm_swing"] * ratio)
 
-    surface = _MotionSurface([(seen(values, rates), rates) for values, rates in rows])
+    surface = _MotionSurface([(seen(values, rates), rates) for values, rates in rows], names=names)
     measured = motion_feature_values(features, source="measured features")
     result = _one_end_each(surface, measured, scales=scales, source=source)
     if effects:
         # The effect of the blend as a whole, by which the measurement is referred to the
         # motion models' body for the asymmetry transfer.
-        alpha = np.array([result.rates[name] for name in MOTION_MODELS])
+        alpha = np.array([result.rates[name] for name in names])
         arm = MOTION_FEATURES.index("arm_swing")
-        plain = _MotionSurface(rows).features(alpha)[arm]
+        plain = _MotionSurface(rows, names=names).features(alpha)[arm]
         overall = float(surface.features(alpha)[arm] / plain) if plain > 0 else ratio_average
         result.body_effects = {"arm_swing": overall}
         if "arm_swing_lean" in effects:

@@ -39,14 +39,17 @@ class _MotionSurface:
     Parameters
     ----------
     rows : list of (dict, dict)
-        ``(features of MOTION_FEATURES, {model: rate})``: first each of the 7 models with
-        ``{model: 1.0}``, then the mixes of two.
+        ``(features of MOTION_FEATURES, {model: rate})``: first each of the models ``names``
+        with ``{model: 1.0}``, then the mixes of two.
+    names : sequence of str, optional
+        The models, in the order of the rows (default the 7 ``MOTION_MODELS``).
     """
 
-    def __init__(self, rows):
-        index = {name: i for i, name in enumerate(MOTION_MODELS)}
-        self.values = np.array([[rows[index[name]][0][f] for name in MOTION_MODELS] for f in MOTION_FEATURES])
-        n = len(MOTION_MODELS)
+    def __init__(self, rows, names=MOTION_MODELS):
+        self.names = tuple(names)
+        index = {name: i for i, name in enumerate(self.names)}
+        self.values = np.array([[rows[index[name]][0][f] for name in self.names] for f in MOTION_FEATURES])
+        n = len(self.names)
         sums = np.zeros((len(MOTION_FEATURES), n, n))
         counts = np.zeros((n, n))
         for values, rates in rows[n:]:
@@ -135,7 +138,7 @@ def _surface_fit(surface: _MotionSurface, allowed: list[int], target: np.ndarray
     b = (target * weights)[rows]
 
     def full(part):
-        alpha = np.zeros(len(MOTION_MODELS))
+        alpha = np.zeros(len(surface.names))
         alpha[allowed] = part
         return alpha
 
@@ -192,23 +195,25 @@ def _one_end_each(surface: _MotionSurface, measured: dict, *, scales, source: st
     # Eq. 18's weights: each model's standardized distance from the measurement.
     distances = np.linalg.norm(((surface.values - target[:, None]) * weights[:, None]), axis=0)
     best = None
-    for ends in itertools.product(*OPPOSITE_MOTION_MODELS) if used else ():
-        banned = {model for pair in OPPOSITE_MOTION_MODELS for model in pair} - set(ends)
-        allowed = [i for i, name in enumerate(MOTION_MODELS) if name not in banned]
+    # Only pairs whose both ends are blended (a motion library solved alone has none: one candidate).
+    pairs = [pair for pair in OPPOSITE_MOTION_MODELS if all(model in surface.names for model in pair)]
+    for ends in itertools.product(*pairs) if used else ():
+        banned = {model for pair in pairs for model in pair} - set(ends)
+        allowed = [i for i, name in enumerate(surface.names) if name not in banned]
         alpha, error, steps = _surface_fit(surface, allowed, target, weights)
         key = (error, float(distances @ alpha))
         if best is None or key[0] < best[0][0] - _CANDIDATE_TIE or (
                 key[0] <= best[0][0] + _CANDIDATE_TIE and key[1] < best[0][1]):
             best = (key, allowed, alpha, steps)
-    allowed, alpha, steps = best[1:] if best is not None else (list(range(len(MOTION_MODELS))), None, 0)
-    names = [MOTION_MODELS[i] for i in allowed]
+    allowed, alpha, steps = best[1:] if best is not None else (list(range(len(surface.names))), None, 0)
+    names = [surface.names[i] for i in allowed]
     columns = surface.values if alpha is None else surface.tangent(alpha)
     result = solve_blend_rates((names, columns[:, allowed]), values, feature_names=MOTION_FEATURES,
                                scales=common, source=source)
     if alpha is not None and surface.curved:
         # Eq. 17-18 on the tangent: the same rates unless the fit is degenerate, where Eq. 18
         # picks the nearest models; keep them if they fit the surface as well.
-        tied = np.zeros(len(MOTION_MODELS))
+        tied = np.zeros(len(surface.names))
         tied[allowed] = [result.rates[name] for name in names]
         reached = surface.misfit(alpha, target, weights)
         if surface.misfit(tied, target, weights) > reached + _tunable("LP_RESIDUAL_SLACK") * max(1.0, reached):
@@ -220,6 +225,6 @@ def _one_end_each(surface: _MotionSurface, measured: dict, *, scales, source: st
                 result.reconstructed[f] = float(reconstructed[j])
                 result.residual_per_feature[f] = float(reconstructed[j] - result.measured[f])
         result.residual = surface.misfit(tied, target, weights)
-    result.rates = {name: result.rates.get(name, 0.0) for name in MOTION_MODELS}
+    result.rates = {name: result.rates.get(name, 0.0) for name in surface.names}
     result.solver.update(gauss_newton_steps=steps, solve_time_s=time.perf_counter() - started)
     return result

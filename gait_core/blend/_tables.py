@@ -130,16 +130,38 @@ def _complete(values: dict, *, kind: str, name: str, source: str) -> dict[str, f
     return values
 
 
-def _motion_rows(models_json: Mapping, table: Mapping, *, source: str) -> list[tuple[dict, dict]]:
-    """``[(features, rates of the motion models)]``: the 7 models, then the measured mixes.
+def motion_model_names(models_json: Mapping) -> tuple[str, ...]:
+    """The motion models a solve over this table blends: ``MOTION_MODELS``, or the names a
+    merged motion library put in its ``"motion_models"`` (:func:`merge_motion_library`)."""
+    names = models_json.get("motion_models") if isinstance(models_json, Mapping) else None
+    return tuple(names) if names else tuple(MOTION_MODELS)
 
-    The table's ``"motion_mix"`` rows, if any; each must be a mix of two motion models.
+
+def _motion_table(models_json, source: str) -> tuple[tuple[str, ...], Mapping]:
+    """``(names, table["motion"])`` of the models the solve blends, each checked present."""
+    names = motion_model_names(models_json)
+    if names == tuple(MOTION_MODELS):
+        return names, _standard_table(models_json, "motion", MOTION_MODELS, source)
+    table = models_json.get("motion")
+    missing = [name for name in names if not isinstance((table or {}).get(name), Mapping)]
+    if not isinstance(table, Mapping) or missing:
+        raise FeaturesFileError(f"motion model {(missing or names)[0]!r} has no features.", source=source,
+                                hint="Merge the motion library again (gait_core.blend.merge_motion_library).")
+    return names, table
+
+
+def _motion_rows(models_json: Mapping, table: Mapping, *, source: str,
+                 names: Sequence[str] = MOTION_MODELS) -> list[tuple[dict, dict]]:
+    """``[(features, rates of the motion models)]``: the models ``names``, then the measured mixes.
+
+    The table's ``"motion_mix"`` rows, if any; each must be a mix of two motion models.  Mixes
+    of a model that is not among ``names`` (a library solved alone) are left out.
     """
     def values_of(row, name, kind):
         return _complete(motion_feature_values(row, default_height_m=MODEL_REST_HEIGHT_M, source=source),
                          kind=kind, name=name, source=source)
 
-    rows = [(values_of(table[name], name, "motion"), {name: 1.0}) for name in MOTION_MODELS]
+    rows = [(values_of(table[name], name, "motion"), {name: 1.0}) for name in names]
     mixes = models_json.get("motion_mix")
     if mixes is None:
         return rows
@@ -157,6 +179,8 @@ def _motion_rows(models_json: Mapping, table: Mapping, *, source: str) -> list[t
         if not all(rate > 0 for rate in rates.values()):
             raise FeaturesFileError(f"motion mix {name!r} has rates {rates!r}; both must be > 0.",
                                     source=source, hint="Rebuild it with: python3 build.py assets")
+        if any(model not in names for model in rates):
+            continue
         total = sum(rates.values())
         rows.append((values_of(row, name, "motion mix"), {model: rate / total for model, rate in rates.items()}))
     return rows
