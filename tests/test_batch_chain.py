@@ -355,3 +355,18 @@ def _fast_options():
     from addon.batch import ChainOptions
 
     return ChainOptions(cycles=1, preview_size=(64, 48))
+
+
+def test_a_second_batch_into_the_same_folder_is_refused_while_the_first_runs(tmp_path):
+    import fcntl
+
+    from addon.batch import BatchInputError, run_batch
+
+    source = tmp_path / "visitors"
+    _person_folder(source / "alice", "studio_walk")
+    (tmp_path / "out").mkdir()
+    with open(tmp_path / "out" / ".batch.lock", "a+") as held:   # as a running batch holds it
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        with pytest.raises(BatchInputError, match="another batch is making characters into this folder"):
+            run_batch(source, tmp_path / "out", quiet=True)
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [".batch.lock"]

@@ -181,7 +181,8 @@ def _entry(batch: _Batch, person: Person, status: str, *, error=None, seconds=No
         if status == "skipped":
             entry["made"] = {"finished": state.get("finished"), "seconds": state.get("seconds"),
                              "peak_memory_mib": state.get("peak_memory_mib"), "host": state.get("host")}
-            entry["log"] = _job.LOG_FOLDER + f"/{person.name}.log"
+            if (batch.out_dir / _job.LOG_FOLDER / f"{person.name}.log").is_file():
+                entry["log"] = _job.LOG_FOLDER + f"/{person.name}.log"
     return entry
 
 
@@ -257,6 +258,28 @@ class _Progress:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
+
+
+def _lock(out_dir: Path):
+    """Hold ``OUT/.batch.lock`` for the batch: a second batch into the same folder would make
+    the same people twice and replace each other's outputs.  (The file stays: removing it
+    would let a batch waiting on the old one and a new one both run.)"""
+    try:
+        stream = open(out_dir / ".batch.lock", "a+")
+    except OSError as error:
+        raise BatchInputError(f"{out_dir}: cannot be written ({error.strerror}). Hint: give a folder you can "
+                              "write to.") from None
+    try:
+        import fcntl
+
+        fcntl.flock(stream, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except ImportError:   # not on POSIX: no lock
+        pass
+    except OSError:
+        stream.close()
+        raise BatchInputError(f"{out_dir}: another batch is making characters into this folder. Hint: wait for "
+                              "it to finish, or give another --out folder.") from None
+    return stream
 
 
 def run_batch(source, out_dir, *, camera=None, calibration=None, options: ChainOptions = ChainOptions(),
@@ -343,9 +366,10 @@ def run_batch(source, out_dir, *, camera=None, calibration=None, options: ChainO
     pool = _DaskPool(scheduler) if scheduler else _LocalPool(jobs or default_workers())
     try:
         out_dir.mkdir(parents=True, exist_ok=True)   # once the batch can run: no empty folder otherwise
-    except OSError as error:
+        lock = _lock(out_dir)
+    except BaseException:
         pool.close()
-        raise BatchInputError(f"{out_dir}: cannot be created ({error.strerror}).") from None
+        raise
     progress = _Progress(quiet)
     batch.scheduler, batch.workers = pool.name, pool.workers
     batch.started, batch.started_s = _now(), time.perf_counter()
@@ -445,6 +469,7 @@ def run_batch(source, out_dir, *, camera=None, calibration=None, options: ChainO
         report = _report(batch)
         write_reports(out_dir, report)
         progress.close()
+        lock.close()
         with contextlib.suppress(OSError):
             (out_dir / _job.WORK_FOLDER).rmdir()   # only when empty: nothing else is there
     return report
