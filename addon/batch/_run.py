@@ -465,7 +465,8 @@ def run_batch(source, out_dir, *, camera=None, calibration=None, options: ChainO
         pool.close(cancel=interrupted)
         for entry in batch.entries.values():
             if entry["status"] == "queued":
-                entry.update(status="failed", error="not made: the batch was stopped (Ctrl-C).")
+                entry.update(status="failed", error="not made: the batch was stopped (Ctrl-C)." if interrupted
+                             else "not made: the batch stopped on the error above.")
         report = _report(batch)
         write_reports(out_dir, report)
         progress.close()
