@@ -93,7 +93,7 @@ __all__ = [
     "BANDAI_MAP", "XIA_MAP", "SKELETONS", "skeleton_of", "RetargetedWalk", "joint_world",
     "retarget_motion", "loop_world", "resample_walk", "walk_metrics", "rest_matrices",
     "write_action", "retarget_bvh", "bvh_leg_length", "rest_leg_length_m",
-    "Transfer", "transfer_walk", "rig_height_m",
+    "Transfer", "transfer_walk", "rig_height_m", "rest_is_standing", "standing_reference_frame",
 ]
 
 _BONE = {name: i for i, name in enumerate(skeleton.BONE_NAMES)}
@@ -1002,9 +1002,14 @@ def _yaw_between(a, b) -> np.ndarray:
 
 
 class _Rig:
-    """A target armature as arrays: bones in parent-first order, rest matrices, world matrix."""
+    """A target armature as arrays: bones in parent-first order, rest matrices, world matrix.
 
-    def __init__(self, obj):
+    ``reference``: ``'rest'`` (its rest pose is the pose the walk starts from) or ``'pose'``
+    (its current pose is: a mocap import, whose rest is its file's offsets, stands in its
+    take); the bones the walk leaves alone then keep that pose's relation to their parents.
+    """
+
+    def __init__(self, obj, reference: str = "rest"):
         self.obj = obj
         bones = list(obj.data.bones)
         depth = {}
@@ -1020,9 +1025,21 @@ class _Rig:
         self.rest = np.stack([_np(b.matrix_local) for b in bones])          # (B, 4, 4) armature
         self.tails = np.array([tuple(b.tail_local) for b in bones], float)
         self.world, self.rot, self.scale = _split_world(obj)
-        self.rest_rot_w = self.rot @ np.stack([_project_rotation(r[:3, :3]) for r in self.rest])
-        self.heads_w = self.to_world(self.rest[:, :3, 3])
-        self.tails_w = self.to_world(self.tails)
+        self.ref_basis = np.broadcast_to(np.eye(4), self.rest.shape).copy()
+        if reference == "pose":
+            posed = np.stack([_np(obj.pose.bones[n].matrix) for n in self.names])
+            self.ref_basis = np.stack([_np(obj.pose.bones[n].matrix_basis) for n in self.names])
+            lengths = np.array([b.length for b in bones])
+            ref, tails = posed, np.einsum("bij,bj->bi", posed[:, :3, :3], np.stack(
+                [np.zeros_like(lengths), lengths, np.zeros_like(lengths)], axis=1)) + posed[:, :3, 3]
+        elif reference == "rest":
+            ref, tails = self.rest, self.tails
+        else:
+            raise ValueError(f"reference must be 'rest' or 'pose', not {reference!r}")
+        self.ref = np.asarray(ref)    # (B, 4, 4) armature-space matrices of the reference pose
+        self.rest_rot_w = self.rot @ np.stack([_project_rotation(r[:3, :3]) for r in ref])
+        self.heads_w = self.to_world(ref[:, :3, 3])
+        self.tails_w = self.to_world(tails)
 
     def to_world(self, p):
         return p @ self.world[:3, :3].T + self.world[:3, 3]
@@ -1072,7 +1089,8 @@ class _Rig:
         rot_to_arm = self.rot.T
         for i in self._order(anatomical):
             p = anatomical.get(i, self.parent[i])
-            carried = np.broadcast_to(self.rest[i], (n, 4, 4)) if p < 0 else pose[:, p] @ (inv_rest[p] @ self.rest[i])[None]
+            own = self.rest[i] @ self.ref_basis[i]
+            carried = np.broadcast_to(own, (n, 4, 4)) if p < 0 else pose[:, p] @ (inv_rest[p] @ own)[None]
             m = carried.copy()
             if i in rot_w:
                 m[:, :3, :3] = rot_to_arm @ rot_w[i]
@@ -1109,12 +1127,60 @@ def _floor_z(obj, rig: _Rig) -> float:
     return float(min(rig.heads_w[:, 2].min(), rig.tails_w[:, 2].min()))
 
 
-def rig_height_m(obj) -> tuple[float, float]:
-    """``(height, floor z)`` of an armature in world metres: its deformed meshes' extent (at
-    rest), or its bones' when it has no mesh."""
+def rest_is_standing(obj, bone_map) -> bool:
+    """Whether an armature's rest pose stands (thighs and shins pointing down, head over the
+    pelvis); a mocap import's rest, its file's joint offsets, often does not."""
+    world, rot, _s = _split_world(obj)
+    bones = obj.data.bones
+    for s in ("L", "R"):
+        for part in ("thigh", "shin"):
+            b = bones[bone_map.bones[f"{part}.{s}"]]
+            direction = _unit(rot @ (np.array(b.tail_local) - np.array(b.head_local)))
+            if direction[2] > -0.7:
+                return False
+    top = bone_map.bones.get("head") or bone_map.bones.get("neck")
+    if top is not None:
+        return bool((rot @ np.array(bones[top].head_local))[2] > (rot @ np.array(bones[bone_map.bones["hips"]].head_local))[2])
+    return True
+
+
+def standing_reference_frame(obj, bone_map) -> int:
+    """The frame of the armature's own take where both its feet are lowest (double support):
+    a standing pose to retarget from when its rest pose is not one."""
     import bpy
 
-    rig = _Rig(obj)
+    ad = obj.animation_data
+    if ad is None or ad.action is None:
+        from gait_core.errors import GaitInputError
+
+        raise GaitInputError("has a rest pose that is no standing body and no take to find one in",
+                             source=f"armature '{obj.name}'",
+                             hint="pose it standing (feet on the floor) and apply the gait from that pose")
+    scene = bpy.context.scene
+    before = (scene.frame_current, scene.frame_subframe)
+    lo, hi = (int(round(v)) for v in ad.action.frame_range)
+    frames = list(range(lo, hi + 1, max(1, (hi - lo) // 300)))
+    heights = []
+    try:
+        for frame in frames:
+            scene.frame_set(frame)
+            w = obj.matrix_world
+            heights.append([(w @ obj.pose.bones[bone_map.bones[f"{part}.{s}"]].head).z
+                            for s in ("L", "R") for part in ("foot", "toe")])
+    finally:
+        scene.frame_set(before[0], subframe=before[1])
+    # Each ankle and ball as near its own lowest as at once possible: both feet down and as
+    # flat as a walk has them (its double support: one on the heel, one on the toes).
+    heights = np.array(heights)
+    return int(frames[int(np.argmin((heights - heights.min(axis=0)).max(axis=1)))])
+
+
+def rig_height_m(obj, reference: str = "rest") -> tuple[float, float]:
+    """``(height, floor z)`` of an armature in world metres: its deformed meshes' extent (at
+    rest), or its bones' when it has no mesh (in its current pose with ``reference='pose'``)."""
+    import bpy
+
+    rig = _Rig(obj, reference)
     tops, lows = [], []
     for other in bpy.data.objects:
         if other.type != "MESH" or not any(m.type == "ARMATURE" and m.object == obj for m in other.modifiers):
@@ -1165,19 +1231,25 @@ def _sample_source(src_obj, action, frames):
 
 
 def _sole_rest_points(rig: _Rig, bones: dict, floor_z: float, forward) -> dict:
-    """Per side ``[(bone index, rest world point)] * 3``: heel, ball, tip on the target's floor."""
+    """Per side ``[(bone index, reference world point)] * 3``: heel, ball, tip on the floor.
+
+    Heel and ball belong to the foot (the ball is its front end: the toes bend about it), the
+    tip to the toe; a toe that is only a stub (a mocap import's end joint, pointing anywhere)
+    or missing has no tip of its own: the foot rolls over its ball.
+    """
     out = {}
     for s in ("L", "R"):
         foot = rig.index[bones[f"foot.{s}"]]
         toe = rig.index.get(bones.get(f"toe.{s}", ""), None)
         ankle = rig.heads_w[foot]
         ball = rig.heads_w[toe] if toe is not None else rig.tails_w[foot]
-        tip = rig.tails_w[toe] if toe is not None else ball + 0.3 * (ball - ankle)
         length = np.linalg.norm((ball - ankle)[:2])
-        heel = ankle - 0.3 * length * np.asarray(forward)
-        carrier = toe if toe is not None else foot
-        out[s] = [(foot, np.array([heel[0], heel[1], floor_z])), (carrier, np.array([ball[0], ball[1], floor_z])),
-                  (carrier, np.array([tip[0], tip[1], floor_z]))]
+        stub = toe is None or np.linalg.norm(rig.tails_w[toe] - rig.heads_w[toe]) < 0.25 * length
+        along = np.asarray(forward) * length
+        tip = ball if stub else rig.tails_w[toe]
+        heel = ankle - 0.3 * along
+        out[s] = [(foot, np.array([heel[0], heel[1], floor_z])), (foot, np.array([ball[0], ball[1], floor_z])),
+                  (foot if stub else toe, np.array([tip[0], tip[1], floor_z]))]
     return out
 
 
@@ -1186,7 +1258,7 @@ def _posed_points(rig: _Rig, pose, points) -> np.ndarray:
     out = []
     inv_world = np.linalg.inv(rig.world)
     for bone, point in points:
-        local = np.linalg.inv(rig.rest[bone]) @ (inv_world @ np.append(point, 1.0))
+        local = np.linalg.inv(rig.ref[bone]) @ (inv_world @ np.append(point, 1.0))
         arm = pose[:, bone] @ local
         out.append(rig.to_world(arm[:, :3]))
     return np.stack(out, axis=1)
@@ -1264,7 +1336,8 @@ def _leg_length(heads, bones_idx):
 
 
 def transfer_walk(source_obj, source_action, target_obj, bone_map, *, frames=None,
-                  name: str = "gait.walk", pin_feet: bool = True, make_active: bool = True) -> Transfer:
+                  name: str = "gait.walk", pin_feet: bool = True, make_active: bool = True,
+                  reference: str = "rest") -> Transfer:
     """Retarget the walk ``source_action`` plays on our ``source_obj`` onto ``target_obj``.
 
     Parameters
@@ -1287,6 +1360,10 @@ def transfer_walk(source_obj, source_action, target_obj, bone_map, *, frames=Non
         root motion only).
     make_active : bool
         Assign the new action (with its slot) to the target.
+    reference : {'rest', 'pose'}
+        The target's pose that corresponds to our rest: its rest pose, or its pose as it
+        stands now (for a mocap import, whose rest is its file's joint offsets: see
+        :func:`standing_reference_frame`).
 
     Returns
     -------
@@ -1319,8 +1396,8 @@ def transfer_walk(source_obj, source_action, target_obj, bone_map, *, frames=Non
     bpy.context.view_layer.update()
     _check_target(target_obj, bone_map)
 
+    rig = _Rig(target_obj, reference)   # before sampling: the target's pose now is the reference
     src_rot, src_heads, src_rest_rot, src_rest_heads = _sample_source(source_obj, source_action, frames)
-    rig = _Rig(target_obj)
     bones = dict(bone_map.bones)
     mapped = {ours: rig.index[t] for ours, t in bones.items()}
     ours = {n: i for i, n in enumerate(skeleton.BONE_NAMES)}

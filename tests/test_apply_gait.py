@@ -92,8 +92,10 @@ def _target(kind: str):
         rig, body = build_makehuman("mixamo")
         bpy.context.view_layer.objects.active = rig
         bpy.ops.object.mode_set(mode="EDIT")
+        # All ends from the metre values first: a connected child's head is its parent's tail.
+        ends = {eb.name: (eb.head * 100.0, eb.tail * 100.0, eb.roll) for eb in rig.data.edit_bones}
         for eb in rig.data.edit_bones:
-            eb.transform(Matrix.Scale(100.0, 4))
+            eb.head, eb.tail, eb.roll = ends[eb.name]
         bpy.ops.object.mode_set(mode="OBJECT")
         body.data.transform(Matrix.Scale(100.0, 4))
         rig.scale = (0.01, 0.01, 0.01)
@@ -104,35 +106,60 @@ def _target(kind: str):
         rig.rotation_euler = (0.0, 0.0, math.radians(90.0))
         bpy.context.view_layer.update()
         return rig, "mixamo"
+    if kind.endswith("_bvh"):
+        # A mocap skeleton as Blender's BVH importer makes it (Euler bones, its take as the
+        # active action).  Its rest is its file's joint offsets (Bandai's: every bone along
+        # X), no standing body: the walk starts from its take's double-support frame.
+        from pathlib import Path
+
+        folder = Path(__file__).resolve().parents[2] / "shared" / "data" / (
+            "bandai_walk" if kind == "bandai_bvh" else "xia_walk")
+        if not folder.is_dir():
+            pytest.skip(f"real data not available: {folder} is missing (see ../shared/data/README.md)")
+        bpy.ops.import_anim.bvh(filepath=str(sorted(folder.glob("*.bvh"))[0]))
+        rig = bpy.context.object
+        found = bm.detect(rig.data.bones.keys()).bone_map
+        bpy.context.scene.frame_set(retarget.standing_reference_frame(rig, found))
+        rig.scale *= 1.70 / retarget.rig_height_m(rig, "pose")[0]   # file units -> a person's height
+        bpy.context.view_layer.update()
+        return rig, kind
     rig, _body = build_makehuman(kind)
     return rig, {"mixamo": "mixamo", "game_engine": "makehuman_game_engine", "default": "makehuman_default"}[kind]
 
 
-def _sole_points(rig, bones: dict, frames, floor_z) -> np.ndarray:
-    """Heel, ball and toe tip of each foot (F, 6, 3), carried by the target's foot and toe
-    bones as Blender evaluates them: under the ankle (a third of the foot behind it), the
-    ball and the toe tip, on the rest floor."""
+def _reference(rig) -> dict:
+    """World matrices of the rig's bones in the pose the walk starts from (its pose now: its
+    rest for a rig that plays nothing, a standing frame of its take for a mocap import)."""
+    bpy.context.view_layer.update()
+    return {pb.name: rig.matrix_world @ pb.matrix for pb in rig.pose.bones}
+
+
+def _sole_points(rig, bones: dict, frames, floor_z, ref) -> np.ndarray:
+    """Heel, ball and toe tip of each foot (F, 6, 3), as Blender evaluates the target: under
+    the ankle (a third of the foot behind it) and the ball, carried by the foot bone, and
+    under the toe tip, carried by the toe (a stub toe has none: the ball again), on the floor
+    of the reference pose ``ref``."""
     from mathutils import Vector
 
-    rest_world = rig.matrix_world.copy()
     points = []
     for s in ("L", "R"):
-        foot, toe = rig.data.bones[bones[f"foot.{s}"]], rig.data.bones[bones[f"toe.{s}"]]
-        ankle, ball, tip = (rest_world @ foot.head_local, rest_world @ toe.head_local, rest_world @ toe.tail_local)
+        foot, toe = bones[f"foot.{s}"], bones[f"toe.{s}"]
+        length = rig.data.bones[toe].length
+        ankle, ball = ref[foot].translation, ref[toe].translation
+        tip = ref[toe] @ Vector((0.0, length, 0.0))
         forward = (ball - ankle)
         forward.z = 0.0
         heel = ankle - forward * 0.3
-        for bone, p in ((foot, heel), (toe, ball), (toe, tip)):
-            points.append((bone.name, rest_world.inverted() @ Vector((p.x, p.y, floor_z))))
+        tip_bone = toe
+        if (tip - ball).length < 0.25 * forward.length:   # a mocap import's end-joint stub
+            tip, tip_bone = ball, foot
+        for bone, p in ((foot, heel), (foot, ball), (tip_bone, tip)):
+            points.append((bone, ref[bone].inverted() @ Vector((p.x, p.y, floor_z))))
     out = []
     for frame in frames:
         bpy.context.scene.frame_set(int(frame))
         world = rig.matrix_world
-        row = []
-        for name, p in points:
-            pb = rig.pose.bones[name]
-            row.append(tuple(world @ pb.matrix @ rig.data.bones[name].matrix_local.inverted() @ p))
-        out.append(row)
+        out.append([tuple(world @ rig.pose.bones[name].matrix @ p) for name, p in points])
     return np.array(out)
 
 
@@ -145,11 +172,11 @@ def _pelvis_path(rig, bone, frames) -> np.ndarray:
     return np.array(out)
 
 
-def _leg_length(rig, bones) -> float:
-    w = rig.matrix_world
+def _leg_length(rig, bones, ref=None) -> float:
+    ref = ref or {b.name: rig.matrix_world @ b.matrix_local for b in rig.data.bones}
     total = 0.0
     for s in ("L", "R"):
-        hip, knee, ankle = (w @ rig.data.bones[bones[f"{b}.{s}"]].head_local for b in ("thigh", "shin", "foot"))
+        hip, knee, ankle = (ref[bones[f"{b}.{s}"]].translation for b in ("thigh", "shin", "foot"))
         total += (knee - hip).length + (ankle - knee).length
     return total / 2.0
 
@@ -210,6 +237,10 @@ def _users_things(rig, hand: str):
 
 
 @pytest.mark.parametrize("kind", ["mixamo", "game_engine", "default", "rigify_A", "rigify_T", "mixamo_fbx", "ours",
+                                  "bandai_bvh", pytest.param("cmu_bvh", marks=pytest.mark.xfail(
+                                      strict=True, reason="Xia's short clip has no frame with both feet "
+                                                          "down: the right ball's floor point hangs under a "
+                                                          "lifted foot and slides 40 cm")),
                                   pytest.param("rigify_generated", marks=pytest.mark.slow)])
 def test_walk_on_someone_elses_rig(scene, makehuman_dir, kind):
     source, walk = _source()
@@ -218,15 +249,21 @@ def test_walk_on_someone_elses_rig(scene, makehuman_dir, kind):
     assert found.bone_map.name == preset, found.summary()
     _users_things(target, found.bone_map.bones["hand.L"])
     before = _snapshot_user_data(target)
+    assert retarget.rest_is_standing(target, found.bone_map) == (kind != "bandai_bvh")
+    # A mocap import walks from a frame of its take (CMU's rest stands, but with its legs
+    # spread and its toes pointing up).
+    reference = "pose" if kind.endswith("_bvh") else "rest"
+    ref = _reference(target)
+    floor_z = min(retarget.rig_height_m(target, reference)[1], retarget.rig_height_m(target)[1]) \
+        if reference == "rest" else retarget.rig_height_m(target, reference)[1]
 
-    result = retarget.transfer_walk(source, walk, target, found.bone_map, name="Alice.gait")
+    result = retarget.transfer_walk(source, walk, target, found.bone_map, name="Alice.gait", reference=reference)
     assert target.animation_data.action == result.action
     assert target.animation_data.action_slot is not None
     assert result.action.name == "Alice.gait"
 
     frames = np.arange(int(walk.frame_start), int(walk.frame_end) + 1)
     bones = found.bone_map.bones
-    floor_z = retarget.rig_height_m(target)[1]
     duration_s = (frames[-1] - frames[0]) / FPS
     # Speed over leg length: the person's (our rig) and the target's, as Blender plays them.
     motion.assign_action(source, walk)
@@ -234,16 +271,16 @@ def test_walk_on_someone_elses_rig(scene, makehuman_dir, kind):
     src_ratio = np.linalg.norm((src_path[-1] - src_path[0])[:2]) / duration_s / _leg_length(source, {
         n: n for n in skeleton.BONE_NAMES})
     path = _pelvis_path(target, bones["hips"], frames)
-    ratio = np.linalg.norm((path[-1] - path[0])[:2]) / duration_s / _leg_length(target, bones)
+    ratio = np.linalg.norm((path[-1] - path[0])[:2]) / duration_s / _leg_length(target, bones, ref)
     assert ratio == pytest.approx(src_ratio, rel=0.03), (ratio, src_ratio)
     # It walks the way it faces (-Y for these rigs, turned with the object).
-    facing = np.array(target.matrix_world.to_3x3() @ target.data.bones[bones["thigh.L"]].head_local
-                      - target.matrix_world.to_3x3() @ target.data.bones[bones["thigh.R"]].head_local)
+    facing = np.array(ref[bones["thigh.L"]].translation - ref[bones["thigh.R"]].translation)
+    facing[2] = 0.0
     forward = np.cross(facing, [0.0, 0.0, 1.0])
     forward /= np.linalg.norm(forward)
     assert np.dot(path[-1] - path[0], forward) > 0.9 * np.linalg.norm(path[-1] - path[0])
 
-    points = _sole_points(target, bones, frames, floor_z)
+    points = _sole_points(target, bones, frames, floor_z, ref)
     runs = {s: _contacts(points[:, 3 * i:3 * i + 3], floor_z) for i, s in enumerate("LR")}
     # Both feet alternate: each foot is planted once a cycle, the plants interleave.
     starts = sorted([(a, s) for s in "LR" for a, _e in runs[s]])

@@ -159,3 +159,22 @@ def test_save_bone_map_outside_an_extension_says_where(scene, makehuman_dir, tmp
     assert path.name == "hero_rig.json"
     again = bm.detect(target.data.bones.keys(), extra_folders=[tmp_path])
     assert again.bone_map.name == "hero_rig" and again.bone_map.bones == found.bones
+
+
+def test_operator_on_a_mocap_import(scene, sample_features):
+    """A Bandai BVH imported by Blender (its rest is every joint along X): Apply Gait starts
+    from its take's standing frame, says so, and the walk replaces its take as the active
+    action (the take is kept)."""
+    folder = Path(__file__).resolve().parents[2] / "shared" / "data" / "bandai_walk"
+    if not folder.is_dir():
+        pytest.skip(f"real data not available: {folder} is missing (see ../shared/data/README.md)")
+    pipeline.build(sample_features, name="Alice", cycles=2)
+    bpy.ops.import_anim.bvh(filepath=str(sorted(folder.glob("*.bvh"))[0]))
+    rig = bpy.context.object
+    take = rig.animation_data.action
+    _select(rig)
+    result = pipeline.apply_gait(rig)
+    assert any("no standing body" in note for note in result.notes), result.notes
+    assert rig.animation_data.action == result.action and take.name in bpy.data.actions
+    assert take.use_fake_user or take.users > 0
+    assert result.skate_m <= 0.02

@@ -218,17 +218,28 @@ def apply_gait(context, target, *, source=None, build=None, height_m: float | No
         if height_m is None:
             height_m, _floor = retarget.rig_height_m(source)
             notes.append(f"no measured height: the character's {height_m:.2f} m is used")
+        reference, scene = "rest", context.scene
+        frame_before = scene.frame_current
+        if not retarget.rest_is_standing(target, resolved_map):
+            # A mocap import's rest is its file's joint offsets: the walk starts from the frame
+            # of its take where it stands on both feet.
+            reference = "pose"
+            scene.frame_set(retarget.standing_reference_frame(target, resolved_map))
+            notes.append(f"its rest pose is no standing body: frame {scene.frame_current} of its take is "
+                         "the pose the walk starts from")
         scale = 1.0
         if scale_to_height:
-            own, _floor = retarget.rig_height_m(target)
+            own, _floor = retarget.rig_height_m(target, reference)
             if own <= 1e-6:
                 raise errors.GaitInputError("has no height (all its bones at one point)", source=target.name,
                                             hint="check the armature's rest pose")
             scale = float(height_m) / own
             target.scale = tuple(c * scale for c in target.scale)
             view_layer.update()
-        transfer = retarget.transfer_walk(source, action, target, resolved_map, name=person)
+        transfer = retarget.transfer_walk(source, action, target, resolved_map, name=person, reference=reference)
         notes.extend(transfer.notes)
+        if reference == "pose":
+            scene.frame_set(frame_before)
     finally:
         if temporary is not None:
             _remove_new(temporary, keep=[transfer.action] if transfer is not None else [])
@@ -239,7 +250,7 @@ def apply_gait(context, target, *, source=None, build=None, height_m: float | No
             if obj is not None:
                 obj.select_set(obj in selected)
         view_layer.objects.active = active if _alive(active) else target
-    final_height, _floor = retarget.rig_height_m(target)
+    final_height = height_m if scale_to_height else retarget.rig_height_m(target)[0]
     return ApplyResult(target=target, action=transfer.action, bone_map=resolved_map.name, detection=detection,
                        scale=scale, height_m=final_height, skate_m=transfer.skate_m, leg_scale=transfer.leg_scale,
                        unmapped_target=transfer.unmapped_target, seconds=time.perf_counter() - started, notes=notes)
