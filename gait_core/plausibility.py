@@ -27,7 +27,7 @@ from .keyframes import band_rows
 from .volume import GSV_HEIGHT_PX, SilhouetteVolume
 
 __all__ = ["HEIGHT_RANGE_M", "STEP_PER_HEIGHT", "WIDTH_PER_HEIGHT", "THICKNESS_PER_HEIGHT", "HEAD_WIDTH_SIDE",
-           "HEAD_WIDTH_FRONT", "AREA_JUMP_FRACTION", "BACK_VS_TRUNK_DEG", "PREFIX", "head_over_shoulders",
+           "HEAD_WIDTH_FRONT", "AREA_JUMP_FRACTION", "LEGS_PART_MIN", "legs_part_at", "BACK_VS_TRUNK_DEG", "PREFIX", "head_over_shoulders",
            "area_jumps", "check_view", "check_features"]
 
 PREFIX = "implausible: "
@@ -47,6 +47,10 @@ HEAD_WIDTH_SIDE = (0.05, 0.19)
 HEAD_WIDTH_FRONT = (0.04, 0.17)
 HEAD_ROWS = (0.02, 0.08)
 SHOULDER_ROWS = (0.17, 0.32)
+# The legs part below this fraction of the side silhouette's height from its top, or the
+# silhouette is mostly legs (a whole person's part at 0.59-0.72 on the studio's renders and
+# CASIA-B, coat and bag included; legs with the forearms beside them at ~0.3).
+LEGS_PART_MIN = 0.4
 # The head's width at most this fraction of the shoulder band's (side: 0.6-0.85 on CASIA-B
 # and the studio's renders; front: ~0.35).
 HEAD_TO_SHOULDERS_MAX = 0.97
@@ -91,6 +95,16 @@ def head_over_shoulders(frames, *, view: str = "side") -> str | None:
     head = float(np.median(widths[:, band_rows(rows, *HEAD_ROWS)].mean(axis=1)))
     shoulders = float(np.median(widths[:, band_rows(rows, *SHOULDER_ROWS)].mean(axis=1)))
     low, high = HEAD_WIDTH_SIDE if view == "side" else HEAD_WIDTH_FRONT
+    if view == "side":
+        parting = legs_part_at(frames)
+        if parting is not None and parting < LEGS_PART_MIN:
+            return (f"the legs part {parting:.2f} of the silhouette's height below its top (a whole person's "
+                    "at 0.6-0.7): the silhouette is mostly legs, no head over shoulders (the upper body lost "
+                    "against the background, or a silhouette cut at the waist?)")
+    if shoulders < 0.5 * head and head >= low:
+        return (f"below the head there is next to nothing where the shoulders and trunk should be (rows "
+                f"{100 * SHOULDER_ROWS[0]:.0f}–{100 * SHOULDER_ROWS[1]:.0f} % of the height are {shoulders:.2f} "
+                "of it wide): the trunk is lost (clothes the colour of the background?)")
     if head > high or head > HEAD_TO_SHOULDERS_MAX * shoulders:
         return (f"the top of the silhouette is {head:.2f} of its height wide "
                 f"({'wider than' if head > shoulders else 'as wide as'} the band below it, "
@@ -100,6 +114,48 @@ def head_over_shoulders(frames, *, view: str = "side") -> str | None:
         return (f"the top of the silhouette is only {head:.2f} of its height wide: no head (a thin object "
                 "above the walker, or noise?)")
     return None
+
+
+def legs_part_at(frames) -> float | None:
+    """Where the legs part, as a fraction of the silhouette's height below its top.
+
+    Per frame, the longest stretch of rows (the feet's last 5 % of the height left out) each
+    holding two or more runs of 2 pixels or more: the legs apart (a hand beside a thigh may
+    extend it upward); its top row.  The value is the median over the frames that have such
+    a stretch at least a tenth of the height long.  A whole person's legs part at 0.6-0.7;
+    legs alone near their top.
+
+    Parameters
+    ----------
+    frames : (T, 128, 88) bool
+        Side-view GSV frames.
+
+    Returns
+    -------
+    float or None
+        None when no frame shows the legs apart.
+    """
+    frames = np.asarray(frames, dtype=bool)
+    rows = frames.shape[1]
+    lo, hi = 0, int(0.95 * rows)
+    band = frames[:, lo:hi, :].astype(np.int8)
+    starts = np.diff(band, axis=2, prepend=0) == 1
+    # Runs of at least 2 pixels: a start whose next pixel is foreground too.
+    long_starts = starts & (np.roll(band, -1, axis=2) == 1)
+    split = long_starts.sum(axis=2) >= 2                     # (T, rows in band)
+    tops = []
+    for row_flags in split:
+        best_top, best_len, start = None, 0, None
+        for r, flag in enumerate(np.append(row_flags, False)):
+            if flag and start is None:
+                start = r
+            elif not flag and start is not None:
+                if r - start > best_len:
+                    best_top, best_len = start, r - start
+                start = None
+        if best_len >= 0.1 * rows:
+            tops.append((best_top + lo) / rows)
+    return float(np.median(tops)) if tops else None
 
 
 def area_jumps(volume: SilhouetteVolume, frames) -> list[int]:

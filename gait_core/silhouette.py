@@ -710,11 +710,12 @@ def _blob_pixel_area(contour: np.ndarray) -> float:
     return cv2.contourArea(contour) + 0.5 * cv2.arcLength(contour, True) + 1.0
 
 
-def _select_walker(foreground: np.ndarray, *, min_height_px: float, min_area_px: float):
+def _select_walker(foreground: np.ndarray, *, min_height_px: float, min_area_px: float, row_scale: float = 1.0):
     """Pick the walker's blob and the pieces that belong to it.
 
     Returns ``(contours, (x, y, w, h))`` in pixels of ``foreground``, or None when no blob
-    is large enough.
+    is large enough.  ``row_scale``: a grid row's height over a grid column's width (a grid
+    subsampled more down than across), for the shape of a detached head.
     """
     contours, _ = cv2.findContours(foreground, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     if not contours:
@@ -732,6 +733,7 @@ def _select_walker(foreground: np.ndarray, *, min_height_px: float, min_area_px:
     keep = [contours[main]]
     x0, y0, x1, y1 = x, y, x + w, y + h
     min_piece = max(4.0, 0.003 * areas[main])
+    head = None
     for index, contour in enumerate(contours):
         if index == main or areas[index] < min_piece:
             continue
@@ -739,7 +741,38 @@ def _select_walker(foreground: np.ndarray, *, min_height_px: float, min_area_px:
         if px < x + w + reach_x and px + pw > x - reach_x and py < y + h + reach_y and py + ph > y - reach_y:
             keep.append(contour)
             x0, y0, x1, y1 = min(x0, px), min(y0, py), max(x1, px + pw), max(y1, py + ph)
+        elif _is_detached_head((px, py, pw, ph), areas[index], (x, y, w, h), areas[main],
+                               row_scale=row_scale) and \
+                (head is None or areas[index] > areas[head[0]]):
+            head = (index, (px, py, pw, ph))
+    if head is not None:
+        # Silhouette completion: the walker's head, cut off from the rest by clothes the
+        # colour of the background (the trunk lost), keeps the walker's full height; the
+        # plausibility check then names the missing trunk.
+        (index, (px, py, pw, ph)) = head
+        keep.append(contours[index])
+        x0, y0, x1, y1 = min(x0, px), min(y0, py), max(x1, px + pw), max(y1, py + ph)
     return keep, (x0, y0, x1 - x0, y1 - y0)
+
+
+# A head cut off from the walker's blob (silhouette completion): its box above the blob's top
+# by at most this many blob heights (legs alone are ~0.55 of the body, the head ~0.13, the trunk
+# between them ~0.32: a gap of ~0.6 blob heights), over the blob's columns, head-shaped
+# (height over width 0.8-2.5, counting hair and a hand raised to it), and at least this
+# fraction of the blob's area (a head is ~0.25 of the legs').
+_HEAD_GAP_HEIGHTS = 0.75
+_HEAD_MIN_AREA_FRACTION = 0.08
+_HEAD_ASPECT = (0.8, 2.5)
+
+
+def _is_detached_head(box, area, main_box, main_area, *, row_scale: float = 1.0) -> bool:
+    """Whether a blob ``box`` (x, y, w, h) looks like the walker's head above ``main_box``."""
+    px, py, pw, ph = box
+    x, y, w, h = main_box
+    above = py + ph <= y and py >= y - _HEAD_GAP_HEIGHTS * h
+    over = px >= x - 0.1 * w and px + pw <= x + 1.1 * w
+    shaped = _HEAD_ASPECT[0] * pw <= ph * row_scale <= _HEAD_ASPECT[1] * pw and pw < 0.8 * w
+    return above and over and shaped and area >= _HEAD_MIN_AREA_FRACTION * main_area
 
 
 def _area_centroid_x(contours) -> float:
@@ -1196,7 +1229,7 @@ class SilhouetteExtractor:
             foreground = cv2.morphologyEx(foreground, cv2.MORPH_OPEN, self._kernel)
         self._work = (foreground, region, crop, grid, edge_coverage)
         return _select_walker(foreground, min_height_px=self.min_height_px / row_step,
-                              min_area_px=self.min_area_px / (row_step * step))
+                              min_area_px=self.min_area_px / (row_step * step), row_scale=row_step / step)
 
     def _inside(self, box, region, grid) -> bool:
         """The blob does not run into a side of the region that is not the image border."""

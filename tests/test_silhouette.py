@@ -517,3 +517,28 @@ def test_first_true_row_is_argmax_down_the_columns():
     for rows in (3, 8, 11, 16):
         flags = rng.random((rows, 500)) < 0.2
         assert np.array_equal(_first_true_row(flags), flags.argmax(axis=0))
+
+
+def test_a_shirt_the_colour_of_the_wall_keeps_the_head_and_is_named(monkeypatch):
+    """Real rooms: a light shirt against a light wall vanishes in the background subtraction,
+    leaving the legs (and forearms) as the walker's blob.  The head, cut off above it, is
+    kept (silhouette completion), so the height is the walker's; and the features say the
+    trunk is missing.  Before: height 1.11 m for a 1.70 m walker, and no warning."""
+    import tools.synthetic as synthetic
+    from gait_core import CameraSetup
+    from gait_core.pipeline import measure_walk
+    from gait_core.plausibility import PREFIX
+
+    wall = (188, 200, 192)
+    monkeypatch.setattr(synthetic, "CHROMA_GREEN_BGR", wall)
+    monkeypatch.setattr(synthetic, "_SHIRT", (190, 203, 193))
+    walker = synthetic.SyntheticWalker()
+    _alpha, frames = walker.render("side")
+    noise = np.random.default_rng(0).integers(-3, 4, frames.shape)
+    frames = np.clip(frames.astype(int) + noise, 0, 255).astype(np.uint8)
+    empty_room = np.full(frames.shape[1:], wall, np.uint8)
+    result = measure_walk(side=frames, camera=CameraSetup(side=walker.side_camera), fps=walker.fps,
+                          side_background=empty_room, key="none")
+    assert result.features.height_m == pytest.approx(walker.height_m, rel=0.03)
+    warnings = [w for w in result.features.warnings if w.startswith(PREFIX)]
+    assert any("the trunk is lost" in w for w in warnings), result.features.warnings
