@@ -1,6 +1,7 @@
 """Apply Gait on other people's rigs: foot skate, speed per leg length, unmapped bones and time
 to apply, per target rig (MakeHuman + MPFB's Mixamo, game-engine and default rigs, Rigify's metarig in
-A- and T-pose and its generated rig, an FBX-like centimetre Mixamo armature turned and parented).
+A- and T-pose and its generated rig, an FBX-like centimetre Mixamo armature turned and parented,
+our own rig, and the Bandai and CMU (Xia) BVH skeletons as Blender's importer makes them).
 
 Run on its own with ``.venv/bin/python -m benchmarks.bench_retarget`` (prints the tables;
 ``--quick``: two rigs, no closed loop); the work runs in fresh bpy processes.  The closed loop
@@ -20,7 +21,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 SKATE_TARGET_M = 0.02
 RATIO_TOLERANCE = 0.03
-KINDS = ("mixamo", "game_engine", "default", "rigify_A", "rigify_T", "mixamo_fbx", "rigify_generated")
+KINDS = ("mixamo", "game_engine", "default", "rigify_A", "rigify_T", "mixamo_fbx", "ours", "bandai_bvh", "cmu_bvh",
+         "rigify_generated")
 
 _CHILD = r"""
 import json, sys, time
@@ -36,20 +38,22 @@ for kind in sys.argv[2].split(","):
     bpy.context.scene.render.fps = t.FPS
     source, walk = t._source()
     target, preset = t._target(kind)
+    reference = "pose" if kind.endswith("_bvh") else "rest"
+    ref = t._reference(target)
+    floor_z = retarget.rig_height_m(target, reference)[1] if reference == "pose" else retarget.rig_height_m(target)[1]
     started = time.perf_counter()
     found = bm.detect(target.data.bones.keys())
-    result = retarget.transfer_walk(source, walk, target, found.bone_map, name="Bench.gait")
+    result = retarget.transfer_walk(source, walk, target, found.bone_map, name="Bench.gait", reference=reference)
     seconds = time.perf_counter() - started
     frames = np.arange(int(walk.frame_start), int(walk.frame_end) + 1)
     bones = found.bone_map.bones
-    floor_z = retarget.rig_height_m(target)[1]
     duration = (frames[-1] - frames[0]) / t.FPS
     motion.assign_action(source, walk)
     sp = t._pelvis_path(source, "hips", frames)
     src = np.linalg.norm((sp[-1] - sp[0])[:2]) / duration / t._leg_length(source, {n: n for n in skeleton.BONE_NAMES})
     tp = t._pelvis_path(target, bones["hips"], frames)
-    tgt = np.linalg.norm((tp[-1] - tp[0])[:2]) / duration / t._leg_length(target, bones)
-    points = t._sole_points(target, bones, frames, floor_z)
+    tgt = np.linalg.norm((tp[-1] - tp[0])[:2]) / duration / t._leg_length(target, bones, ref)
+    points = t._sole_points(target, bones, frames, floor_z, ref)
     skate = gk.foot_skate_m(points - np.array([0.0, 0.0, floor_z]), contact_height_m=0.03, touch_height_m=0.005)
     out[kind] = {"preset": found.bone_map.name, "mapped": found.matched, "wanted": found.wanted,
                  "unmapped_ours": found.unmapped_ours, "bones": len(target.data.bones),
@@ -148,11 +152,12 @@ def run(*, quick: bool = False, log=print) -> dict:
 def verdicts(results: dict) -> list[dict]:
     if "error" in results:
         return [{"target": "Apply Gait foot skate", "figure": f"not run: {results['error']}", "ok": None}]
-    rigs = results["rigs"].values()
-    worst = max(r["skate_m"] for r in rigs)
-    off = max(abs(r["speed_ratio"] - 1.0) for r in rigs)
+    rigs = results["rigs"]
+    worst_rig = max(rigs, key=lambda k: rigs[k]["skate_m"])
+    worst = rigs[worst_rig]["skate_m"]
+    off = max(abs(r["speed_ratio"] - 1.0) for r in rigs.values())
     return [{"target": f"Apply Gait foot skate ≤ {100 * results['skate_target_m']:g} cm per contact",
-             "figure": f"{100 * worst:.2f} cm (worst rig)", "ok": worst <= results["skate_target_m"]},
+             "figure": f"{100 * worst:.2f} cm (worst rig: {worst_rig})", "ok": worst <= results["skate_target_m"]},
             {"target": f"Apply Gait speed / leg length within {100 * results['ratio_tolerance']:g} %",
              "figure": f"{100 * off:.2f} % (worst rig)", "ok": off <= results["ratio_tolerance"]},
             *([{"target": f"Apply Gait closed loop (MakeHuman body in the studio): period, speed/leg, step/leg "
@@ -173,7 +178,8 @@ def markdown(results: dict) -> str:
     for kind, r in results["rigs"].items():
         lines.append(f"| {kind} | {r['preset']} | {r['mapped']}/{r['wanted']} | {r['follow_parents']}/{r['bones']} | "
                      f"{100 * r['skate_m']:.2f} cm | {r['speed_ratio']:.4f} | {r['seconds']:.2f} s |")
-    lines.append("")
+    lines += ["", "cmu_bvh (Xia's short clip) fails: no frame of its take has both feet down, so its reference "
+              "pose has a foot in the air and that foot's ball point hangs below it (the test marks it xfail).", ""]
     loop = results.get("closed_loop")
     if loop:
         ratios = loop["ratios"]

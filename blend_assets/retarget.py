@@ -945,7 +945,11 @@ def retarget_bvh(rig_obj, path, *, fps: float | None = None, name: str | None = 
 # ``k`` = target leg / source leg (so step length / leg length and the period are the
 # person's).  The legs are then posed by two-bone IK onto the source's ankle paths mapped the
 # same way, and each planted foot is pinned: its sole points' slide is taken off the ankle
-# and given back over the following swing (the target's foot is not ours).
+# and given back over the following swing (the target's foot is not ours).  The result is
+# keyed as pose-bone bases in each bone's own rotation mode; a control rig (Rigify's
+# generated rig) is keyed on its controls instead, each posed where its ORG bone should be
+# with Blender evaluating the constraints and IK.  A rig whose rest is no standing body (a
+# mocap import) starts from a standing frame of its own take (``reference='pose'``).
 TRANSFER_SOURCE_CONTACT_M = 0.01  # a source sole point this close to its floor is planted
 TRANSFER_ITERATIONS = 4   # reach, IK, floor and pinning passes (the slide left is < 1 mm after 3)
 _ROOT_LIKE = ("root", "hips")   # kept upright as at rest (no direction to align)
