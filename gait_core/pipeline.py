@@ -423,11 +423,14 @@ def _measure_walk(side, front, *, camera, side_background, front_background, key
     else:
         warnings.append("no front view: width_m is null (it needs the front view).")
     # Nothing implausible leaves silently: a whole person in each view, human proportions.
+    # These come first, so that a list shown in part (the panel shows three) shows them.
+    implausible = []
     if side_result is not None:
-        warnings += check_view(side_volume, view="side", frame_index=side_result.frame_index)
+        implausible += check_view(side_volume, view="side", frame_index=side_result.frame_index)
     if front_result is not None:
-        warnings += check_view(front_volume, view="front", frame_index=front_result.frame_index)
-    warnings += check_features(values, camera=camera.to_dict())
+        implausible += check_view(front_volume, view="front", frame_index=front_result.frame_index)
+    implausible += check_features(values, camera=camera.to_dict())
+    warnings = implausible + warnings
     details = {}
     if side_result is not None:
         details["side"] = {"height_px": side_result.height_px, "thickness_px": side_result.thickness_px,

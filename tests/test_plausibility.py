@@ -50,7 +50,9 @@ def test_a_silhouette_cut_at_the_waist_is_named(walk, tmp_path):
     warnings = _implausible(result.features)
     assert any("no head over shoulders" in w and "cut at the waist" in w for w in warnings), warnings
     assert any(w.startswith(f"{PREFIX}height 0.9") and "1.0–2.3 m" in w for w in warnings), warnings
-    # On the command line's summary, and in the features file.
+    # First in the warnings (the add-on's panel shows the first three), on the command
+    # line's summary, and in the features file.
+    assert result.features.warnings[:len(warnings)] == warnings
     assert "no head over shoulders" in result.summary()
     # On the sheet: the warning in red under the table (implausible first).
     table = render_sheet(result)[590:, 1060:]
