@@ -21,6 +21,13 @@ from the scene, never from the images:
   the trunk) and the left/right leg-phase difference: from the posed bones (heel strikes)
   for the mocap walks; for the mixes the one set by construction, ``2 * leg_phase * period``.
 
+Beside our character, an independent body (``ib_*`` cases, :data:`INDEPENDENT_CASES`): the
+MakeHuman human of ``blend_assets.factory.independent_body``, dressed in a loose shirt and
+trousers, walking the same motion-capture walks and some of our standard motions (carried
+over by ``retarget.transfer_walk``), filmed by other cameras under the STUDIO light; its truth
+(dressed mesh, its own heel points and bones) is written with its render.  Every target is
+judged on both bodies, side by side.
+
 Rendering happens in fresh ``python -c`` processes (``GAIT_BENCH_JOBS`` at a time, default
 one more than the cores) and is cached under ``build_tmp/bench/studio/<case>-<key>/``; the key hashes the case
 parameters, the generator sources (character, motion, studio; retargeting for mocap cases)
