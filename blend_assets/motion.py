@@ -300,6 +300,10 @@ def mix_walk_actions(rig_obj, rates, *, name: str = "gait.mix", cycles: int = 4,
     if not isinstance(name, str) or not name.strip():
         raise _error("the action name is empty", source="name", hint="e.g. name='gait.mix'")
     _prepare_rig(rig_obj)
+    from . import motion_library   # a studio's own motions, when a library is loaded
+    if not isinstance(rates, str) and any(m in motion_library.registered_motions() and float(v) > 0
+                                          for m, v in dict(rates).items()):
+        return motion_library.mix_library_walk(rig_obj, rates, name=name, cycles=cycles, period_s=period_s, fps=fps)
     cycle = gk.mix_cycle(rates, asymmetry=asymmetry, speed_scale=float(speed_scale),
                          rest=rest_pose_of(rig_obj))
     period_frames = float(period_s) * float(fps)

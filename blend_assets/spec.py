@@ -100,7 +100,8 @@ class CharacterSpec:
         name = str(self.name or "").strip()
         put(self, "name", name or "Character")
         put(self, "body_rates", _rates(self.body_rates, BODY_MODELS, kind="body"))
-        put(self, "motion_rates", _rates(self.motion_rates, MOTION_MODELS, kind="motion"))
+        from .motion_library import registered_motions   # a loaded studio library's walks too
+        put(self, "motion_rates", _rates(self.motion_rates, (*MOTION_MODELS, *registered_motions()), kind="motion"))
         if sum(self.motion_rates.values()) <= 0:
             raise GaitInputError("all motion blend rates are 0.", source="CharacterSpec",
                                  hint="Solve the blend rates, or give the average motion a rate of 1.")
