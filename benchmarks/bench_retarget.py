@@ -40,10 +40,17 @@ for kind in sys.argv[2].split(","):
     target, preset = t._target(kind)
     reference = "pose" if kind.endswith("_bvh") else "rest"
     ref = t._reference(target)
-    floor_z = retarget.rig_height_m(target, reference)[1] if reference == "pose" else retarget.rig_height_m(target)[1]
+    found = bm.detect(target.data.bones.keys())
+    floor_z, foot_frames, feet = retarget.rig_height_m(target)[1], None, None
+    if reference == "pose":
+        foot_frames = retarget.flat_foot_frames(target, found.bone_map)
+        here = bpy.context.scene.frame_current
+        feet, floor_z = t._flat_feet(target, found.bone_map.bones, foot_frames)
+        bpy.context.scene.frame_set(here)
     started = time.perf_counter()
     found = bm.detect(target.data.bones.keys())
-    result = retarget.transfer_walk(source, walk, target, found.bone_map, name="Bench.gait", reference=reference)
+    result = retarget.transfer_walk(source, walk, target, found.bone_map, name="Bench.gait", reference=reference,
+                                    foot_frames=foot_frames)
     seconds = time.perf_counter() - started
     frames = np.arange(int(walk.frame_start), int(walk.frame_end) + 1)
     bones = found.bone_map.bones
@@ -53,7 +60,7 @@ for kind in sys.argv[2].split(","):
     src = np.linalg.norm((sp[-1] - sp[0])[:2]) / duration / t._leg_length(source, {n: n for n in skeleton.BONE_NAMES})
     tp = t._pelvis_path(target, bones["hips"], frames)
     tgt = np.linalg.norm((tp[-1] - tp[0])[:2]) / duration / t._leg_length(target, bones, ref)
-    points = t._sole_points(target, bones, frames, floor_z, ref)
+    points = t._sole_points(target, bones, frames, floor_z, ref, feet)
     skate = gk.foot_skate_m(points - np.array([0.0, 0.0, floor_z]), contact_height_m=0.03, touch_height_m=0.005)
     out[kind] = {"preset": found.bone_map.name, "mapped": found.matched, "wanted": found.wanted,
                  "unmapped_ours": found.unmapped_ours, "bones": len(target.data.bones),
@@ -178,8 +185,8 @@ def markdown(results: dict) -> str:
     for kind, r in results["rigs"].items():
         lines.append(f"| {kind} | {r['preset']} | {r['mapped']}/{r['wanted']} | {r['follow_parents']}/{r['bones']} | "
                      f"{100 * r['skate_m']:.2f} cm | {r['speed_ratio']:.4f} | {r['seconds']:.2f} s |")
-    lines += ["", "cmu_bvh (Xia's short clip) fails: no frame of its take has both feet down, so its reference "
-              "pose has a foot in the air and that foot's ball point hangs below it (the test marks it xfail).", ""]
+    lines += ["", "The BVH skeletons walk from a standing frame of their own take (their rest is the file's "
+              "joint offsets), their soles measured where each foot of the take is flat.", ""]
     loop = results.get("closed_loop")
     if loop:
         ratios = loop["ratios"]

@@ -94,6 +94,7 @@ __all__ = [
     "retarget_motion", "loop_world", "resample_walk", "walk_metrics", "rest_matrices",
     "write_action", "retarget_bvh", "bvh_leg_length", "rest_leg_length_m",
     "Transfer", "transfer_walk", "rig_height_m", "rest_is_standing", "standing_reference_frame",
+    "flat_foot_frames",
 ]
 
 _BONE = {name: i for i, name in enumerate(skeleton.BONE_NAMES)}
@@ -1028,6 +1029,7 @@ class _Rig:
         self.parent = np.array([self.index[b.parent.name] if b.parent else -1 for b in bones])
         self.rest = np.stack([_np(b.matrix_local) for b in bones])          # (B, 4, 4) armature
         self.tails = np.array([tuple(b.tail_local) for b in bones], float)
+        self.lengths = np.array([b.length for b in bones], float)   # armature units
         self.world, self.rot, self.scale = _split_world(obj)
         self.ref_basis = np.broadcast_to(np.eye(4), self.rest.shape).copy()
         if reference == "pose":
@@ -1148,9 +1150,8 @@ def rest_is_standing(obj, bone_map) -> bool:
     return True
 
 
-def standing_reference_frame(obj, bone_map) -> int:
-    """The frame of the armature's own take where both its feet are lowest (double support):
-    a standing pose to retarget from when its rest pose is not one."""
+def _take_foot_heights(obj, bone_map):
+    """``(frames, heights (N, 4))``: ankle and ball heights (L, then R) over the armature's take."""
     import bpy
 
     ad = obj.animation_data
@@ -1173,10 +1174,24 @@ def standing_reference_frame(obj, bone_map) -> int:
                             for s in ("L", "R") for part in ("foot", "toe")])
     finally:
         scene.frame_set(before[0], subframe=before[1])
+    return frames, np.array(heights)
+
+
+def standing_reference_frame(obj, bone_map) -> int:
+    """The frame of the armature's own take where both its feet are lowest at once (double
+    support): a standing pose to retarget from when its rest pose is not one."""
+    frames, heights = _take_foot_heights(obj, bone_map)
     # Each ankle and ball as near its own lowest as at once possible: both feet down and as
-    # flat as a walk has them (its double support: one on the heel, one on the toes).
-    heights = np.array(heights)
+    # flat as a walk has them (one on the heel, one on the toes).
     return int(frames[int(np.argmin((heights - heights.min(axis=0)).max(axis=1)))])
+
+
+def flat_foot_frames(obj, bone_map) -> dict:
+    """``{'L': frame, 'R': frame}``: where each foot of the armature's take is flat on the
+    floor (its ankle and ball both nearest their lowest): where its sole is measured."""
+    frames, heights = _take_foot_heights(obj, bone_map)
+    low = heights - heights.min(axis=0)
+    return {s: int(frames[int(np.argmin(low[:, 2 * i:2 * i + 2].max(axis=1)))]) for i, s in enumerate("LR")}
 
 
 def rig_height_m(obj, reference: str = "rest") -> tuple[float, float]:
@@ -1234,38 +1249,40 @@ def _sample_source(src_obj, action, frames):
     return rots, heads, _project_rotation(rest[:, :3, :3]), rest[:, :3, 3]
 
 
-def _sole_rest_points(rig: _Rig, bones: dict, floor_z: float, forward) -> dict:
-    """Per side ``[(bone index, reference world point)] * 3``: heel, ball, tip on the floor.
+def _sole_rest_points(rig: _Rig, bones: dict, floor_z: float, forward, feet=None) -> dict:
+    """Per side ``[(bone index, point (4,) in the bone's frame)] * 3``: heel, ball, tip on the floor.
 
     Heel and ball belong to the foot (the ball is its front end: the toes bend about it), the
     tip to the toe; a toe that is only a stub (a mocap import's end joint, pointing anywhere)
-    or missing has no tip of its own: the foot rolls over its ball.
+    or missing has no tip of its own: the foot rolls over its ball.  ``feet``: ``{side:
+    {bone index: armature matrix}}`` of the foot and toe where that foot stands flat (a mocap
+    take's frame), else the reference pose's.
     """
     out = {}
+    inv_world = np.linalg.inv(rig.world)
     for s in ("L", "R"):
         foot = rig.index[bones[f"foot.{s}"]]
         toe = rig.index.get(bones.get(f"toe.{s}", ""), None)
-        ankle = rig.heads_w[foot]
-        ball = rig.heads_w[toe] if toe is not None else rig.tails_w[foot]
+        mats = (feet or {}).get(s) or {i: rig.ref[i] for i in (foot, toe) if i is not None}
+        head = {i: rig.to_world(m[:3, 3]) for i, m in mats.items()}
+        ankle = head[foot]
+        ball = head[toe] if toe is not None else rig.to_world((mats[foot] @ [0.0, rig.lengths[foot], 0.0, 1.0])[:3])
         length = np.linalg.norm((ball - ankle)[:2])
-        stub = toe is None or np.linalg.norm(rig.tails_w[toe] - rig.heads_w[toe]) < 0.25 * length
+        stub = toe is None or rig.lengths[toe] * rig.scale < 0.25 * length
         along = np.asarray(forward) * length
-        tip = ball if stub else rig.tails_w[toe]
+        tip = ball if stub else rig.to_world((mats[toe] @ [0.0, rig.lengths[toe], 0.0, 1.0])[:3])
         heel = ankle - 0.3 * along
-        out[s] = [(foot, np.array([heel[0], heel[1], floor_z])), (foot, np.array([ball[0], ball[1], floor_z])),
-                  (foot if stub else toe, np.array([tip[0], tip[1], floor_z]))]
+        side = []
+        for bone, point in ((foot, heel), (foot, ball), (foot if stub else toe, tip)):
+            world = np.array([point[0], point[1], floor_z, 1.0])
+            side.append((bone, np.linalg.inv(mats[bone]) @ (inv_world @ world)))
+        out[s] = side
     return out
 
 
 def _posed_points(rig: _Rig, pose, points) -> np.ndarray:
-    """World positions ``(F, P, 3)`` of rest world points carried by their bones."""
-    out = []
-    inv_world = np.linalg.inv(rig.world)
-    for bone, point in points:
-        local = np.linalg.inv(rig.ref[bone]) @ (inv_world @ np.append(point, 1.0))
-        arm = pose[:, bone] @ local
-        out.append(rig.to_world(arm[:, :3]))
-    return np.stack(out, axis=1)
+    """World positions ``(F, P, 3)`` of points given in their bones' frames."""
+    return np.stack([rig.to_world((pose[:, bone] @ local)[:, :3]) for bone, local in points], axis=1)
 
 
 def _stance_runs(mask):
@@ -1341,7 +1358,7 @@ def _leg_length(heads, bones_idx):
 
 def transfer_walk(source_obj, source_action, target_obj, bone_map, *, frames=None,
                   name: str = "gait.walk", pin_feet: bool = True, make_active: bool = True,
-                  reference: str = "rest") -> Transfer:
+                  reference: str = "rest", foot_frames: dict | None = None) -> Transfer:
     """Retarget the walk ``source_action`` plays on our ``source_obj`` onto ``target_obj``.
 
     Parameters
@@ -1368,6 +1385,10 @@ def transfer_walk(source_obj, source_action, target_obj, bone_map, *, frames=Non
         The target's pose that corresponds to our rest: its rest pose, or its pose as it
         stands now (for a mocap import, whose rest is its file's joint offsets: see
         :func:`standing_reference_frame`).
+    foot_frames : dict, optional
+        ``{'L': frame, 'R': frame}`` of the target's take where each foot stands flat
+        (:func:`flat_foot_frames`): its sole is measured there rather than in the reference
+        pose (which, in a walk, has a heel or the toes up).
 
     Returns
     -------
@@ -1401,6 +1422,7 @@ def transfer_walk(source_obj, source_action, target_obj, bone_map, *, frames=Non
     _check_target(target_obj, bone_map)
 
     rig = _Rig(target_obj, reference)   # before sampling: the target's pose now is the reference
+    feet = _flat_feet(target_obj, rig, bone_map, foot_frames) if foot_frames else None
     src_rot, src_heads, src_rest_rot, src_rest_heads = _sample_source(source_obj, source_action, frames)
     bones = dict(bone_map.bones)
     mapped = {ours: rig.index[t] for ours, t in bones.items()}
@@ -1414,7 +1436,7 @@ def transfer_walk(source_obj, source_action, target_obj, bone_map, *, frames=Non
     tgt_leg = _leg_length(rig.heads_w, mapped)
     k = tgt_leg / src_leg
     src_floor = _source_floor(source_obj)
-    tgt_floor = _floor_z(target_obj, rig)
+    tgt_floor = _floor_z(target_obj, rig) if feet is None else feet.pop("floor_z")
     pelvis_s0 = src_rest_heads[ours["hips"]]
     pelvis_t0 = rig.heads_w[mapped["hips"]]
     c_s = np.array([pelvis_s0[0], pelvis_s0[1], src_floor])
@@ -1451,7 +1473,7 @@ def transfer_walk(source_obj, source_action, target_obj, bone_map, *, frames=Non
             anatomical[ti] = mapped[up]
     pose = rig.fk(rot_w, pos_w, anatomical)
 
-    soles = _sole_rest_points(rig, bones, tgt_floor, f_tgt)
+    soles = _sole_rest_points(rig, bones, tgt_floor, f_tgt, feet)
     legs = {s: (mapped[f"thigh.{s}"], mapped[f"shin.{s}"], mapped[f"foot.{s}"]) for s in ("L", "R")}
     notes = []
     if pin_feet:
@@ -1637,6 +1659,28 @@ def _key_controls(target_obj, rig: _Rig, pose, bone_map, frames, key) -> None:
     for b, props in bone_map.switches.items():
         for p, value in props.items():
             key(f'pose.bones["{b}"]["{p}"]', 0, b, np.full(len(frames), float(value)))
+
+
+def _flat_feet(obj, rig: _Rig, bone_map, foot_frames) -> dict:
+    """``{side: {bone index: armature matrix}}`` of each foot and toe at its flat frame, and
+    ``floor_z``: the lowest of those feet's joints (world)."""
+    import bpy
+
+    scene = bpy.context.scene
+    before = (scene.frame_current, scene.frame_subframe)
+    out, lows = {}, []
+    try:
+        for side, frame in foot_frames.items():
+            scene.frame_set(int(frame))
+            names = [bone_map.bones[f"foot.{side}"]] + ([bone_map.bones[f"toe.{side}"]]
+                                                        if f"toe.{side}" in bone_map.bones else [])
+            out[side] = {rig.index[n]: _np(obj.pose.bones[n].matrix) for n in names}
+            for i, m in out[side].items():
+                lows.append(rig.to_world(m[:3, 3])[2])
+    finally:
+        scene.frame_set(before[0], subframe=before[1])
+    out["floor_z"] = float(min(lows))
+    return out
 
 
 def _check_target(obj, bone_map) -> None:

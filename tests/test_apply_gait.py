@@ -134,7 +134,18 @@ def _reference(rig) -> dict:
     return {pb.name: rig.matrix_world @ pb.matrix for pb in rig.pose.bones}
 
 
-def _sole_points(rig, bones: dict, frames, floor_z, ref) -> np.ndarray:
+def _flat_feet(rig, bones: dict, foot_frames) -> tuple[dict, float]:
+    """World matrices of each foot and toe where that foot stands flat in the rig's take, and
+    the floor there (its lowest joint)."""
+    out, lows = {}, []
+    for side, frame in foot_frames.items():
+        bpy.context.scene.frame_set(frame)
+        out[side] = {n: rig.matrix_world @ rig.pose.bones[n].matrix for n in (bones[f"foot.{side}"], bones[f"toe.{side}"])}
+        lows += [m.translation.z for m in out[side].values()]
+    return out, min(lows)
+
+
+def _sole_points(rig, bones: dict, frames, floor_z, ref, feet=None) -> np.ndarray:
     """Heel, ball and toe tip of each foot (F, 6, 3), as Blender evaluates the target: under
     the ankle (a third of the foot behind it) and the ball, carried by the foot bone, and
     under the toe tip, carried by the toe (a stub toe has none: the ball again), on the floor
@@ -143,6 +154,7 @@ def _sole_points(rig, bones: dict, frames, floor_z, ref) -> np.ndarray:
 
     points = []
     for s in ("L", "R"):
+        ref = (feet or {}).get(s) or ref
         foot, toe = bones[f"foot.{s}"], bones[f"toe.{s}"]
         length = rig.data.bones[toe].length
         ankle, ball = ref[foot].translation, ref[toe].translation
@@ -237,10 +249,7 @@ def _users_things(rig, hand: str):
 
 
 @pytest.mark.parametrize("kind", ["mixamo", "game_engine", "default", "rigify_A", "rigify_T", "mixamo_fbx", "ours",
-                                  "bandai_bvh", pytest.param("cmu_bvh", marks=pytest.mark.xfail(
-                                      strict=True, reason="Xia's short clip has no frame with both feet "
-                                                          "down: the right ball's floor point hangs under a "
-                                                          "lifted foot and slides 40 cm")),
+                                  "bandai_bvh", "cmu_bvh",
                                   pytest.param("rigify_generated", marks=pytest.mark.slow)])
 def test_walk_on_someone_elses_rig(scene, makehuman_dir, kind):
     source, walk = _source()
@@ -254,10 +263,16 @@ def test_walk_on_someone_elses_rig(scene, makehuman_dir, kind):
     # spread and its toes pointing up).
     reference = "pose" if kind.endswith("_bvh") else "rest"
     ref = _reference(target)
-    floor_z = min(retarget.rig_height_m(target, reference)[1], retarget.rig_height_m(target)[1]) \
-        if reference == "rest" else retarget.rig_height_m(target, reference)[1]
+    floor_z = retarget.rig_height_m(target)[1]
+    foot_frames = feet = None
+    if reference == "pose":   # its soles are measured where each foot of its take is flat
+        foot_frames = retarget.flat_foot_frames(target, found.bone_map)
+        here = scene.frame_current
+        feet, floor_z = _flat_feet(target, found.bone_map.bones, foot_frames)
+        scene.frame_set(here)
 
-    result = retarget.transfer_walk(source, walk, target, found.bone_map, name="Alice.gait", reference=reference)
+    result = retarget.transfer_walk(source, walk, target, found.bone_map, name="Alice.gait", reference=reference,
+                                    foot_frames=foot_frames)
     assert target.animation_data.action == result.action
     assert target.animation_data.action_slot is not None
     assert result.action.name == "Alice.gait"
@@ -280,7 +295,7 @@ def test_walk_on_someone_elses_rig(scene, makehuman_dir, kind):
     forward /= np.linalg.norm(forward)
     assert np.dot(path[-1] - path[0], forward) > 0.9 * np.linalg.norm(path[-1] - path[0])
 
-    points = _sole_points(target, bones, frames, floor_z, ref)
+    points = _sole_points(target, bones, frames, floor_z, ref, feet)
     runs = {s: _contacts(points[:, 3 * i:3 * i + 3], floor_z) for i, s in enumerate("LR")}
     # Both feet alternate: each foot is planted once a cycle, the plants interleave.
     starts = sorted([(a, s) for s in "LR" for a, _e in runs[s]])

@@ -218,9 +218,10 @@ def apply_gait(context, target, *, source=None, build=None, height_m: float | No
         if height_m is None:
             height_m, _floor = retarget.rig_height_m(source)
             notes.append(f"no measured height: the character's {height_m:.2f} m is used")
-        reference, scene = "rest", context.scene
+        reference, scene, foot_frames = "rest", context.scene, None
         frame_before = scene.frame_current
         if not retarget.rest_is_standing(target, resolved_map):
+            foot_frames = retarget.flat_foot_frames(target, resolved_map)
             # A mocap import's rest is its file's joint offsets: the walk starts from the frame
             # of its take where it stands on both feet.
             reference = "pose"
@@ -236,7 +237,8 @@ def apply_gait(context, target, *, source=None, build=None, height_m: float | No
             scale = float(height_m) / own
             target.scale = tuple(c * scale for c in target.scale)
             view_layer.update()
-        transfer = retarget.transfer_walk(source, action, target, resolved_map, name=person, reference=reference)
+        transfer = retarget.transfer_walk(source, action, target, resolved_map, name=person, reference=reference,
+                                          foot_frames=foot_frames)
         notes.extend(transfer.notes)
         if reference == "pose":
             scene.frame_set(frame_before)
