@@ -51,9 +51,9 @@ SHOULDER_ROWS = (0.17, 0.32)
 # silhouette is mostly legs (a whole person's part at 0.59-0.72 on the studio's renders and
 # CASIA-B, coat and bag included; legs with the forearms beside them at ~0.3).
 LEGS_PART_MIN = 0.4
-# The head's width at most this fraction of the shoulder band's (side: 0.6-0.85 on CASIA-B
-# and the studio's renders; front: ~0.35).
-HEAD_TO_SHOULDERS_MAX = 0.97
+# The head's width at most this fraction of the shoulder band's.  Side: 0.5-1.0 on CASIA-B
+# and the studio's renders (a slim body's chest is as deep as its head); front: ~0.4.
+HEAD_TO_SHOULDERS_MAX = {"side": 1.25, "front": 0.8}
 # A frame whose silhouette area differs from the median of its neighbours (half a second)
 # by more than this fraction: walking changes it by up to ~20 % (legs spreading).
 AREA_JUMP_FRACTION = 0.4
@@ -105,7 +105,7 @@ def head_over_shoulders(frames, *, view: str = "side") -> str | None:
         return (f"below the head there is next to nothing where the shoulders and trunk should be (rows "
                 f"{100 * SHOULDER_ROWS[0]:.0f}–{100 * SHOULDER_ROWS[1]:.0f} % of the height are {shoulders:.2f} "
                 "of it wide): the trunk is lost (clothes the colour of the background?)")
-    if head > high or head > HEAD_TO_SHOULDERS_MAX * shoulders:
+    if head > high or head > HEAD_TO_SHOULDERS_MAX[view] * shoulders:
         return (f"the top of the silhouette is {head:.2f} of its height wide "
                 f"({'wider than' if head > shoulders else 'as wide as'} the band below it, "
                 f"{shoulders:.2f}): no head over shoulders (a silhouette cut at the waist, the upper body "
