@@ -111,6 +111,13 @@ def test_head_over_shoulders_on_drawn_frames():
     person[:, 20:70, 32:58] = True         # trunk 26 px
     person[:, 70:128, 36:54] = True        # legs
     assert head_over_shoulders(person) is None
+    # A slim body seen from the side: its chest as deep as its head, a whole person still.
+    slim = person.copy()
+    slim[:, 20:70] = False
+    slim[:, 20:70, 38:52] = True
+    assert head_over_shoulders(slim) is None
+    # From the front the shoulders must be clearly wider than the head.
+    assert "no head over shoulders" in head_over_shoulders(slim, view="front")
     legs = np.zeros((3, 128, 88), bool)
     legs[:, 0:40, 24:64] = True            # a pelvis at the top
     legs[:, 40:128, 28:60] = True
