@@ -91,7 +91,7 @@ def head_over_shoulders(frames, *, view: str = "side") -> str | None:
     if len(frames) == 0:
         return None
     rows = frames.shape[1]
-    widths = frames.sum(axis=2) / float(rows)                        # (T, rows), in heights
+    widths = np.count_nonzero(frames, axis=2) / float(rows)          # (T, rows), in heights
     head = float(np.median(widths[:, band_rows(rows, *HEAD_ROWS)].mean(axis=1)))
     shoulders = float(np.median(widths[:, band_rows(rows, *SHOULDER_ROWS)].mean(axis=1)))
     low, high = HEAD_WIDTH_SIDE if view == "side" else HEAD_WIDTH_FRONT
@@ -138,24 +138,20 @@ def legs_part_at(frames) -> float | None:
     frames = np.asarray(frames, dtype=bool)
     rows = frames.shape[1]
     lo, hi = 0, int(0.95 * rows)
-    band = frames[:, lo:hi, :].astype(np.int8)
-    starts = np.diff(band, axis=2, prepend=0) == 1
-    # Runs of at least 2 pixels: a start whose next pixel is foreground too.
-    long_starts = starts & (np.roll(band, -1, axis=2) == 1)
-    split = long_starts.sum(axis=2) >= 2                     # (T, rows in band)
-    tops = []
-    for row_flags in split:
-        best_top, best_len, start = None, 0, None
-        for r, flag in enumerate(np.append(row_flags, False)):
-            if flag and start is None:
-                start = r
-            elif not flag and start is not None:
-                if r - start > best_len:
-                    best_top, best_len = start, r - start
-                start = None
-        if best_len >= 0.1 * rows:
-            tops.append((best_top + lo) / rows)
-    return float(np.median(tops)) if tops else None
+    band = frames[:, lo:hi, :]
+    # Runs of at least 2 pixels: a run's first pixel (background before it) and the next one.
+    long_starts = band[:, :, 1:-1] & ~band[:, :, :-2] & band[:, :, 2:]
+    long_starts[:, :, 0] |= band[:, :, 0] & band[:, :, 1]
+    split = np.count_nonzero(long_starts, axis=2) >= 2        # (T, rows in band)
+    # Per frame the longest stretch of split rows: its length at each row is the distance to
+    # the last row that was not split.
+    index = np.arange(split.shape[1])
+    last_gap = np.maximum.accumulate(np.where(split, -1, index), axis=1)
+    length = np.where(split, index - last_gap, 0)
+    longest = length.max(axis=1)
+    top = length.argmax(axis=1) - longest + 1
+    tops = ((top + lo) / rows)[longest >= 0.1 * rows]
+    return float(np.median(tops)) if len(tops) else None
 
 
 def area_jumps(volume: SilhouetteVolume, frames) -> list[int]:
@@ -179,15 +175,12 @@ def area_jumps(volume: SilhouetteVolume, frames) -> list[int]:
     if len(frames) < 5:
         return []
     scale = (volume.height_px[frames] / GSV_HEIGHT_PX) ** 2
-    area = volume.frames[frames].sum(axis=(1, 2)) * scale
+    area = np.count_nonzero(volume.frames[frames].reshape(len(frames), -1), axis=1) * scale
     half = max(2, int(round(_AREA_WINDOW_S * volume.fps / 2)))
-    odd = []
-    for i in range(len(frames)):
-        lo, hi = max(0, i - half), min(len(frames), i + half + 1)
-        reference = float(np.median(area[lo:hi]))
-        if reference > 0 and abs(area[i] - reference) > AREA_JUMP_FRACTION * reference:
-            odd.append(int(volume.frame_index[frames[i]]))
-    return odd
+    padded = np.pad(area.astype(float), half, mode="edge")
+    reference = np.median(np.lib.stride_tricks.sliding_window_view(padded, 2 * half + 1), axis=1)
+    odd = (reference > 0) & (np.abs(area - reference) > AREA_JUMP_FRACTION * reference)
+    return [int(i) for i in volume.frame_index[frames[odd]]]
 
 
 def _frame_list(frames: list[int]) -> str:
