@@ -11,11 +11,14 @@ chain with ``make``'s default preview (640×480, 4 cycles) against a 64×48, 1-c
 memory is each person's Blender process's own (``wait4``'s ``ru_maxrss``).
 
 Targets (issue 28): measurement ≥ 400 people a minute on 2 cores; Dask ≤ 10 % slower than
-the local pool.
+the local pool.  The machine's load average is recorded around each run: on a machine
+busier than its cores (other jobs running) the figures measure the other jobs, and the
+targets are not judged.
 """
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import statistics
 import sys
@@ -26,6 +29,14 @@ ROOT = Path(__file__).resolve().parents[1]
 WORK = ROOT / "build_tmp" / "bench" / "batch"
 MEASURE_TARGET_PER_MIN = 400.0
 DASK_OVERHEAD_TARGET = 0.10
+OVERLOADED = 1.5   # load average per core above which a run is not judged
+
+
+def _load_per_core() -> float | None:
+    try:
+        return os.getloadavg()[0] / (os.cpu_count() or 1)
+    except (AttributeError, OSError):
+        return None
 
 
 def _recordings(count: int) -> Path:
@@ -83,6 +94,7 @@ def run(*, quick: bool = False, log=print) -> dict:
     except ImportError:
         distributed = None
     WORK.mkdir(parents=True, exist_ok=True)
+    load_at_start = _load_per_core()
     measure_source = _recordings(20 if quick else 100)
     source = _recordings(2 if quick else 20)
     preview_source = _recordings(2 if quick else 6)   # 640×480 previews: ~15 s a person on a quiet machine
@@ -96,6 +108,7 @@ def run(*, quick: bool = False, log=print) -> dict:
     results["local_2_preview"] = _chain(preview_source, "local_2_preview", jobs=2, preview=(640, 480), cycles=4,
                                         log=log)
     results["targets"] = {"measure_per_min": MEASURE_TARGET_PER_MIN, "dask_overhead": DASK_OVERHEAD_TARGET}
+    results["load_per_core"] = {"start": load_at_start, "end": _load_per_core()}
     return results
 
 
@@ -105,16 +118,25 @@ def _dask_overhead(results: dict) -> float | None:
     return results["dask_2"]["wall_s"] / results["local_2"]["wall_s"] - 1.0
 
 
+def _overloaded(results: dict) -> float | None:
+    """The highest load average per core seen around the runs, if above :data:`OVERLOADED`."""
+    loads = [v for v in (results.get("load_per_core") or {}).values() if v is not None]
+    return max(loads) if loads and max(loads) > OVERLOADED else None
+
+
 def verdicts(results: dict) -> list[dict]:
     if "error" in results:
         return [{"target": "batch chain", "figure": f"not run: {results['error']}", "ok": None}]
     measure = results["measure"]["per_min"]
     overhead = _dask_overhead(results)
+    busy = _overloaded(results)
+    note = "" if busy is None else f" (not judged: load {busy:.1f} a core)"
     return [{"target": f"measurement only ≥ {MEASURE_TARGET_PER_MIN:.0f} people a minute (2 workers)",
-             "figure": f"{measure:.0f} a minute", "ok": measure >= MEASURE_TARGET_PER_MIN},
+             "figure": f"{measure:.0f} a minute{note}",
+             "ok": None if busy is not None else measure >= MEASURE_TARGET_PER_MIN},
             {"target": f"Dask against the local pool ≤ {100 * DASK_OVERHEAD_TARGET:.0f} % slower",
-             "figure": "not run (no distributed)" if overhead is None else f"{100 * overhead:+.1f} %",
-             "ok": None if overhead is None else overhead <= DASK_OVERHEAD_TARGET}]
+             "figure": "not run (no distributed)" if overhead is None else f"{100 * overhead:+.1f} %{note}",
+             "ok": None if overhead is None or busy is not None else overhead <= DASK_OVERHEAD_TARGET}]
 
 
 def markdown(results: dict) -> str:
@@ -141,11 +163,20 @@ def markdown(results: dict) -> str:
     scaling = results["local_1"]["wall_s"] / results["local_2"]["wall_s"]
     overhead = _dask_overhead(results)
     verdict = verdicts(results)
+
+    def judged(v):
+        return "not judged" if v["ok"] is None else f"**{'PASS' if v['ok'] else 'FAIL'}**"
+
     lines += ["", f"Scaling 1 → 2 workers: {scaling:.2f} ×. "
               + ("" if overhead is None else f"Dask against the local pool: {100 * overhead:+.1f} % wall time "
-                 f"(target ≤ {100 * DASK_OVERHEAD_TARGET:.0f} %: **{'PASS' if verdict[1]['ok'] else 'FAIL'}**). ")
+                 f"(target ≤ {100 * DASK_OVERHEAD_TARGET:.0f} %: {judged(verdict[1])}). ")
               + f"Measurement only: {m['per_min']:.0f} a minute (target ≥ {MEASURE_TARGET_PER_MIN:.0f}: "
-              f"**{'PASS' if verdict[0]['ok'] else 'FAIL'}**).", ""]
+              f"{judged(verdict[0])}).", ""]
+    busy = _overloaded(results)
+    if busy is not None:
+        lines += [f"**The machine was busy with other work** (load average {busy:.1f} a core around the runs): "
+                  "these figures measure that, not the batch; run `python3 build.py bench --only batch` on a "
+                  "quiet machine.", ""]
     stages = results["local_2"]["mean_s"]
     lines += ["Mean seconds a person (local pool of 2, small preview): "
               + ", ".join(f"{k} {v:.2f}" for k, v in stages.items()) + ".", ""]

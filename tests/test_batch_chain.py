@@ -329,6 +329,9 @@ def test_the_batch_benchmark_judges_its_targets_and_writes_its_table():
     assert bench_batch.verdicts(dict(results, dask_2=dict(chain, wall_s=30.0)))[1]["ok"] is False
     text = bench_batch.markdown(results)
     assert "Scaling 1 → 2 workers: 1.59 ×" in text and "+6.1 %" in text and "609 MiB" in text
+    busy = dict(results, load_per_core={"start": 6.2, "end": 9.0})   # other jobs on a 2-core machine
+    assert [v["ok"] for v in bench_batch.verdicts(busy)] == [None, None]
+    assert "The machine was busy with other work" in bench_batch.markdown(busy)
 
 
 def test_a_folder_the_batch_did_not_make_is_never_replaced_and_a_bad_booth_camera_stops_at_once(tmp_path):
