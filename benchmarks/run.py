@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # Accuracy first: it renders (and caches) the studio walks that later sections reuse.
 SECTIONS = ("benchmarks.bench_accuracy", "benchmarks.bench_real", "benchmarks.bench_closed_loop",
             "benchmarks.bench_measure", "benchmarks.bench_blend", "benchmarks.bench_blender",
-            "benchmarks.bench_batch")
+            "benchmarks.bench_retarget", "benchmarks.bench_motion_library", "benchmarks.bench_batch")
 
 
 def machine() -> dict:
@@ -114,6 +114,7 @@ def main(argv=None) -> int:
 
 _SECTION_LABELS = {"bench_accuracy": "accuracy", "bench_real": "real footage", "bench_closed_loop": "closed loop",
                    "bench_measure": "speed", "bench_blend": "blend solve", "bench_blender": "Blender",
+                   "bench_retarget": "retargeting", "bench_motion_library": "motion library",
                    "bench_batch": "batch"}
 
 
