@@ -77,7 +77,8 @@ def measure_one(name: str, *, empty_room: bool = True) -> dict:
         "walk": name, "background": "empty-room clip" if background else "from the walk",
         "frames_used": f.frames_used_side, "seconds": seconds,
         "gait_period_frames": f.gait_period_frames, "cadence_steps_per_min": f.cadence_steps_per_min,
-        "steps_period_frames": steps_period, "step_length_px": step_px, "height_m": f.height_m, "height_px": side.height_px,
+        "steps_period_frames": steps_period, "step_length_px": step_px, "height_m": f.height_m,
+        "height_px": side.height_px,
         "thickness_m": f.thickness_m, "step_length_m": f.step_length_m,
         "arm_swing_left": _sum(f.arm_swing_front_left, f.arm_swing_back_left),
         "arm_swing_right": _sum(f.arm_swing_front_right, f.arm_swing_back_right),
@@ -137,7 +138,8 @@ def run(*, quick: bool = False) -> dict:
         rel = {key: (w[key] / stats[key]["mean"] - 1.0) if w[key] is not None and stats[key]["mean"] else None
                for key in ("height_m", "gait_period_frames")}
         steps = spread([n["steps_period_frames"] for n in normals])["mean"]
-        rel["steps_period_frames"] = (w["steps_period_frames"] / steps - 1.0) if w["steps_period_frames"] and steps else None
+        own = w["steps_period_frames"]
+        rel["steps_period_frames"] = (own / steps - 1.0) if own and steps else None
         rel["normal_period_range"] = [stats["gait_period_frames"]["min"], stats["gait_period_frames"]["max"]]
         carrying[name] = {**rel, "pass": all(rel[k] is not None and abs(rel[k]) <= CARRY_TARGET
                                              for k in ("height_m", "gait_period_frames"))}
@@ -196,7 +198,8 @@ def markdown(results: dict) -> str:
               f"{results['camera']['distance_m']:g} m / {results['camera']['focal_px']:g} px (it only scales metres). "
               "No ground truth: one person's walks must agree, and every walk must be plausible or warned about.", "",
               "Spread of subject 001's normal walks (sample SD / mean):", "",
-              "| feature | unit | mean | SD | spread (CV) | min – max | target |", "|---|---|---:|---:|---:|---:|---|"]
+              "| feature | unit | mean | SD | spread (CV) | min – max | target |",
+              "|---|---|---:|---:|---:|---:|---|"]
     for key, label, unit in FEATURES:
         s = results["spread"][key]
         target = ""
@@ -237,7 +240,8 @@ def markdown(results: dict) -> str:
                   "| walk | walking height px: clip / from walk | period: clip / from walk | plausibility from walk |",
                   "|---|---:|---:|---|"]
         for s in results["segmentation"]:
-            lines.append(f"| {s['walk']} | {_fmt(s['height_px_empty_room'], 1)} / {_fmt(s['height_px_from_walk'], 1)} | "
+            lines.append(f"| {s['walk']} | {_fmt(s['height_px_empty_room'], 1)} / "
+                         f"{_fmt(s['height_px_from_walk'], 1)} | "
                          f"{_fmt(s['period_empty_room'])} / {_fmt(s['period_from_walk'])} | "
                          f"{'; '.join(s['implausible_from_walk']) or 'plausible'} |")
     lines.append("")

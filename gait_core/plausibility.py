@@ -27,7 +27,8 @@ from .keyframes import band_rows
 from .volume import GSV_HEIGHT_PX, SilhouetteVolume
 
 __all__ = ["HEIGHT_RANGE_M", "STEP_PER_HEIGHT", "WIDTH_PER_HEIGHT", "THICKNESS_PER_HEIGHT", "HEAD_WIDTH_SIDE",
-           "HEAD_WIDTH_FRONT", "AREA_JUMP_FRACTION", "LEGS_PART_MIN", "legs_part_at", "BACK_VS_TRUNK_DEG", "PREFIX", "head_over_shoulders",
+           "HEAD_WIDTH_FRONT", "AREA_JUMP_FRACTION", "LEGS_PART_MIN", "legs_part_at", "BACK_VS_TRUNK_DEG", "PREFIX",
+           "head_over_shoulders",
            "area_jumps", "check_view", "check_features"]
 
 PREFIX = "implausible: "
@@ -255,7 +256,8 @@ def check_features(values: dict, *, camera: dict | None = None) -> list[str]:
         side = (camera or {}).get("side") or {}
         setup = ""
         if side.get("distance_m") and side.get("focal_px"):
-            setup = f" for the side camera given ({side['distance_m']:g} m from the walking line, {side['focal_px']:g} px)"
+            setup = (f" for the side camera given ({side['distance_m']:g} m from the walking line, "
+                     f"{side['focal_px']:g} px)")
         out.append(f"{PREFIX}height {height:.2f} m{setup} is outside a walking person's "
                    f"{HEIGHT_RANGE_M[0]:.1f}–{HEIGHT_RANGE_M[1]:.1f} m: check the camera distance and focal length, "
                    "or whether the silhouette is the whole person; every metric feature scales with it.")
