@@ -131,6 +131,21 @@ class GAIT_CHARACTER_PT_results(_GaitSubPanel, Panel):
             layout.template_icon(icon_value=image.preview.icon_id, scale=8.0)
 
 
+def _motion_library_rows(layout, scene, settings):
+    """The motion library's file and Load button, and which motion models the solve used."""
+    from .services import library
+
+    row = layout.row(align=True)
+    if library.library_path(scene):
+        row.prop(scene, f'["{library.PATH_KEY}"]', text="Motion library")
+    else:
+        row.label(text="Motion library: none (the built-in seven)")
+    row.operator("gait_character.load_motion_library", text="", icon='FILE_FOLDER')
+    used = library.models_summary(settings.blend_json)
+    if used:
+        layout.label(text=used, icon='ARMATURE_DATA')
+
+
 class GAIT_CHARACTER_PT_blend_rates(_GaitSubPanel, Panel):
     bl_idname = "GAIT_CHARACTER_PT_blend_rates"
     bl_label = "Blend Rates"
@@ -141,6 +156,7 @@ class GAIT_CHARACTER_PT_blend_rates(_GaitSubPanel, Panel):
         row = layout.row()
         row.enabled = bool(settings.features_json)
         row.operator("gait_character.solve_blend_rates", icon='MOD_VERTEX_WEIGHT')
+        _motion_library_rows(layout, context.scene, settings)
         summary = blend_summary(settings.blend_json)
         for title, kind, models, prop_name in (("Body", "body", BODY_MODELS, body_rate_property),
                                                ("Motion", "motion", MOTION_MODELS, motion_rate_property)):

@@ -82,7 +82,7 @@ def _child(work: Path, held_out: list[str]) -> dict:
         subject = dict(library.motions[name].features)
         person = {**subject, "schema": "gait-features/1"}
         row = {"subject": subject, "solves": {}}
-        for arm, models in (("library", merge_motion_library(table, library, alone=True, exclude=[name])),
+        for arm, models in (("library", merge_motion_library(table, library_path, alone=True, exclude=[name])),
                             ("built_in", table)):
             rates = gait_core.solve_person(person, models)
             motion_rates = {k: v for k, v in rates.motion.rates.items() if v > 1e-4}

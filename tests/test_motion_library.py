@@ -224,6 +224,22 @@ def test_the_add_on_loads_a_library_solves_over_it_and_builds_its_walk(library_f
         assert result["motion_models"] == list(NAMES) and result["motion_library"]["alone"] is True
         assert sum(result["motion"]["rates"].values()) == pytest.approx(1.0)
         assert "bandai_elderly" in library_service.models_summary(settings.blend_json)
+        # The Blend Rates panel says which library models the solve used.
+        from types import SimpleNamespace
+
+        from addon import panels
+
+        labels = []
+
+        class _Recorder:
+            def label(self, **kwargs):
+                labels.append(kwargs.get("text", ""))
+
+            def __getattr__(self, name):
+                return lambda *args, **kwargs: self
+
+        panels.GAIT_CHARACTER_PT_blend_rates.draw(SimpleNamespace(layout=_Recorder()), bpy.context)
+        assert any("Motion library studio (alone)" in text and "bandai_elderly" in text for text in labels), labels
         assert bpy.ops.gait_character.build_character() == {'FINISHED'}
         rig = settings.character_rig
         action = rig.animation_data.action
@@ -238,3 +254,39 @@ def test_the_add_on_loads_a_library_solves_over_it_and_builds_its_walk(library_f
     finally:
         addon.unregister()
         bpy.ops.wm.read_homefile(use_factory_startup=True)
+
+
+def test_an_fbx_walk_imports_through_blenders_fbx_importer_like_its_bvh(bandai_dir, tmp_path):
+    import bpy
+
+    from blend_assets.factory import motion_library as fml
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    from_bvh = fml.retarget_file(bandai_dir / WALKS[0])
+    # The same take as an FBX file (Blender's exporter: other bone axes, baked keys).
+    bpy.ops.import_anim.bvh(filepath=str(bandai_dir / WALKS[0]), update_scene_fps=True, update_scene_duration=True)
+    fbx = tmp_path / "normal.fbx"
+    bpy.ops.export_scene.fbx(filepath=str(fbx), bake_anim=True, add_leaf_bones=False)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    from_fbx = fml.retarget_file(fbx)
+    assert from_fbx.info["source"] == "normal.fbx"
+    assert from_fbx.period_s == pytest.approx(from_bvh.period_s, rel=0.01)
+    assert from_fbx.stride_m == pytest.approx(from_bvh.stride_m, rel=0.01)
+    assert not [o for o in bpy.data.objects]     # the imported take is removed again
+
+
+def test_the_build_command_reports_a_bad_walk_in_one_line(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    bad = tmp_path / "notes.bvh"
+    bad.write_text("this is not motion capture\n")
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run([sys.executable, "-m", "blend_assets.factory.motion_library", "build", str(bad),
+                           "--out", str(tmp_path / "lib.json")], cwd=root, capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 2
+    errors = [line for line in done.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and str(bad) in errors[0] and "Traceback" not in done.stderr
+    assert not (tmp_path / "lib.json").exists()

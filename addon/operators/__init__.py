@@ -1,6 +1,6 @@
 """Operators (``gait_character.*``), one per user action; the logic is in ``..services``."""
-from . import character, measure, output, results, retarget
+from . import character, library, measure, output, results, retarget
 
 __all__ = ["CLASSES"]
 
-CLASSES = (*measure.CLASSES, *results.CLASSES, *character.CLASSES, *output.CLASSES, *retarget.CLASSES)
+CLASSES = (*measure.CLASSES, *results.CLASSES, *character.CLASSES, *output.CLASSES, *retarget.CLASSES, *library.CLASSES)

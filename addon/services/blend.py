@@ -63,13 +63,16 @@ def solve_features(features, *, table: dict | None = None, calibration=None) -> 
 def solve(settings) -> dict:
     """:func:`solve_features` for the scene's measured features (with the scene's camera
     calibration file, if one is set)."""
+    from . import library
+
     features = features_from_settings(settings)
+    table = library.table_for(settings.id_data, standard_models())   # with the scene's motion library
     path = getattr(settings, "calibration_file", "")
     if not path:
-        return solve_features(features)
+        return solve_features(features, table=table)
     import bpy
 
-    return solve_features(features, calibration=bpy.path.abspath(path))
+    return solve_features(features, table=table, calibration=bpy.path.abspath(path))
 
 
 def warnings_of(result: dict) -> list[str]:

@@ -80,6 +80,8 @@ def rates_from_settings(settings) -> tuple[dict[str, float], dict[str, float]]:
 
     body = {m: float(getattr(settings, body_rate_property(m))) for m in BODY_MODELS}
     motion = {m: float(getattr(settings, motion_rate_property(m))) for m in MOTION_MODELS}
+    from . import library   # a solve over a motion library: its walks' rates (no sliders)
+    motion.update(library.motion_rates_of(settings.blend_json))
     return body, motion
 
 
@@ -89,7 +91,8 @@ def set_rates(settings, *, body: dict | None = None, motion: dict | None = None)
         for model, value in (body or {}).items():
             setattr(settings, body_rate_property(model), min(max(float(value), 0.0), 1.0))
         for model, value in (motion or {}).items():
-            setattr(settings, motion_rate_property(model), min(max(float(value), 0.0), 1.0))
+            if hasattr(settings, motion_rate_property(model)):   # a library motion has no slider
+                setattr(settings, motion_rate_property(model), min(max(float(value), 0.0), 1.0))
 
 
 def effective_body_rates(values: dict[str, float]) -> dict[str, float]:

@@ -156,7 +156,10 @@ def mix_walk(scene, rig, rates: dict[str, float], *, name: str, cycles: int, per
     notes = []
     speed_scale = 1.0
     wanted = _wanted_stride_m(measured, period_s)
-    if match_stride and wanted:
+    library = core.blend_assets_module("motion_library").registered_motions()
+    if match_stride and wanted and any(m in library and v > 0 for m, v in rates.items()):
+        notes.append("a motion-library walk keeps its own stride (no stride matching for library motions yet).")
+    elif match_stride and wanted:
         own = gk.mix_cycle(rates, asymmetry=asym, rest=motion.rest_pose_of(rig)).stride_m
         raw = wanted / own if own > 0 else 1.0
         low, high = SPEED_SCALE_RANGE

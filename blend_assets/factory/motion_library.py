@@ -20,10 +20,12 @@ their mean), and the set is saved as one ``gait-motion-library/1`` file
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import os
 import re
 import sys
+import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -37,6 +39,26 @@ STEADY_FRACTION = 0.15  # cycles are not cut from the first or last this fractio
 
 
 # ----- import -------------------------------------------------------------------------------
+@contextlib.contextmanager
+def _output_aside():
+    """File descriptors 1 and 2 into a temporary file for the duration (Blender's C-level
+    prints too): the importers' progress lines and their tracebacks on a bad file."""
+    for stream in (sys.stdout, sys.stderr):
+        stream.flush()
+    saved = [os.dup(fd) for fd in (1, 2)]
+    with tempfile.TemporaryFile() as aside:
+        for fd in (1, 2):
+            os.dup2(aside.fileno(), fd)
+        try:
+            yield
+        finally:
+            for stream in (sys.stdout, sys.stderr):
+                stream.flush()
+            for fd, copy in zip((1, 2), saved):
+                os.dup2(copy, fd)
+                os.close(copy)
+
+
 def import_walk(path):
     """Import a BVH or FBX walk with Blender's importer: ``(armature object, action, fps)``."""
     import bpy
@@ -47,16 +69,20 @@ def import_walk(path):
                              hint="Give a BVH or FBX walk.")
     before = set(bpy.data.objects)
     suffix = path.suffix.lower()
+    if suffix not in (".bvh", ".fbx"):
+        raise InputFileError(f"is a {suffix or 'suffix-less'} file; a walk is a .bvh or .fbx file.",
+                             source=str(path), hint="Export the take as BVH or FBX.")
     try:
-        if suffix == ".bvh":
-            result = bpy.ops.import_anim.bvh(filepath=str(path), update_scene_fps=True, update_scene_duration=True)
-        elif suffix == ".fbx":
-            result = bpy.ops.import_scene.fbx(filepath=str(path))
-        else:
-            raise InputFileError(f"is a {suffix or 'suffix-less'} file; a walk is a .bvh or .fbx file.",
-                                 source=str(path), hint="Export the take as BVH or FBX.")
+        # The importer's own traceback would be printed: the one line below says it instead.
+        with _output_aside():
+            if suffix == ".bvh":
+                result = bpy.ops.import_anim.bvh(filepath=str(path), update_scene_fps=True,
+                                                 update_scene_duration=True)
+            else:
+                result = bpy.ops.import_scene.fbx(filepath=str(path))
     except RuntimeError as error:
-        message = str(error).strip().splitlines()[-1] if str(error).strip() else type(error).__name__
+        lines = [line.strip() for line in str(error).splitlines() if re.match(r"\s*\w*(Error|Exception)\b.*:", line)]
+        message = lines[-1] if lines else type(error).__name__
         raise InputFileError(f"cannot be imported by Blender's {suffix[1:].upper()} importer ({message}).",
                              source=str(path), hint="Check that the file is a complete motion-capture take.") from None
     arms = [o for o in bpy.data.objects if o not in before and o.type == "ARMATURE"]
