@@ -131,8 +131,19 @@ def _complete(values: dict, *, kind: str, name: str, source: str) -> dict[str, f
 
 
 def motion_model_names(models_json: Mapping) -> tuple[str, ...]:
-    """The motion models a solve over this table blends: ``MOTION_MODELS``, or the names a
-    merged motion library put in its ``"motion_models"`` (:func:`merge_motion_library`)."""
+    """The motion models a solve over this table blends.
+
+    Parameters
+    ----------
+    models_json : mapping
+        The standard-models table, possibly merged with a motion library.
+
+    Returns
+    -------
+    tuple of str
+        ``MOTION_MODELS``, or the names a merged motion library put in its ``"motion_models"``
+        (:func:`merge_motion_library`), in order.
+    """
     names = models_json.get("motion_models") if isinstance(models_json, Mapping) else None
     return tuple(names) if names else tuple(MOTION_MODELS)
 
