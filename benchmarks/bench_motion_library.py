@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -100,7 +101,8 @@ def _child(work: Path, held_out: list[str]) -> dict:
                                   "solve_residual": rates.motion.residual,
                                   "residual": residuals(subject, measured["features"])}
         rows[name] = row
-    return {"rows": rows, "timings": timings, "library": {k: m.info for k, m in library.motions.items()}}
+    return {"rows": rows, "timings": timings, "library": {k: m.info for k, m in library.motions.items()},
+            "library_build": dict(library.data.get("build") or {})}
 
 
 def run(*, quick: bool = False, log=print) -> dict:
@@ -143,13 +145,15 @@ def markdown(results: dict) -> str:
                 means.setdefault(arm, {}).setdefault(k, []).append(abs(v))
             lines.append(f"| {name} | {'other library walks' if arm == 'library' else 'built-in seven'} | "
                          f"{_fmt_rates(solve['rates'])} | " + " | ".join(f"{r[k]:+.1f}" for k in COMPARED) + " |")
-    lines += ["", "| solved over | mean abs: period % | speed/height % | step/height % | arm swing % | back slope ° |",
-              "|---|---:|---:|---:|---:|---:|"]
+    lines += ["", "| abs residual, mean (median), solved over | period % | speed/height % | step/height % | "
+              "arm swing % | back slope ° |", "|---|---:|---:|---:|---:|---:|"]
     for arm, values in means.items():
         lines.append(f"| {'other library walks' if arm == 'library' else 'built-in seven'} | "
-                     + " | ".join(f"{sum(values[k]) / len(values[k]):.1f}" for k in COMPARED) + " |")
-    if "library_build_s" in results.get("timings", {}):
-        lines += ["", f"Library build (6 walks, import to measured features): {results['timings']['library_build_s']:.0f} s."]
+                     + " | ".join(f"{statistics.mean(values[k]):.1f} ({statistics.median(values[k]):.1f})"
+                                  for k in COMPARED) + " |")
+    build_s = results.get("timings", {}).get("library_build_s") or results.get("library_build", {}).get("seconds")
+    if build_s:
+        lines += ["", f"Library build (6 walks: import, retarget, cut, one studio walk each, measure): {build_s:.0f} s."]
     lines += ["", f"Run: {results.get('seconds', 0):.0f} s."]
     return "\n".join(lines) + "\n"
 
