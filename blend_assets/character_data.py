@@ -73,6 +73,7 @@ from __future__ import annotations
 
 import math
 
+from gait_core import defaults
 from gait_core.errors import GaitInputError
 
 from . import skeleton
@@ -106,7 +107,7 @@ class BodyModel(tuple):
         return self[1]
 
 
-MODEL_NAMES: tuple[str, ...] = ("tall_large", "tall_small", "short_large", "short_small")
+MODEL_NAMES: tuple[str, ...] = defaults.BODY_MODELS
 BASIS_MODEL = BodyModel(skeleton.REST_HEIGHT_M, 1.0)
 BODY_MODELS: dict[str, BodyModel] = {
     "tall_large": BodyModel(1.90, 1.20),

@@ -41,9 +41,11 @@ toe.L           DEF-toe.L           mixamorig:LeftToeBase
 """
 from __future__ import annotations
 
+from gait_core.defaults import MODEL_REST_HEIGHT_M
+
 __all__ = ["REST_HEIGHT_M", "BONES", "BONE_NAMES", "PARENTS", "mirror_name"]
 
-REST_HEIGHT_M = 1.70
+REST_HEIGHT_M = MODEL_REST_HEIGHT_M
 
 # name: (parent, head_xyz, tail_xyz).  Left side only for paired bones; the right side is
 # mirrored in x.  Proportions after Drillis & Contini's segment-length fractions of height

@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
+from gait_core import defaults
 from gait_core.camera import CameraSetup, ViewCamera
 from gait_core.errors import CameraParameterError
 
@@ -95,18 +96,19 @@ class StudioConfig:
         Give up if the walker has not left the section after this long.
     """
 
-    width_px: int = 640
-    height_px: int = 480
-    fps: float = 30.0
-    side_focal_px: float = 560.0
-    front_focal_px: float = 560.0
-    side_distance_m: float = 3.5
-    side_camera_height_m: float = 1.0
-    front_camera_height_m: float = 1.0
+    width_px: int = defaults.STUDIO_WIDTH_PX
+    height_px: int = defaults.STUDIO_HEIGHT_PX
+    fps: float = defaults.STUDIO_FPS
+    side_focal_px: float = defaults.STUDIO_FOCAL_PX
+    front_focal_px: float = defaults.STUDIO_FOCAL_PX
+    side_distance_m: float = defaults.STUDIO_SIDE_DISTANCE_M
+    side_camera_height_m: float = defaults.STUDIO_CAMERA_HEIGHT_M
+    front_camera_height_m: float = defaults.STUDIO_CAMERA_HEIGHT_M
     section_length_m: float = 4.0
     acceleration_m: float = 3.0
     deceleration_m: float = 3.0
-    front_beyond_section_m: float = 3.0
+    # The front camera stands defaults.STUDIO_FRONT_DISTANCE_M from the section's middle.
+    front_beyond_section_m: float = defaults.STUDIO_FRONT_DISTANCE_M - 4.0 / 2
     side_on_walker_left: bool = True
     view_margin_m: float = 0.5
     margin_frames: int = 0
