@@ -92,6 +92,8 @@ from typing import Mapping
 
 import numpy as np
 
+from gait_core import defaults
+
 from . import skeleton
 
 __all__ = [
@@ -133,15 +135,7 @@ __all__ = [
     "quat_to_matrix",
 ]
 
-MODEL_NAMES: tuple[str, ...] = (
-    "average",
-    "arm_swing_large",
-    "arm_swing_small",
-    "stoop_large",
-    "stoop_small",
-    "stride_large",
-    "stride_small",
-)
+MODEL_NAMES: tuple[str, ...] = defaults.MOTION_MODELS
 CYCLE_FRAMES = 32  # frames per gait cycle of the standard actions
 FPS = 30.0
 HIP_PELVIS_TILT_DEG = 10.0  # clinical hip angle minus the character's thigh-from-vertical

@@ -1,5 +1,6 @@
 """The standard model names and the studio camera are defined once, in gait_core.defaults:
-no other gait_core module writes them out (in code; docstrings may show them as examples)."""
+no other module of the product (gait_core, blend_assets with its factory, addon) writes them out
+(in code; docstrings may show them as examples)."""
 from __future__ import annotations
 
 import ast
@@ -9,7 +10,8 @@ import pytest
 
 from gait_core import defaults
 
-GAIT_CORE = Path(__file__).resolve().parents[1] / "gait_core"
+ROOT = Path(__file__).resolve().parents[1]
+PRODUCT = ("gait_core", "blend_assets", "addon")
 # Numbers distinctive enough to be the studio's wherever they appear; the rest (5 m, 640 x 480)
 # only as a camera's keyword argument.
 STUDIO_NUMBERS = {defaults.STUDIO_SIDE_DISTANCE_M, defaults.STUDIO_FOCAL_PX, defaults.MODEL_REST_HEIGHT_M}
@@ -28,8 +30,9 @@ def _docstrings(tree) -> set[int]:
     return found
 
 
-@pytest.mark.parametrize("path", sorted(p for p in GAIT_CORE.rglob("*.py") if p.name != "defaults.py"),
-                         ids=lambda p: str(p.relative_to(GAIT_CORE)))
+@pytest.mark.parametrize("path", sorted(p for package in PRODUCT for p in (ROOT / package).rglob("*.py")
+                                       if p != ROOT / "gait_core" / "defaults.py"),
+                         ids=lambda p: str(p.relative_to(ROOT)))
 def test_no_copy_of_the_studio_camera_or_the_model_name_lists(path):
     tree = ast.parse(path.read_text(encoding="utf-8"))
     docstrings = _docstrings(tree)
@@ -37,7 +40,10 @@ def test_no_copy_of_the_studio_camera_or_the_model_name_lists(path):
     for node in ast.walk(tree):
         if isinstance(node, ast.Constant) and id(node) not in docstrings:
             value = node.value
-            if isinstance(value, (int, float)) and not isinstance(value, bool) and value in STUDIO_NUMBERS:
+            # blend_assets' joint-angle and bone tables are data in which 3.5 and 1.7 occur as angles
+            # and coordinates: there only the keyword and model-name checks apply.
+            if isinstance(value, (int, float)) and not isinstance(value, bool) and value in STUDIO_NUMBERS \
+                    and path.relative_to(ROOT).parts[0] != "blend_assets":
                 copies.append(f"line {node.lineno}: {value!r}")
         if isinstance(node, ast.keyword) and node.arg in CAMERA_KEYWORDS and isinstance(node.value, ast.Constant):
             copies.append(f"line {node.lineno}: {node.arg}={node.value.value!r}")
