@@ -130,6 +130,16 @@ def test_library_cycles_start_at_the_right_heel_strike_like_the_built_in_walks(l
         assert strike_phase(library.motions[name]) == pytest.approx(built_in, abs=0.02), name
 
 
+def test_library_cycles_keep_the_feet_planted_and_on_the_floor(library_file):
+    library = ml.load_motion_library(library_file)
+    for name in NAMES:
+        rot, root, hips = library.motions[name].sample(np.arange(0, 2 * 64), period_frames=64)
+        heads, _tails, world = gk.forward_kinematics(rot, root_m=root, hips_m=hips)
+        soles = gk.contact_points(heads, world)
+        assert gk.foot_skate_m(soles) < 0.02, name                      # the retargeted walk's ~1 cm
+        assert np.abs(soles[..., 2].min(axis=1)).max() < 0.002, name     # a foot on the floor, none below
+
+
 def test_solve_a_person_over_the_library_alone_and_beside_the_built_in_seven(library_file, table):
     library = ml.load_motion_library(library_file)
     person = _person(library.motions["bandai_elderly"].features)

@@ -34,8 +34,14 @@ import numpy as np
 
 from gait_core.errors import GaitInputError, InputFileError
 
+from .. import skeleton as _skeleton
+
 N_SAMPLES = 64          # phase samples per library cycle (2 per frame of a ~1 s cycle at 30 fps)
 STEADY_FRACTION = 0.15  # cycles are not cut from the first or last this fraction of a walk
+_SEAM_BONES = [i for i, name in enumerate(_skeleton.BONE_NAMES)
+               if name == "hips" or name.split(".")[0] in ("thigh", "shin", "foot", "toe")]
+SWING_PHASES = (0.64, 0.96)  # a foot's swing in its own cycle (0 = its heel strike), clear of the floor
+STANCE_HEIGHT_M = 0.01       # a sole point this close to the floor in the cut cycle carries the body
 
 
 # ----- import -------------------------------------------------------------------------------
@@ -171,12 +177,16 @@ def _quat_power(q, t):
 def cut_cycle(walk, *, name: str, source: str, strike_phase: float | None = None, samples: int = N_SAMPLES):
     """One gait cycle of a :class:`~blend_assets.retarget.RetargetedWalk`, phase-aligned.
 
-    The whole cycle between two heel strikes of one foot nearest the middle of the walk
-    (outside its first and last :data:`STEADY_FRACTION` where it can), the small pose and
-    hips mismatch at its seam spread over it so that it loops, then started at the right heel
-    strike less ``strike_phase`` of a cycle (:func:`builtin_strike_phase`): phase 0 as in the
-    built-in walks.  A short clip (Xia's) may hold a whole cycle of the left foot only; the
-    right heel strike inside it (or half a cycle on) then sets the phase.
+    The whole cycle between two heel strikes of one foot in the steady part of the walk
+    (outside its first and last :data:`STEADY_FRACTION` where it can) whose end pose is
+    nearest its start (pelvis and legs), the mismatch at its seam spread over it so that it
+    loops (a leg's over its own swing only), started at the right heel strike less
+    ``strike_phase`` of a cycle (:func:`builtin_strike_phase`): phase 0 as in the built-in
+    walks; then re-planted on its own foot contacts (``gait_kinematics.solve_root_motion``).
+    A short clip (Xia's) may hold a whole cycle of the left foot only; the right heel strike
+    inside it (or half a cycle on) then sets the phase.  Foot skate over the cut cycle
+    (``foot_skate_m``): Bandai normal 0.9 cm, elderly 0.8, exhausted 3.4, active 8 (a heel
+    that lands still moving forward); Xia neutral 5, old 3.6.
 
     Raises
     ------
@@ -184,6 +194,7 @@ def cut_cycle(walk, *, name: str, source: str, strike_phase: float | None = None
         No whole gait cycle, or a cycle of no walk (naming ``source``).
     """
     from .. import gait_kinematics as gk
+    from .. import skeleton
     from ..motion_library import LibraryMotion
 
     heads, tails, _w, _c = walk.world()
@@ -202,7 +213,13 @@ def cut_cycle(walk, *, name: str, source: str, strike_phase: float | None = None
         raise InputFileError(f"is not a walk: its motion has no whole gait cycle (heel strikes found: "
                              f"{len(right)} right, {len(left)} left).", source=source, hint=hint)
     steady = [c for c in cycles if c[0] >= STEADY_FRACTION * n and c[1] <= (1 - STEADY_FRACTION) * n]
-    a, b, foot = min(steady or cycles, key=lambda c: (c[2] != "R", abs(0.5 * (c[0] + c[1]) - 0.5 * (n - 1))))
+    def seam_deg(c):
+        # How far the pose at the cycle's end is from its start (pelvis and legs): the cycle
+        # that closes best needs the least correction.
+        q0, q1 = (walk.rotations[min(int(round(x)), n - 1)] for x in c[:2])
+        return float(np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(q0 * q1, axis=-1)), 0, 1)))[_SEAM_BONES].sum())
+
+    a, b, foot = min(steady or cycles, key=lambda c: (c[2] != "R", seam_deg(c)))
     period_frames = b - a
     t = a + np.arange(samples + 1) / samples * period_frames
     frames = np.arange(n)
@@ -219,11 +236,20 @@ def cut_cycle(walk, *, name: str, source: str, strike_phase: float | None = None
     if not (0.4 <= period_s <= 3.0 and stride >= 0.1):
         raise InputFileError(f"is not a walk: its gait cycle lasts {period_s:.2f} s and advances {stride:.2f} m "
                              "(a walk: 0.4–3 s, at least 0.1 m).", source=source, hint=hint)
-    # Close the seam: the end's rotation error and hips offset taken off in proportion to phase.
+    # Close the seam: the end's rotation error taken off in proportion to phase, a leg's over
+    # its own swing only (a correction during stance would slide the planted foot: up to 14 deg
+    # at the foot in a Bandai walk), and the hips offset linearly.
     error = gk.quat_multiply(rot[-1], rot[0] * np.array([1.0, -1.0, -1.0, -1.0]))    # (B, 4): end = error * start
-    phase = (np.arange(samples + 1) / samples)[:, None]
-    rot = gk.quat_multiply(_quat_power(error[None], -phase), rot)
-    hips = hips - phase * (hips[-1] - hips[0])
+    phase = np.arange(samples + 1) / samples
+    weight = np.repeat(phase[:, None], rot.shape[1], axis=1)
+    for side in ("L", "R"):
+        lo, hi = SWING_PHASES if side == foot else (SWING_PHASES[0] - 0.5, SWING_PHASES[1] - 0.5)
+        ramp = np.clip((phase - lo) / (hi - lo), 0.0, 1.0)
+        ramp = ramp * ramp * (3.0 - 2.0 * ramp)
+        for bone in ("thigh", "shin", "foot", "toe"):
+            weight[:, skeleton.BONE_NAMES.index(f"{bone}.{side}")] = ramp
+    rot = gk.quat_multiply(_quat_power(error[None], -weight), rot)
+    hips = hips - phase[:, None] * (hips[-1] - hips[0])
     loop = LibraryMotion(name, float(period_s), stride, rot[:-1], root_y[:-1] - root_y[0], hips[:-1])
     # Phase 0: the right heel strike (inside the cycle; for a left one, the right strike in it
     # or half a cycle on), less the detector's offset in the built-in walks.
@@ -233,6 +259,14 @@ def cut_cycle(walk, *, name: str, source: str, strike_phase: float | None = None
     offset = ((strike - a) / period_frames - shift) % 1.0
     new = offset + np.arange(samples) / samples
     rotations, root_m, hips_m = loop.sample(new * samples, period_frames=samples)
+    # Re-plant the cycle (``gait_kinematics.solve_root_motion``) on its own foot contacts: the
+    # soles within STANCE_HEIGHT_M of the floor as the cut left them carry the body, so the
+    # seam's corrections move the body, not the planted feet.
+    heads, _t, world = gk.forward_kinematics(rotations, root_m=root_m, hips_m=hips_m)
+    soles = gk.contact_points(heads, world)[..., 2]
+    lowest = soles.min(axis=1, keepdims=True)
+    stance = (soles - soles.min() < STANCE_HEIGHT_M) | (soles - lowest < 1e-9)   # always some foot down
+    root_m, hips_m, stride = gk.solve_root_motion(rotations, stance)
     info = {"source": Path(source).name, "cycle_frames": [round(float(a), 3), round(float(b), 3)], "cycle_foot": foot,
             "right_strike_frame": round(float(strike), 3), "strike_phase": round(float(shift), 4),
             "fps": float(walk.fps), "skate_m": round(float(walk.skate_m), 4),
