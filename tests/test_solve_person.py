@@ -83,10 +83,28 @@ def test_the_sample_gets_rates_that_sum_to_one_and_asymmetry_controls(person, ta
     assert rates.out_of_range == [*rates.body.outside_range, *rates.motion.outside_range]
 
 
+# Of a table the solve reads neither its measurements' details and warnings nor the features
+# that are no blend feature (trunk lean).
+_NOT_READ_BY_THE_SOLVE = {"details", "warnings", "trunk_lean_deg"}
+
+
+def _solve_inputs(value):
+    """What the solve reads of ``value``, numbers to 6 significant digits (a rebuild whose
+    renders and measurement agree to the float noise of the encoder keeps it)."""
+    if isinstance(value, float):
+        return float(f"{value:.6g}")
+    if isinstance(value, dict):
+        return {k: _solve_inputs(v) for k, v in value.items() if k not in _NOT_READ_BY_THE_SOLVE}
+    if isinstance(value, list):
+        return [_solve_inputs(v) for v in value]
+    return value
+
+
 def _table_values_digest(table: dict) -> str:
     """Digest of what the solve reads of a table (a rebuild that only restamps it keeps it)."""
     keys = ("body", "motion", "motion_mix", "measured", "measured_walks", "motion_arm_scale")
-    return hashlib.sha256(json.dumps({k: table.get(k) for k in keys}, sort_keys=True).encode()).hexdigest()
+    return hashlib.sha256(json.dumps({k: _solve_inputs(table.get(k)) for k in keys},
+                                     sort_keys=True).encode()).hexdigest()
 
 
 def test_same_result_as_the_add_on_assembled_before_the_solve_moved_into_gait_core(person, table):
