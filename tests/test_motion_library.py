@@ -29,6 +29,15 @@ def _person(features, **body):
     return data
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _library_motions_unregistered_afterwards():
+    """Loading a library registers its motions with the walk mixer for the whole process: the
+    tests after these must not inherit them (a spec lists every registered motion, at 0, and
+    the built-in mixer refuses names it does not know; see the closing note of session 17)."""
+    yield
+    ml._REGISTERED.clear()
+
+
 # ----- the solve over a library (no bpy) ------------------------------------------------------
 @pytest.fixture(scope="module")
 def table():
