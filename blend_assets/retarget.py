@@ -1114,12 +1114,12 @@ class _Rig:
         return (inv_rest @ self.rest[p])[None] @ np.linalg.inv(pose[:, p]) @ pose[:, i]
 
 
-def _floor_z(obj, rig: _Rig) -> float:
-    """World height of the target's floor: the lowest vertex of the meshes it deforms, else
-    its lowest bone point."""
+def _deformed_mesh_heights(obj) -> list:
+    """World heights ``(V,)`` of the rest vertices of each mesh that ``obj`` deforms (an
+    Armature modifier naming it); meshes without vertices are left out."""
     import bpy
 
-    lows = []
+    heights = []
     for other in bpy.data.objects:
         if other.type != "MESH" or not any(m.type == "ARMATURE" and m.object == obj for m in other.modifiers):
             continue
@@ -1127,7 +1127,14 @@ def _floor_z(obj, rig: _Rig) -> float:
         other.data.vertices.foreach_get("co", co)
         if len(co):
             w = _np(other.matrix_world)
-            lows.append(float((co.reshape(-1, 3) @ w[:3, :3].T + w[:3, 3])[:, 2].min()))
+            heights.append((co.reshape(-1, 3) @ w[:3, :3].T + w[:3, 3])[:, 2])
+    return heights
+
+
+def _floor_z(obj, rig: _Rig) -> float:
+    """World height of the target's floor: the lowest vertex of the meshes it deforms, else
+    its lowest bone point."""
+    lows = [float(z.min()) for z in _deformed_mesh_heights(obj)]
     if lows:
         return min(lows)
     return float(min(rig.heads_w[:, 2].min(), rig.tails_w[:, 2].min()))
@@ -1197,20 +1204,9 @@ def flat_foot_frames(obj, bone_map) -> dict:
 def rig_height_m(obj, reference: str = "rest") -> tuple[float, float]:
     """``(height, floor z)`` of an armature in world metres: its deformed meshes' extent (at
     rest), or its bones' when it has no mesh (in its current pose with ``reference='pose'``)."""
-    import bpy
-
     rig = _Rig(obj, reference)
-    tops, lows = [], []
-    for other in bpy.data.objects:
-        if other.type != "MESH" or not any(m.type == "ARMATURE" and m.object == obj for m in other.modifiers):
-            continue
-        co = np.empty(3 * len(other.data.vertices))
-        other.data.vertices.foreach_get("co", co)
-        if len(co):
-            w = _np(other.matrix_world)
-            z = (co.reshape(-1, 3) @ w[:3, :3].T + w[:3, 3])[:, 2]
-            tops.append(float(z.max()))
-            lows.append(float(z.min()))
+    heights = _deformed_mesh_heights(obj)
+    tops, lows = [float(z.max()) for z in heights], [float(z.min()) for z in heights]
     if not tops:
         zs = np.concatenate([rig.heads_w[:, 2], rig.tails_w[:, 2]])
         tops, lows = [float(zs.max())], [float(zs.min())]
